@@ -1,6 +1,13 @@
-//! edgelit: turns a 3D scan into an edge-lit acrylic lamp plate and its GRBL laser job.
+//! edgelit: turns a 3D scan into the engraving and cut pattern of an edge-lit acrylic "3D illusion"
+//! lamp plate, and streams the job to a GRBL laser engraver.
+//!
+//! The pipeline (see DESIGN.md): [`mesh`] (read, weld, repair, simplify, quad) → view → plan →
+//! G-code → device. Each stage is a library function with typed input, output and report; the
+//! [`cli`] module only parses arguments and prints reports.
 
+pub mod cli;
 pub mod error;
+pub mod mesh;
 pub mod output;
 
 pub use error::{Error, ErrorKind, Result};

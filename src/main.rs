@@ -1,1 +1,5 @@
-fn main() {}
+//! The `edgelit` binary: everything happens in the library's `cli` module.
+
+fn main() -> std::process::ExitCode {
+    std::process::ExitCode::from(edgelit::cli::main())
+}

@@ -19,12 +19,10 @@ where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 {
     let tmp = temp_path(path);
-    let file = File::create(&tmp)
-        .map_err(|e| Error::input(format!("{}: cannot create output file: {e}", path.display())))?;
+    let file =
+        File::create(&tmp).map_err(|e| Error::input(format!("{}: cannot create output file: {e}", path.display())))?;
     let mut writer = BufWriter::with_capacity(1 << 20, file);
-    let written = fill(&mut writer)
-        .and_then(|()| writer.flush())
-        .and_then(|()| writer.get_ref().sync_all());
+    let written = fill(&mut writer).and_then(|()| writer.flush()).and_then(|()| writer.get_ref().sync_all());
     drop(writer);
     let renamed = written.and_then(|()| std::fs::rename(&tmp, path));
     if let Err(e) = renamed {

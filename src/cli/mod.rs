@@ -1,0 +1,96 @@
+//! Command-line front end: argument definitions (clap) and the one place that prints results.
+//!
+//! Conventions every subcommand follows:
+//! - `--json` prints exactly one JSON object on stdout; human text always goes to stderr.
+//! - Exit codes: 0 success, 2 bad input or usage, 3 machine refused / job aborted, 1 anything else.
+//! - No algorithm lives here: each subcommand file turns its arguments into one library call and its
+//!   report into an [`Outcome`].
+
+use crate::error::Error;
+use clap::{Parser, Subcommand};
+use std::io::Write;
+
+pub mod inspect;
+pub mod mesh_args;
+pub mod repair;
+
+/// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
+#[derive(Debug, Parser)]
+#[command(name = "edgelit", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Every subcommand; each lives in its own file under `src/cli/`.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Read a mesh (STL or OBJ) and report its size, topology and degenerate triangles.
+    Inspect(inspect::Args),
+    /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
+    Repair(repair::Args),
+}
+
+/// What a subcommand produced: the JSON report, the human summary, and the exit code.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The report printed with `--json`.
+    pub json: serde_json::Value,
+    /// The summary printed to stderr (always, `--json` or not).
+    pub human: String,
+    /// Exit code: 0, or 3 for a job that ran but was aborted or refused.
+    pub exit_code: u8,
+}
+
+impl Outcome {
+    /// A successful outcome (exit 0).
+    pub fn ok(json: serde_json::Value, human: String) -> Self {
+        Self { json, human, exit_code: 0 }
+    }
+}
+
+impl Command {
+    /// Whether `--json` was given to this subcommand.
+    fn wants_json(&self) -> bool {
+        match self {
+            Command::Inspect(a) => a.json,
+            Command::Repair(a) => a.json,
+        }
+    }
+
+    fn execute(self) -> Result<Outcome, Error> {
+        match self {
+            Command::Inspect(a) => inspect::run(a),
+            Command::Repair(a) => repair::run(a),
+        }
+    }
+}
+
+/// Parses the process arguments, runs the subcommand, prints its outcome and returns the exit code.
+pub fn main() -> u8 {
+    let cli = Cli::parse();
+    let json = cli.command.wants_json();
+    let result = cli.command.execute();
+    let stdout = std::io::stdout();
+    let stderr = std::io::stderr();
+    match result {
+        Ok(outcome) => {
+            if !outcome.human.is_empty() {
+                let _ = writeln!(stderr.lock(), "{}", outcome.human.trim_end());
+            }
+            if json {
+                let _ = writeln!(stdout.lock(), "{}", outcome.json);
+            }
+            outcome.exit_code
+        }
+        Err(e) => {
+            let _ = writeln!(stderr.lock(), "edgelit: error: {e}");
+            if json {
+                let report = serde_json::json!({ "error": e.message, "exit_code": e.exit_code() });
+                let _ = writeln!(stdout.lock(), "{report}");
+            }
+            e.exit_code()
+        }
+    }
+}

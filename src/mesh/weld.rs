@@ -1,0 +1,200 @@
+//! Welding: turning a triangle soup (every corner stored on its own, as STL does) into the indexed
+//! layout, and optionally merging positions closer than a tolerance.
+//!
+//! The exact weld maps bit-identical positions (with -0.0 taken as 0.0) to one point id, through an
+//! open-addressing hash table of point ids sized from the corner count, so it never rehashes. Point
+//! ids are given in order of first appearance, which keeps the output deterministic and the points
+//! array in roughly the file's spatial order (good for the cache of every later stage).
+
+use super::Mesh;
+use glam::Vec3;
+use std::collections::HashMap;
+
+const EMPTY: u32 = u32::MAX;
+
+/// The hashable bit pattern of a position; -0.0 and 0.0 weld together.
+#[inline]
+fn key(p: Vec3) -> [u32; 3] {
+    // Adding +0.0 turns -0.0 into +0.0 and leaves every other value unchanged.
+    [(p.x + 0.0).to_bits(), (p.y + 0.0).to_bits(), (p.z + 0.0).to_bits()]
+}
+
+#[inline]
+fn hash(k: [u32; 3]) -> u64 {
+    let h = (k[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (k[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (k[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    (h ^ (h >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9)
+}
+
+/// Welds bit-identical corner positions of `soup` into an indexed mesh (normals computed).
+///
+/// Every output face keeps its soup order and winding; a face whose corners share a position gets
+/// repeated ids (a coincident-vertex degenerate, left for repair to judge).
+pub fn weld_exact(soup: &[[Vec3; 3]]) -> Mesh {
+    let corners = soup.len() * 3;
+    let capacity = (corners + corners / 2).max(16).next_power_of_two();
+    let mask = (capacity - 1) as u64;
+    let mut table = vec![EMPTY; capacity];
+    let mut points: Vec<Vec3> = Vec::with_capacity(corners / 5 + 16);
+    let mut faces = Vec::with_capacity(soup.len());
+    for tri in soup {
+        let mut face = [0u32; 3];
+        for (slot_out, &p) in face.iter_mut().zip(tri) {
+            let k = key(p);
+            let mut slot = hash(k) & mask;
+            loop {
+                let id = table[slot as usize];
+                if id == EMPTY {
+                    let new_id = points.len() as u32;
+                    table[slot as usize] = new_id;
+                    points.push(p);
+                    *slot_out = new_id;
+                    break;
+                }
+                if key(points[id as usize]) == k {
+                    *slot_out = id;
+                    break;
+                }
+                slot = (slot + 1) & mask;
+            }
+        }
+        faces.push(face);
+    }
+    Mesh::new(points, faces)
+}
+
+/// Merges points closer than `tolerance` (mm) with a spatial hash of cell size `tolerance`: points
+/// are visited in order and each joins the first earlier representative within the tolerance in
+/// its own or a neighbouring cell, or becomes a representative itself. Representatives keep their
+/// position. Faces are remapped (collapsed faces are kept, for repair to count and delete) and
+/// unreferenced points are dropped. Returns the number of points merged away.
+///
+/// `tolerance <= 0` does nothing.
+pub fn weld_tolerance(mesh: &mut Mesh, tolerance: f32) -> usize {
+    if tolerance <= 0.0 || mesh.points.is_empty() {
+        return 0;
+    }
+    let cell_of = |p: Vec3| -> [i64; 3] {
+        let c = (p / tolerance).floor();
+        [c.x as i64, c.y as i64, c.z as i64]
+    };
+    let tol2 = tolerance * tolerance;
+    // Cell -> first representative in it; `next_rep` chains the others.
+    let mut heads: HashMap<[i64; 3], u32> = HashMap::with_capacity(mesh.points.len());
+    let mut next_rep = vec![EMPTY; mesh.points.len()];
+    let mut remap = vec![0u32; mesh.points.len()];
+    let mut merged = 0;
+    for (i, &p) in mesh.points.iter().enumerate() {
+        let c = cell_of(p);
+        let mut found = None;
+        'search: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let mut r = heads.get(&[c[0] + dx, c[1] + dy, c[2] + dz]).copied().unwrap_or(EMPTY);
+                    while r != EMPTY {
+                        if mesh.points[r as usize].distance_squared(p) < tol2 {
+                            found = Some(r);
+                            break 'search;
+                        }
+                        r = next_rep[r as usize];
+                    }
+                }
+            }
+        }
+        match found {
+            Some(r) => {
+                remap[i] = r;
+                merged += 1;
+            }
+            None => {
+                remap[i] = i as u32;
+                let head = heads.entry(c).or_insert(EMPTY);
+                next_rep[i] = *head;
+                *head = i as u32;
+            }
+        }
+    }
+    for f in &mut mesh.faces {
+        for v in f.iter_mut() {
+            *v = remap[*v as usize];
+        }
+    }
+    mesh.compact_points();
+    mesh.recompute_normals();
+    merged
+}
+
+impl Mesh {
+    /// Drops points no face references and renumbers the rest in order of first use by the faces.
+    /// Returns the number of points dropped.
+    pub fn compact_points(&mut self) -> usize {
+        let mut new_id = vec![EMPTY; self.points.len()];
+        let mut points = Vec::with_capacity(self.points.len());
+        for f in &mut self.faces {
+            for v in f.iter_mut() {
+                let slot = &mut new_id[*v as usize];
+                if *slot == EMPTY {
+                    *slot = points.len() as u32;
+                    points.push(self.points[*v as usize]);
+                }
+                *v = *slot;
+            }
+        }
+        let dropped = self.points.len() - points.len();
+        self.points = points;
+        dropped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn shared_corners_get_one_id_and_negative_zero_welds() {
+        let a = Vec3::new(0.0, 0.0, 0.0);
+        let a_neg = Vec3::new(-0.0, 0.0, -0.0);
+        let b = Vec3::X;
+        let c = Vec3::Y;
+        let d = Vec3::new(1.0, 1.0, 0.0);
+        let mesh = weld_exact(&[[a, b, c], [b, d, c], [a_neg, b, d]]);
+        assert_eq!(mesh.points.len(), 4);
+        assert_eq!(mesh.faces, vec![[0, 1, 2], [1, 3, 2], [0, 1, 3]]);
+    }
+
+    #[test]
+    fn tolerance_weld_merges_jittered_copies() {
+        let soup = [
+            [Vec3::ZERO, Vec3::X, Vec3::Y],
+            [Vec3::new(1.0004, 0.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.0, 1.0003, 0.0)],
+        ];
+        let mut mesh = weld_exact(&soup);
+        assert_eq!(mesh.points.len(), 6);
+        let merged = weld_tolerance(&mut mesh, 0.001);
+        assert_eq!(merged, 2);
+        assert_eq!(mesh.points.len(), 4);
+        assert_eq!(mesh.faces, vec![[0, 1, 2], [1, 3, 2]]);
+    }
+
+    proptest! {
+        /// Welding a welded mesh's soup again changes nothing, and every corner keeps its position.
+        #[test]
+        fn weld_is_idempotent_and_exact(coords in prop::collection::vec(0u8..6, 9..300)) {
+            let soup: Vec<[Vec3; 3]> = coords
+                .chunks_exact(9)
+                .map(|c| {
+                    let p = |i: usize| Vec3::new(c[i] as f32, c[i + 1] as f32, c[i + 2] as f32 * 0.5);
+                    [p(0), p(3), p(6)]
+                })
+                .collect();
+            let mesh = weld_exact(&soup);
+            prop_assert_eq!(mesh.to_soup(), soup.clone());
+            let distinct: std::collections::HashSet<[u32; 3]> = soup.iter().flatten().map(|p| key(*p)).collect();
+            prop_assert_eq!(mesh.points.len(), distinct.len());
+            let again = weld_exact(&mesh.to_soup());
+            prop_assert_eq!(again, mesh);
+        }
+    }
+}

@@ -10,6 +10,7 @@ use crate::error::Error;
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
+pub mod demo_scan;
 pub mod inspect;
 pub mod mesh_args;
 pub mod repair;
@@ -30,6 +31,8 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
     Repair(repair::Args),
+    /// Write the built-in synthetic bust scan (with scanner defects) as binary STL.
+    DemoScan(demo_scan::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -56,6 +59,7 @@ impl Command {
         match self {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
+            Command::DemoScan(a) => a.json,
         }
     }
 
@@ -63,6 +67,7 @@ impl Command {
         match self {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
+            Command::DemoScan(a) => demo_scan::run(a),
         }
     }
 }

@@ -4,10 +4,12 @@
 //! a per-face normals array, all plain `Vec`s, so every algorithm is a loop over arrays with no
 //! per-triangle heap objects. Lengths are millimetres once a mesh has been loaded (see [`units`]).
 
+pub mod demo;
 pub mod inspect;
 pub mod load;
 pub mod obj;
 pub mod repair;
+pub mod shapes;
 pub mod stl;
 pub mod topology;
 pub mod units;

@@ -33,8 +33,13 @@ impl Default for DegenerateOptions {
 }
 
 /// Sine of the largest angle below which three distinct points count as collinear (zero area).
-/// Far below any `min_angle` a user would set (1e-12 rad), so only truly flat triangles qualify.
-const COLLINEAR_SINE: f64 = 1e-12;
+/// About 2e-4°: far below any `min_angle` a user would set, and above the rounding of float32
+/// coordinates, so a point stored "on" an edge counts as on it.
+const COLLINEAR_SINE: f64 = 1e-6;
+
+/// Height, relative to the largest coordinate magnitude, below which an apex is "on" the opposite
+/// side: 8 units in the last place of a float32 (2^-23 relative each).
+const COLLINEAR_ULPS: f64 = 8.0 / (1u64 << 23) as f64;
 
 /// The verdict on one triangle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,29 +64,52 @@ pub enum Verdict {
 
 /// Judges triangle `(a, b, c)` (positions in mm) under `opts`.
 pub fn classify(a: Vec3, b: Vec3, c: Vec3, opts: &DegenerateOptions) -> Verdict {
-    if a == b || b == c || a == c {
-        return Verdict::Coincident;
+    Thresholds::new(opts).classify(a, b, c)
+}
+
+/// [`DegenerateOptions`] prepared for per-face use (the cosine computed once).
+#[derive(Debug, Clone, Copy)]
+struct Thresholds {
+    min_edge_mm: f64,
+    cos_min_angle: f64,
+}
+
+impl Thresholds {
+    fn new(opts: &DegenerateOptions) -> Self {
+        Self { min_edge_mm: opts.min_edge_mm, cos_min_angle: opts.min_angle_deg.to_radians().cos() }
     }
-    let p = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];
-    let sides: [DVec3; 3] = [p[1] - p[0], p[2] - p[1], p[0] - p[2]];
-    let len2 = sides.map(|s| s.length_squared());
-    let cross = sides[0].cross(-sides[2]).length();
-    let longest2 = len2[0].max(len2[1]).max(len2[2]);
-    if cross <= COLLINEAR_SINE * longest2 {
-        return Verdict::Collinear;
-    }
-    let side = (0..3).min_by(|&i, &j| len2[i].total_cmp(&len2[j])).expect("three sides") as u8;
-    if len2[side as usize].sqrt() < opts.min_edge_mm {
-        return Verdict::ShortEdge { side };
-    }
-    // The smallest angle sits at the corner opposite the shortest side, between the other two.
-    let u = sides[(side as usize + 1) % 3];
-    let v = -sides[(side as usize + 2) % 3];
-    let angle = u.cross(v).length().atan2(u.dot(v)).to_degrees();
-    if angle < opts.min_angle_deg {
-        Verdict::SmallAngle { side }
-    } else {
-        Verdict::Good
+
+    #[inline]
+    fn classify(&self, a: Vec3, b: Vec3, c: Vec3) -> Verdict {
+        if a == b || b == c || a == c {
+            return Verdict::Coincident;
+        }
+        let p = [a.as_dvec3(), b.as_dvec3(), c.as_dvec3()];
+        let sides: [DVec3; 3] = [p[1] - p[0], p[2] - p[1], p[0] - p[2]];
+        let len2 = sides.map(|s| s.length_squared());
+        let cross = sides[0].cross(-sides[2]).length();
+        let longest2 = len2[0].max(len2[1]).max(len2[2]);
+        // Collinear: the apex lies within float32 resolution of the longest side's line (a
+        // height of a few ulps of the coordinates), or the largest angle is within 2e-4° of 180°.
+        let magnitude = a.abs().max(b.abs()).max(c.abs()).max_element() as f64;
+        let height = cross / longest2.sqrt();
+        if height <= magnitude * COLLINEAR_ULPS || cross <= COLLINEAR_SINE * longest2 {
+            return Verdict::Collinear;
+        }
+        let side = (0..3).min_by(|&i, &j| len2[i].total_cmp(&len2[j])).expect("three sides") as u8;
+        if len2[side as usize].sqrt() < self.min_edge_mm {
+            return Verdict::ShortEdge { side };
+        }
+        // The smallest angle sits at the corner opposite the shortest side, between the other two. It
+        // is at most 60°, so comparing cosines (no trigonometry per face) decides "under min_angle".
+        let u = sides[(side as usize + 1) % 3];
+        let v = -sides[(side as usize + 2) % 3];
+        let cos_angle = u.dot(v) / (len2[(side as usize + 1) % 3] * len2[(side as usize + 2) % 3]).sqrt();
+        if cos_angle > self.cos_min_angle {
+            Verdict::SmallAngle { side }
+        } else {
+            Verdict::Good
+        }
     }
 }
 
@@ -117,6 +145,7 @@ impl DegenerateCounts {
 
 /// Judges every face of `mesh` (parallel).
 pub fn classify_faces(mesh: &Mesh, opts: &DegenerateOptions) -> Vec<Verdict> {
+    let thresholds = Thresholds::new(opts);
     mesh.faces
         .par_iter()
         .map(|f| {
@@ -124,7 +153,7 @@ pub fn classify_faces(mesh: &Mesh, opts: &DegenerateOptions) -> Vec<Verdict> {
                 return Verdict::Coincident;
             }
             let [a, b, c] = f.map(|v| mesh.points[v as usize]);
-            classify(a, b, c, opts)
+            thresholds.classify(a, b, c)
         })
         .collect()
 }
@@ -224,6 +253,8 @@ pub fn repair(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
             }
         }
         mesh.faces = kept;
+        // Normals are recomputed once at the end; until then they are stale.
+        mesh.normals.clear();
     }
     let duplicates = duplicate_face_mask(mesh);
     report.deleted.duplicate = retain_faces(mesh, |i| !duplicates[i]);
@@ -260,7 +291,8 @@ fn merge_groups(mesh: &mut Mesh, uf: &mut UnionFind) {
     }
 }
 
-/// Keeps the faces for which `keep(index)` holds (normals follow); returns how many were removed.
+/// Keeps the faces for which `keep(index)` holds; returns how many were removed. Normals are
+/// left stale (the caller recomputes them).
 fn retain_faces(mesh: &mut Mesh, keep: impl Fn(usize) -> bool) -> usize {
     let before = mesh.faces.len();
     let mut i = 0;
@@ -268,10 +300,68 @@ fn retain_faces(mesh: &mut Mesh, keep: impl Fn(usize) -> bool) -> usize {
         i += 1;
         keep(i - 1)
     });
-    let mut j = 0;
-    mesh.normals.retain(|_| {
-        j += 1;
-        keep(j - 1)
-    });
     before - mesh.faces.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::topology::analyze;
+    use crate::mesh::weld::weld_exact;
+    use proptest::prelude::*;
+
+    #[test]
+    fn precedence_coincident_collinear_short_small() {
+        let o = DegenerateOptions::default();
+        let z = Vec3::ZERO;
+        assert_eq!(classify(z, z, Vec3::X, &o), Verdict::Coincident);
+        assert_eq!(classify(z, Vec3::X * 2.0, Vec3::X, &o), Verdict::Collinear);
+        // Short side 0-1 (0.005 mm) and also a tiny angle: short edge wins.
+        assert_eq!(classify(z, Vec3::new(0.005, 0.0, 0.0), Vec3::Y, &o), Verdict::ShortEdge { side: 0 });
+        // A needle with no short side: the side opposite the smallest angle is side 1 (corners 1-2).
+        let v = classify(z, Vec3::new(10.0, 0.0, 0.0), Vec3::new(10.0, 0.2, 0.0), &o);
+        assert_eq!(v, Verdict::SmallAngle { side: 1 });
+        // 2.5° is fine at the default 2°, degenerate at 3°.
+        let apex = Vec3::new(10.0, 10.0 * 2.5f32.to_radians().tan(), 0.0);
+        assert_eq!(classify(z, Vec3::new(10.0, 0.0, 0.0), apex, &o), Verdict::Good);
+        let strict = DegenerateOptions { min_angle_deg: 3.0, ..o };
+        assert!(matches!(classify(z, Vec3::new(10.0, 0.0, 0.0), apex, &strict), Verdict::SmallAngle { .. }));
+    }
+
+    #[test]
+    fn merge_goes_to_the_midpoint() {
+        // A sliver whose short side (0-1) is 0.004 mm sits on a square; the merged point is its midpoint.
+        let soup = [[Vec3::ZERO, Vec3::new(0.004, 0.0, 0.0), Vec3::new(0.002, 5.0, 0.0)]];
+        let mut mesh = weld_exact(&soup);
+        mesh.faces.push([0, 2, 1]); // another face using both ends, which collapses
+        let report = repair(&mut mesh, &RepairOptions::default());
+        assert_eq!(report.merged_vertices, 1);
+        assert_eq!(report.deleted.short_edge, 2);
+        assert_eq!(mesh.faces.len(), 0);
+        assert_eq!(report.passes, 2);
+    }
+
+    proptest! {
+        /// After repair: no degenerate face under the same thresholds, no duplicate, no unreferenced
+        /// point, every face proper, and the face count never grows.
+        #[test]
+        fn repair_postconditions(coords in prop::collection::vec((0u8..5, 0u8..5, 0u8..3, 0u8..4), 9..240)) {
+            // Points on a coarse lattice, some nudged by 0.003 mm, so every kind of degenerate occurs.
+            let p = |c: &(u8, u8, u8, u8)| Vec3::new(c.0 as f32 + 0.003 * c.3 as f32, c.1 as f32, c.2 as f32);
+            let soup: Vec<[Vec3; 3]> = coords.chunks_exact(3).map(|t| [p(&t[0]), p(&t[1]), p(&t[2])]).collect();
+            let mut mesh = weld_exact(&soup);
+            let opts = RepairOptions::default();
+            let report = repair(&mut mesh, &opts);
+            prop_assert_eq!(count_degenerate(&mesh, &opts.degenerate).total(), 0);
+            let t = analyze(&mesh);
+            prop_assert_eq!(t.duplicate_faces, 0);
+            prop_assert_eq!(t.unreferenced_vertices, 0);
+            prop_assert!(mesh.faces.iter().all(is_proper));
+            prop_assert!(report.faces_out <= report.faces_in);
+            prop_assert_eq!(mesh.normals.len(), mesh.faces.len());
+            // Repair is idempotent.
+            let again = repair(&mut mesh.clone(), &opts);
+            prop_assert_eq!(again.faces_out, again.faces_in);
+        }
+    }
 }

@@ -27,41 +27,105 @@ fn hash(k: [u32; 3]) -> u64 {
     (h ^ (h >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9)
 }
 
+/// One slot of the weld table: the position's bits inline (one cache miss per lookup) and its id.
+#[derive(Clone, Copy)]
+struct Slot {
+    key: [u32; 3],
+    id: u32,
+}
+
+/// An open-addressing (linear probing) map from position bits to point ids that assigns ids in
+/// insertion order and doubles when half full.
+struct WeldTable {
+    slots: Vec<Slot>,
+    mask: usize,
+    points: Vec<Vec3>,
+}
+
+impl WeldTable {
+    fn with_expected(unique: usize) -> Self {
+        let capacity = (unique * 2).max(64).next_power_of_two();
+        Self {
+            slots: vec![Slot { key: [0; 3], id: EMPTY }; capacity],
+            mask: capacity - 1,
+            points: Vec::with_capacity(unique),
+        }
+    }
+
+    /// The id of position `p`, inserting it as the next id when new.
+    #[inline]
+    fn id_of(&mut self, p: Vec3) -> u32 {
+        let k = key(p);
+        let mut i = hash(k) as usize & self.mask;
+        loop {
+            let slot = self.slots[i];
+            if slot.id == EMPTY {
+                let id = self.points.len() as u32;
+                self.slots[i] = Slot { key: k, id };
+                self.points.push(p);
+                if self.points.len() * 2 > self.slots.len() {
+                    self.grow();
+                }
+                return id;
+            }
+            if slot.key == k {
+                return slot.id;
+            }
+            i = (i + 1) & self.mask;
+        }
+    }
+
+    fn grow(&mut self) {
+        let capacity = self.slots.len() * 2;
+        let old = std::mem::replace(&mut self.slots, vec![Slot { key: [0; 3], id: EMPTY }; capacity]);
+        self.mask = capacity - 1;
+        for slot in old.into_iter().filter(|s| s.id != EMPTY) {
+            let mut i = hash(slot.key) as usize & self.mask;
+            while self.slots[i].id != EMPTY {
+                i = (i + 1) & self.mask;
+            }
+            self.slots[i] = slot;
+        }
+    }
+}
+
+/// Scanned meshes share each vertex among about six corners; start the table there and let it grow.
+const EXPECTED_CORNERS_PER_POINT: usize = 6;
+
+/// Welds one run of triangles with its own table: `(table, faces in local ids)`.
+fn weld_chunk(soup: &[[Vec3; 3]], expected_unique: usize) -> (WeldTable, Vec<[u32; 3]>) {
+    let mut table = WeldTable::with_expected(expected_unique);
+    let faces = soup.iter().map(|t| [table.id_of(t[0]), table.id_of(t[1]), table.id_of(t[2])]).collect();
+    (table, faces)
+}
+
 /// Welds bit-identical corner positions of `soup` into an indexed mesh (normals computed).
 ///
 /// Every output face keeps its soup order and winding; a face whose corners share a position gets
-/// repeated ids (a coincident-vertex degenerate, left for repair to judge).
+/// repeated ids (a coincident-vertex degenerate, left for repair to judge). Point ids follow first
+/// appearance in the soup. The soup is split into one run per thread, each welded with its own
+/// table in parallel; then the later runs' points are looked up in the first run's table, which
+/// preserves the first-appearance order of the whole soup.
 pub fn weld_exact(soup: &[[Vec3; 3]]) -> Mesh {
-    let corners = soup.len() * 3;
-    let capacity = (corners + corners / 2).max(16).next_power_of_two();
-    let mask = (capacity - 1) as u64;
-    let mut table = vec![EMPTY; capacity];
-    let mut points: Vec<Vec3> = Vec::with_capacity(corners / 5 + 16);
-    let mut faces = Vec::with_capacity(soup.len());
-    for tri in soup {
-        let mut face = [0u32; 3];
-        for (slot_out, &p) in face.iter_mut().zip(tri) {
-            let k = key(p);
-            let mut slot = hash(k) & mask;
-            loop {
-                let id = table[slot as usize];
-                if id == EMPTY {
-                    let new_id = points.len() as u32;
-                    table[slot as usize] = new_id;
-                    points.push(p);
-                    *slot_out = new_id;
-                    break;
-                }
-                if key(points[id as usize]) == k {
-                    *slot_out = id;
-                    break;
-                }
-                slot = (slot + 1) & mask;
-            }
-        }
-        faces.push(face);
+    let threads = rayon::current_num_threads().clamp(1, 16);
+    let run = soup.len().div_ceil(threads).max(1 << 15);
+    let expected = |n: usize| n * 3 / EXPECTED_CORNERS_PER_POINT + 16;
+    let mut chunks: Vec<(WeldTable, Vec<[u32; 3]>)> = {
+        use rayon::prelude::*;
+        soup.par_chunks(run)
+            .enumerate()
+            .map(|(i, c)| weld_chunk(c, if i == 0 { expected(soup.len()) } else { expected(c.len()) }))
+            .collect()
+    };
+    if chunks.is_empty() {
+        return Mesh::default();
     }
-    Mesh::new(points, faces)
+    let (mut global, mut faces) = chunks.remove(0);
+    for (table, local_faces) in chunks {
+        let remap: Vec<u32> = table.points.iter().map(|&p| global.id_of(p)).collect();
+        faces.extend(local_faces.iter().map(|f| f.map(|v| remap[v as usize])));
+    }
+    Mesh::new(global.points, faces)
 }
 
 /// Merges points closer than `tolerance` (mm) with a spatial hash of cell size `tolerance`: points

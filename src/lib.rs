@@ -9,5 +9,6 @@ pub mod cli;
 pub mod error;
 pub mod mesh;
 pub mod output;
+pub mod profile;
 
 pub use error::{Error, ErrorKind, Result};

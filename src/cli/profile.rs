@@ -1,0 +1,196 @@
+//! `edgelit profile list|show|check|set`: the machine and material profiles in `firmware-profiles/`.
+//!
+//! Wherever a profile is named, a path to a `.toml` file works too. Names are looked up in
+//! `--profile-dir`, then the built-in `firmware-profiles/` folder, then the copies built into the
+//! binary (see [`crate::profile::sources`]).
+
+use super::Outcome;
+use crate::error::Result;
+use crate::profile::{edit, list_profiles, sources};
+use serde_json::json;
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+/// Arguments of `edgelit profile`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// What to do with the profiles.
+    #[command(subcommand)]
+    pub action: Action,
+}
+
+/// The `profile` subcommands.
+#[derive(Debug, clap::Subcommand)]
+pub enum Action {
+    /// List every profile reachable by name, with where it comes from and its firmware.
+    List(ListArgs),
+    /// Show one profile's machine values and materials.
+    Show(NamedArgs),
+    /// Validate a profile; exit 2 listing every problem (file, line, key).
+    Check(NamedArgs),
+    /// Edit values in place (comments and layout kept), validating before writing.
+    Set(SetArgs),
+}
+
+/// Options every `profile` subcommand takes.
+#[derive(Debug, clap::Args)]
+pub struct Common {
+    /// A folder of profiles searched before the built-in `firmware-profiles/`.
+    #[arg(long, value_name = "DIR")]
+    pub profile_dir: Option<PathBuf>,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Arguments of `profile list`.
+#[derive(Debug, clap::Args)]
+pub struct ListArgs {
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// Arguments of `profile show` and `profile check`.
+#[derive(Debug, clap::Args)]
+pub struct NamedArgs {
+    /// A profile name (e.g. grbl-1.1-co2-40w) or a path to a .toml file.
+    pub profile: String,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+/// Arguments of `profile set`.
+#[derive(Debug, clap::Args)]
+pub struct SetArgs {
+    /// A profile name or a path to a .toml file; the file on disk is edited.
+    pub profile: String,
+    /// Dotted keys and values, e.g. `materials.acrylic-3mm-cast.cut.power_pct=72`.
+    #[arg(value_name = "KEY=VALUE", required = true, num_args = 1..)]
+    pub assignments: Vec<String>,
+    #[command(flatten)]
+    pub common: Common,
+}
+
+impl Args {
+    /// Whether `--json` was given.
+    pub fn json(&self) -> bool {
+        match &self.action {
+            Action::List(a) => a.common.json,
+            Action::Show(a) | Action::Check(a) => a.common.json,
+            Action::Set(a) => a.common.json,
+        }
+    }
+}
+
+/// Runs `profile ...`.
+pub fn run(args: Args) -> Result<Outcome> {
+    match args.action {
+        Action::List(a) => list(a),
+        Action::Show(a) => show(a),
+        Action::Check(a) => check(a),
+        Action::Set(a) => set(a),
+    }
+}
+
+fn list(args: ListArgs) -> Result<Outcome> {
+    let profiles = list_profiles(args.common.profile_dir.as_deref())?;
+    let builtin = sources::builtin_dir();
+    let mut human = String::new();
+    for p in &profiles {
+        let status = if p.valid { "" } else { "  (INVALID: run `edgelit profile check`)" };
+        let firmware = p.firmware.as_deref().unwrap_or("?");
+        let _ = writeln!(human, "{:<24} {:<9} {}{status}", p.name, firmware, p.path);
+    }
+    let json = json!({
+        "profiles": profiles,
+        "builtin_dir": builtin.as_ref().map(|d| d.display().to_string()),
+    });
+    Ok(Outcome::ok(json, human))
+}
+
+fn show(args: NamedArgs) -> Result<Outcome> {
+    let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
+    let p = resolved.parse()?;
+    let f = crate::profile::fmt_num;
+    let mut human = format!(
+        "{} ({})\n\
+         firmware {}, {} baud, rx buffer {} bytes, {} planner blocks, laser mode {}, power {}, air assist {}\n\
+         work area {} x {} mm, max rate {} / {} mm/min, accel {} / {} mm/s², junction deviation {} mm, \
+         S {}..{}, origin {}, DTR resets on open: {}\n\
+         materials:\n",
+        p.name,
+        resolved.label(),
+        enum_text(&p.firmware),
+        p.baud,
+        p.rx_buffer,
+        p.planner_blocks,
+        p.laser_mode,
+        enum_text(&p.power_command),
+        enum_text(&p.air_assist),
+        f(p.work_area_mm[0]),
+        f(p.work_area_mm[1]),
+        f(p.max_rate_mm_min[0]),
+        f(p.max_rate_mm_min[1]),
+        f(p.accel_mm_s2[0]),
+        f(p.accel_mm_s2[1]),
+        f(p.junction_deviation_mm),
+        f(p.s_min),
+        f(p.s_max),
+        enum_text(&p.origin),
+        p.dtr_on_open,
+    );
+    for m in p.materials.values() {
+        let op = |o: &crate::profile::Operation| {
+            format!(
+                "{} % at {} mm/min x{}{}",
+                f(o.power_pct),
+                f(o.speed_mm_min),
+                o.passes,
+                if o.air_assist { " +air" } else { "" }
+            )
+        };
+        let _ = writeln!(
+            human,
+            "  {:<22} {} mm, kerf {} mm; engrave {}; cut {}",
+            m.name,
+            f(m.thickness_mm),
+            f(m.kerf_mm),
+            op(&m.engrave),
+            op(&m.cut)
+        );
+    }
+    let json = serde_json::to_value(&p).expect("a profile serialises");
+    Ok(Outcome::ok(json, human))
+}
+
+fn check(args: NamedArgs) -> Result<Outcome> {
+    let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
+    let p = resolved.parse()?;
+    let human =
+        format!("{}: ok ({} materials: {})", resolved.label(), p.materials.len(), p.material_names().join(", "));
+    let json = json!({
+        "path": resolved.label(),
+        "name": p.name,
+        "source": resolved.source,
+        "ok": true,
+        "materials": p.material_names(),
+    });
+    Ok(Outcome::ok(json, human))
+}
+
+fn set(args: SetArgs) -> Result<Outcome> {
+    let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
+    let assignments = args.assignments.iter().map(|a| edit::parse_assignment(a)).collect::<Result<Vec<_>>>()?;
+    let changes = edit::set_in_file(&resolved, &assignments)?;
+    let mut human = format!("{}: updated\n", resolved.label());
+    for c in &changes {
+        let _ = writeln!(human, "  {} = {} (was {})", c.key, c.new, c.old.as_deref().unwrap_or("unset"));
+    }
+    let json = json!({ "path": resolved.label(), "name": resolved.name, "changes": changes });
+    Ok(Outcome::ok(json, human))
+}
+
+/// The TOML spelling of an enum value (`"grbl-1.1"`, `"front-left"`).
+fn enum_text<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_value(value).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+}

@@ -53,7 +53,7 @@ pub fn set_values(
     for (key, value) in assignments {
         let path: Vec<&str> = key.split('.').collect();
         check_key_path(&doc, &path).map_err(|m| Error::input(format!("{label}: {key}: {m}")))?;
-        let old = set_path(&mut doc, &path, value.clone());
+        let old = set_path(&mut doc, &path, value.clone()).map_err(|m| Error::input(format!("{label}: {key}: {m}")))?;
         changes.push(Change { key: key.clone(), old, new: bare(value) });
     }
     let edited = doc.to_string();
@@ -112,20 +112,25 @@ fn check_key_path(doc: &DocumentMut, path: &[&str]) -> std::result::Result<(), S
     }
 }
 
-/// Sets the value at `path` (tables already checked to exist or be creatable), keeping the old
-/// value's surrounding whitespace and trailing comment. Returns the old value's text.
-fn set_path(doc: &mut DocumentMut, path: &[&str], mut value: Value) -> Option<String> {
+/// Sets the value at `path`, creating missing tables on the way, keeping the old value's
+/// surrounding whitespace and trailing comment. Returns the old value's text (`None` if it was
+/// absent); `Err` when something on the way is not a table.
+fn set_path(doc: &mut DocumentMut, path: &[&str], mut value: Value) -> std::result::Result<Option<String>, String> {
     let (leaf, tables) = path.split_last().expect("a checked path is not empty");
     let mut table: &mut dyn toml_edit::TableLike = doc.as_table_mut();
-    for name in tables {
+    for (depth, name) in tables.iter().enumerate() {
         if !table.contains_key(name) {
             let mut t = toml_edit::Table::new();
             t.set_implicit(true);
             table.insert(name, Item::Table(t));
         }
-        table = table.get_mut(name).and_then(Item::as_table_like_mut).expect("checked: a table");
+        let item = table.get_mut(name).expect("just ensured");
+        let type_name = item.type_name();
+        table = item
+            .as_table_like_mut()
+            .ok_or_else(|| format!("{} is {type_name}, not a table", tables[..=depth].join(".")))?;
     }
-    match table.get_mut(leaf) {
+    Ok(match table.get_mut(leaf) {
         Some(Item::Value(old)) => {
             let old_text = bare(old);
             *value.decor_mut() = old.decor().clone();
@@ -141,7 +146,7 @@ fn set_path(doc: &mut DocumentMut, path: &[&str], mut value: Value) -> Option<St
             table.insert(leaf, Item::Value(value));
             None
         }
-    }
+    })
 }
 
 /// A value's TOML text without the whitespace and comments around it.

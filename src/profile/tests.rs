@@ -492,4 +492,14 @@ fn set_refuses_invalid_results_unknown_keys_and_materials() {
          junction_deviation_mm, origin, dtr_on_open, power_command, air_assist)"
     );
     assert_eq!(parse_assignment("power_pct").unwrap_err().message, "\"power_pct\": expected KEY=VALUE");
+    let not_a_table =
+        BASE.replace("[materials.acrylic.engrave]\npower_pct = 15\nspeed_mm_min = 1800\npasses = 1\n", "");
+    let not_a_table = not_a_table.replacen("kerf_mm = 0.2\n", "kerf_mm = 0.2\nengrave = 5\n", 1);
+    let e =
+        set_values(&not_a_table, &[parse_assignment("materials.acrylic.engrave.passes=2").unwrap()], "t.toml", None)
+            .unwrap_err();
+    assert_eq!(
+        e.message,
+        "t.toml: materials.acrylic.engrave.passes: materials.acrylic.engrave is integer, not a table"
+    );
 }

@@ -13,6 +13,7 @@ use std::io::Write;
 pub mod demo_scan;
 pub mod inspect;
 pub mod mesh_args;
+pub mod profile;
 pub mod repair;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
@@ -33,6 +34,8 @@ pub enum Command {
     Repair(repair::Args),
     /// Write the built-in synthetic bust scan (with scanner defects) as binary STL.
     DemoScan(demo_scan::Args),
+    /// Machine and material profiles: list, show, check, set.
+    Profile(profile::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -60,6 +63,7 @@ impl Command {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
             Command::DemoScan(a) => a.json,
+            Command::Profile(a) => a.json(),
         }
     }
 
@@ -68,6 +72,7 @@ impl Command {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
             Command::DemoScan(a) => demo_scan::run(a),
+            Command::Profile(a) => profile::run(a),
         }
     }
 }

@@ -12,6 +12,7 @@ use std::io::Write;
 
 pub mod inspect;
 pub mod mesh_args;
+pub mod quad;
 pub mod repair;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
@@ -30,6 +31,8 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
     Repair(repair::Args),
+    /// Convert a triangle mesh to a regular quad wireframe by wrapping-surface UV projection (paper §III).
+    Quad(quad::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -56,6 +59,7 @@ impl Command {
         match self {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
+            Command::Quad(a) => a.json,
         }
     }
 
@@ -63,6 +67,7 @@ impl Command {
         match self {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
+            Command::Quad(a) => quad::run(a),
         }
     }
 }

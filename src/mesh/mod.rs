@@ -4,9 +4,11 @@
 //! a per-face normals array, all plain `Vec`s, so every algorithm is a loop over arrays with no
 //! per-triangle heap objects. Lengths are millimetres once a mesh has been loaded (see [`units`]).
 
+pub mod bvh;
 pub mod inspect;
 pub mod load;
 pub mod obj;
+pub mod quad;
 pub mod repair;
 pub mod stl;
 pub mod topology;

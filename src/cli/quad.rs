@@ -1,0 +1,182 @@
+//! `edgelit quad IN -o OUT.obj`: the paper's quad conversion (wrapping-surface UV projection).
+
+use super::mesh_args::MeshInputArgs;
+use super::Outcome;
+use crate::error::{Error, Result};
+use crate::mesh::load::load_mesh;
+use crate::mesh::obj::write_obj;
+use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, WrapKind};
+use crate::output::write_atomic;
+use glam::DVec3;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// The wrapping surface, as named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WrapArg {
+    /// A cylinder around the guide axis (bodies, figurines, busts).
+    Cylinder,
+    /// A sphere around the centroid (heads).
+    Sphere,
+    /// A plane across the view direction: a height field (reliefs, one-sided face scans).
+    Plane,
+}
+
+/// Arguments of `edgelit quad`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The triangle mesh (STL or OBJ), usually the output of `simplify` (~20k faces).
+    pub input: PathBuf,
+    /// Where to write the quads: OBJ (`v` and `f a b c d` lines), in mm.
+    #[arg(short = 'o', long = "output", value_name = "OUT.obj")]
+    pub output: PathBuf,
+    /// Wrapping surface whose U/V curves are projected onto the mesh.
+    #[arg(long, value_enum, default_value = "cylinder")]
+    pub wrap: WrapArg,
+    /// Guide direction: auto (principal axis; plane: least-spread direction), x, y, z, or X,Y,Z.
+    /// For the plane wrap it is the view direction (the way the rays travel).
+    #[arg(long, value_name = "AXIS", default_value = "auto", allow_hyphen_values = true)]
+    pub axis: String,
+    /// Cells around (U) and along (V) the axis, as UxV (e.g. 96x48).
+    #[arg(long, value_name = "UxV", conflicts_with = "target_quads")]
+    pub grid: Option<String>,
+    /// About this many quads (±20%), cells about square; default: a quarter of the face count.
+    #[arg(long, value_name = "N")]
+    pub target_quads: Option<u32>,
+    #[command(flatten)]
+    pub mesh: MeshInputArgs,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `--axis`: `auto`, `x`, `y`, `z` (either case, optionally signed: `-z`), or `X,Y,Z`.
+pub fn parse_axis(text: &str) -> Result<AxisChoice> {
+    let t = text.trim().to_ascii_lowercase();
+    let unit = match t.as_str() {
+        "auto" => return Ok(AxisChoice::Auto),
+        "x" | "+x" => Some(DVec3::X),
+        "y" | "+y" => Some(DVec3::Y),
+        "z" | "+z" => Some(DVec3::Z),
+        "-x" => Some(DVec3::NEG_X),
+        "-y" => Some(DVec3::NEG_Y),
+        "-z" => Some(DVec3::NEG_Z),
+        _ => None,
+    };
+    if let Some(a) = unit {
+        return Ok(AxisChoice::Given(a));
+    }
+    let parts: Vec<&str> = t.split(',').map(str::trim).collect();
+    let bad = || Error::input(format!("--axis {text:?}: expected auto, x, y, z or three numbers X,Y,Z"));
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut v = [0.0f64; 3];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        *slot = p.parse::<f64>().map_err(|_| bad())?;
+    }
+    let a = DVec3::from_array(v);
+    if !a.is_finite() {
+        return Err(Error::input(format!("--axis {text:?}: components must be finite")));
+    }
+    if a.length() <= 1e-12 {
+        return Err(Error::input(format!("--axis {text:?}: the axis has zero length")));
+    }
+    Ok(AxisChoice::Given(a))
+}
+
+/// Parses `--grid UxV` (both at least 1; the wrap may require more, see `quadrangulate`).
+pub fn parse_grid(text: &str) -> Result<(u32, u32)> {
+    let bad = || Error::input(format!("--grid {text:?}: expected UxV with two whole numbers, e.g. 96x48"));
+    let (u, v) = text.trim().split_once(['x', 'X']).ok_or_else(bad)?;
+    let (u, v): (u32, u32) = (u.trim().parse().map_err(|_| bad())?, v.trim().parse().map_err(|_| bad())?);
+    if u == 0 || v == 0 {
+        return Err(Error::input(format!("--grid {text}: U and V must be at least 1 (got {u}x{v})")));
+    }
+    Ok((u, v))
+}
+
+/// Runs `quad`.
+pub fn run(args: Args) -> Result<Outcome> {
+    let start = Instant::now();
+    let wrap = match args.wrap {
+        WrapArg::Cylinder => WrapKind::Cylinder,
+        WrapArg::Sphere => WrapKind::Sphere,
+        WrapArg::Plane => WrapKind::Plane,
+    };
+    let axis = parse_axis(&args.axis)?;
+    let grid = match (&args.grid, args.target_quads) {
+        (Some(g), _) => {
+            let (u, v) = parse_grid(g)?;
+            GridChoice::Cells { u, v }
+        }
+        (None, Some(0)) => return Err(Error::input("--target-quads must be at least 1")),
+        (None, Some(n)) => GridChoice::TargetQuads(n),
+        (None, None) => GridChoice::Auto,
+    };
+    if !args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        return Err(Error::input(format!(
+            "{}: quad writes OBJ (STL cannot hold quads); give an output name ending in .obj",
+            args.output.display()
+        )));
+    }
+    let load_options = args.mesh.load_options()?;
+    let loaded = load_mesh(&args.input, &load_options)?;
+    let options = QuadOptions { wrap, axis, grid, ..QuadOptions::default() };
+    let result = quadrangulate(&loaded.mesh, &options).map_err(|e| e.context(args.input.display()))?;
+    write_atomic(&args.output, |w| write_obj(w, &result.mesh.points, &result.mesh.quads))?;
+    let seconds = start.elapsed().as_secs_f64();
+    let r = &result.report;
+    let mut json = serde_json::to_value(r).expect("report serialises");
+    json["seconds"] = seconds.into();
+    json["faces_in"] = loaded.mesh.faces.len().into();
+    json["units_assumed"] = loaded.units_assumed.name().into();
+    let human = format!(
+        "{} -> {}: {} wrap around axis [{:.3}, {:.3}, {:.3}] ({}), grid {}x{}: {} quads, {} vertices \
+         from {} triangles ({:.2} s)\n\
+         coverage {:.3} ({} of {} cells with all rays on the mesh; {} over a gap, {} across separate surface), \
+         regular {:.3}, max aspect {:.2}",
+        args.input.display(),
+        args.output.display(),
+        r.wrap,
+        r.axis[0],
+        r.axis[1],
+        r.axis[2],
+        r.axis_source,
+        r.grid[0],
+        r.grid[1],
+        r.quads,
+        r.vertices,
+        loaded.mesh.faces.len(),
+        seconds,
+        r.coverage,
+        r.quads,
+        r.cells_hit,
+        r.rejected_long_edge,
+        r.rejected_disconnected,
+        r.regular_fraction,
+        r.max_aspect,
+    );
+    Ok(Outcome::ok(json, human))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_and_grid_syntax() {
+        assert_eq!(parse_axis("auto").unwrap(), AxisChoice::Auto);
+        assert_eq!(parse_axis("Y").unwrap(), AxisChoice::Given(DVec3::Y));
+        assert_eq!(parse_axis("-z").unwrap(), AxisChoice::Given(DVec3::NEG_Z));
+        assert_eq!(parse_axis("0, 2 ,0").unwrap(), AxisChoice::Given(DVec3::new(0.0, 2.0, 0.0)));
+        assert!(parse_axis("0,0,0").unwrap_err().message.contains("zero length"));
+        assert!(parse_axis("1,2").unwrap_err().message.contains("X,Y,Z"));
+        assert!(parse_axis("nan,1,1").unwrap_err().message.contains("finite"));
+        assert_eq!(parse_grid("96x48").unwrap(), (96, 48));
+        assert_eq!(parse_grid(" 3X1 ").unwrap(), (3, 1));
+        assert!(parse_grid("0x5").unwrap_err().message.contains("at least 1"));
+        assert!(parse_grid("12").unwrap_err().message.contains("UxV"));
+        assert!(parse_grid("-3x4").is_err());
+    }
+}

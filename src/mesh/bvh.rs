@@ -25,7 +25,8 @@
 //! Binned surface-area heuristic (16 bins per split, on the axis where the triangle centroids
 //! spread most), leaves of at most [`MAX_LEAF`] triangles. Nodes are 32 bytes, stored depth-first
 //! (a node's left child follows it), and the triangles are copied into leaf order as
-//! `(vertex, edge, edge)` so a query reads contiguous memory. About 1 ms per 10k triangles.
+//! `(vertex, edge, edge)` so a query reads contiguous memory. Single-threaded build: ~10 ms for
+//! 20k triangles, ~0.5 s for 350k on the (busy) 2-core build machine (`cargo bench --bench quad`).
 
 use super::Mesh;
 use glam::Vec3;

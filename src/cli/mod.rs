@@ -14,6 +14,7 @@ pub mod demo_scan;
 pub mod inspect;
 pub mod mesh_args;
 pub mod profile;
+pub mod quad;
 pub mod repair;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
@@ -36,6 +37,8 @@ pub enum Command {
     DemoScan(demo_scan::Args),
     /// Machine and material profiles: list, show, check, set.
     Profile(profile::Args),
+    /// Convert a triangle mesh to a regular quad wireframe by wrapping-surface UV projection (paper §III).
+    Quad(quad::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -64,6 +67,7 @@ impl Command {
             Command::Repair(a) => a.json,
             Command::DemoScan(a) => a.json,
             Command::Profile(a) => a.json(),
+            Command::Quad(a) => a.json,
         }
     }
 
@@ -73,6 +77,7 @@ impl Command {
             Command::Repair(a) => repair::run(a),
             Command::DemoScan(a) => demo_scan::run(a),
             Command::Profile(a) => profile::run(a),
+            Command::Quad(a) => quad::run(a),
         }
     }
 }

@@ -5,9 +5,11 @@
 //! per-triangle heap objects. Lengths are millimetres once a mesh has been loaded (see [`units`]).
 
 pub mod demo;
+pub mod bvh;
 pub mod inspect;
 pub mod load;
 pub mod obj;
+pub mod quad;
 pub mod repair;
 pub mod shapes;
 pub mod stl;

@@ -7,7 +7,10 @@
 
 pub mod cli;
 pub mod error;
+pub mod gcode;
 pub mod mesh;
 pub mod output;
+pub mod pattern;
+pub mod plan;
 
 pub use error::{Error, ErrorKind, Result};

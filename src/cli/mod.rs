@@ -10,6 +10,7 @@ use crate::error::Error;
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
+pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
 pub mod repair;
@@ -30,6 +31,8 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
     Repair(repair::Args),
+    /// Plan a plate pattern (SVG) into the fewest strokes with little travel and write GRBL laser G-code.
+    Gcode(gcode::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -56,6 +59,7 @@ impl Command {
         match self {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
+            Command::Gcode(a) => a.json,
         }
     }
 
@@ -63,6 +67,7 @@ impl Command {
         match self {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
+            Command::Gcode(a) => gcode::run(a),
         }
     }
 }

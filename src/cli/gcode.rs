@@ -1,0 +1,81 @@
+//! `edgelit gcode IN -o OUT.gcode`: plan a plate pattern and write the GRBL laser job.
+
+use super::Outcome;
+use crate::error::{Error, Result};
+use crate::gcode::{build_job, JobOptions, JobSettings};
+use crate::output::write_atomic;
+use crate::pattern::load_svg;
+use crate::plan::PlanOptions;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Arguments of `edgelit gcode`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The pattern: an SVG with groups id="engrave" / id="cut" (or blue / red strokes).
+    pub input: PathBuf,
+    /// The G-code file to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Machine profile: a built-in name or a profile file.
+    #[arg(long, value_name = "NAME|PATH")]
+    pub profile: Option<String>,
+    /// Material of the profile (power, speed, passes, air assist).
+    #[arg(long, value_name = "NAME")]
+    pub material: Option<String>,
+    /// Time budget of the stroke-order improvement in ms (deterministic for a given input; 0 = nearest neighbour only).
+    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
+    pub plan_budget_ms: u64,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs `gcode`.
+pub fn run(args: Args) -> Result<Outcome> {
+    let settings = JobSettings::builtin(args.profile.as_deref(), args.material.as_deref())?;
+    let ext = args.input.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if ext != "svg" {
+        let what = match ext.as_str() {
+            "obj" => "a quad OBJ",
+            "stl" => "a scan STL",
+            _ => "this file type",
+        };
+        return Err(Error::input(format!(
+            "{}: {what} needs the pattern stage, which `edgelit gcode` does not run yet; \
+             give a pattern SVG (with groups id=\"engrave\" / id=\"cut\")",
+            args.input.display()
+        )));
+    }
+    let svg = load_svg(&args.input)?;
+    let plate_height = svg.size_mm.map(|s| s[1]).or_else(|| svg.pattern.bounds().map(|b| b[3]));
+    let options = JobOptions {
+        source: args.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        plan: PlanOptions { budget_ms: args.plan_budget_ms, ..PlanOptions::default() },
+        plate_height_mm: plate_height,
+    };
+    let job = build_job(&svg.pattern, &settings, &options).map_err(|e| e.context(args.input.display()))?;
+    let text = job.text();
+    write_atomic(&args.output, |w| w.write_all(text.as_bytes()))?;
+    let r = &job.report;
+    let human = format!(
+        "{} -> {}: {} segments in, {} strokes (lower bound {}), {} lines\n\
+         engrave {:.1} mm, cut {:.1} mm, travel {:.1} mm (engrave travel {:.1} mm, nearest neighbour alone {:.1} mm)\n\
+         estimate {:.1} s (length/feed {:.1} s); planned in {:.3} s",
+        args.input.display(),
+        args.output.display(),
+        r.segments_in,
+        r.strokes,
+        r.strokes_lower_bound,
+        r.lines,
+        r.engrave_mm,
+        r.cut_mm,
+        r.travel_mm,
+        r.engrave_travel_mm,
+        r.engrave_travel_nn_mm,
+        r.est_seconds,
+        r.naive_seconds,
+        r.seconds,
+    );
+    Ok(Outcome::ok(serde_json::to_value(r).expect("report serialises"), human))
+}

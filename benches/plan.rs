@@ -149,6 +149,14 @@ fn main() {
     // ~20,000 segments on the front hemisphere (z > 0 at both ends): 200 x 100 grid.
     let front = sphere(200, 100, &|_, a, b| a.z > 0.0 && b.z > 0.0);
     run("sphere-front 200x100", &front);
+    let t = Instant::now();
+    let svg = edgelit::pattern::to_svg_string(&front, [150.0, 200.0]);
+    let write_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let back = edgelit::pattern::parse_svg(&svg).expect("own SVG reads back");
+    let read_s = t.elapsed().as_secs_f64();
+    assert_eq!(back.pattern.engrave.len(), front.engrave.len());
+    println!("  pattern SVG ({} KiB): write {:.3} s, read {:.3} s", svg.len() / 1024, write_s, read_s);
     let all = sphere(100, 50, &|_, _, _| true);
     run("sphere-all 100x50 (hidden kept)", &all);
     run("torus 120x60", &torus(120, 60));

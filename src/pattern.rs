@@ -233,8 +233,9 @@ pub fn parse_svg(text: &str) -> Result<SvgPattern> {
     let mut saw_classifier = false;
     let mut ignored = 0usize;
     while let Some(tag) = reader.next_tag()? {
-        let line = line_of(text, tag.offset);
-        let at = |msg: String| Error::input(format!("line {line}: {msg}"));
+        // The line number is only counted when there is an error to report (keeps reading linear).
+        let offset = tag.offset;
+        let at = |msg: String| Error::input(format!("line {}: {msg}", line_of(text, offset)));
         if tag.closing {
             match stack.iter().rposition(|s| s.name == tag.name) {
                 Some(i) => stack.truncate(i),

@@ -8,8 +8,11 @@
 pub mod calibrate;
 pub mod cli;
 pub mod error;
+pub mod gcode;
 pub mod mesh;
 pub mod output;
 pub mod profile;
+pub mod pattern;
+pub mod plan;
 
 pub use error::{Error, ErrorKind, Result};

@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand};
 use std::io::Write;
 
 pub mod demo_scan;
+pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
 pub mod profile;
@@ -39,6 +40,8 @@ pub enum Command {
     Profile(profile::Args),
     /// Convert a triangle mesh to a regular quad wireframe by wrapping-surface UV projection (paper §III).
     Quad(quad::Args),
+    /// Plan a plate pattern (SVG) into the fewest strokes with little travel and write GRBL laser G-code.
+    Gcode(gcode::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -68,6 +71,7 @@ impl Command {
             Command::DemoScan(a) => a.json,
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
+            Command::Gcode(a) => a.json,
         }
     }
 
@@ -78,6 +82,7 @@ impl Command {
             Command::DemoScan(a) => demo_scan::run(a),
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
+            Command::Gcode(a) => gcode::run(a),
         }
     }
 }

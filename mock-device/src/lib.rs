@@ -1,2 +1,16 @@
-//! mock-device: a simulated GRBL 1.1 laser engraver. The simulator lands with the [mock-device] issue;
-//! until then this crate only reserves its place in the workspace.
+//! mock-device: a simulated GRBL 1.1h laser engraver.
+//!
+//! The core is [`Grbl`], a deterministic state machine with no I/O and no wall clock.
+pub mod faults;
+pub mod gcode;
+pub mod grbl;
+pub mod planner;
+pub mod records;
+pub mod report;
+pub mod serial;
+pub mod settings;
+
+pub use faults::Fault;
+pub use grbl::{Grbl, GrblConfig, State};
+pub use records::{BurnRecord, Summary};
+pub use settings::Settings;

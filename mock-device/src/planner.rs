@@ -457,8 +457,8 @@ impl Planner {
     /// Stops at once (reset, hard limit): the machine stays where it is at `now` and the
     /// buffer is flushed. Returns the piece executed so far of the executing block.
     pub fn abort(&mut self, now: f64, settings: &Settings) -> Option<Piece> {
-        let piece = self.cut_piece(now);
         let (pos, _) = self.state_at(now);
+        let piece = self.cut_piece(now);
         self.blocks.clear();
         self.profile = None;
         self.mode = Mode::Stopped;

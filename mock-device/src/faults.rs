@@ -88,7 +88,7 @@ impl EveryNth {
         match self.every {
             Some(n) => {
                 self.count += 1;
-                self.count % n == 0
+                self.count.is_multiple_of(n)
             }
             None => false,
         }

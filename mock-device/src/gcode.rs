@@ -3,6 +3,9 @@
 //! same `error:N`), updates the modal state, and returns the [`Action`]s the machine must carry
 //! out in order (queue a line, sync the planner, dwell, ...). It does no timing and no I/O.
 
+// The checks below follow the firmware's per-axis loops, which index several arrays at once.
+#![allow(clippy::needless_range_loop)]
+
 use crate::settings::status::{BAD_NUMBER, NEGATIVE};
 
 /// Status codes of the parser (`grbl/report.h`).
@@ -798,11 +801,7 @@ impl ParserState {
                     return Err(err::UNDEFINED_FEED);
                 }
                 match modal.motion {
-                    MotionMode::Linear => {
-                        if axis_words == 0 {
-                            axis_command = AxisCommand::None;
-                        }
-                    }
+                    MotionMode::Linear if axis_words == 0 => axis_command = AxisCommand::None,
                     MotionMode::CwArc | MotionMode::CcwArc => {
                         arc_clockwise = modal.motion == MotionMode::CwArc;
                         if axis_words == 0 {
@@ -1259,10 +1258,7 @@ mod tests {
         assert!(
             matches!(&r[0].as_ref().unwrap()[0], Action::Line(l) if l.jog && l.target[0] == 10.0)
         );
-        assert_eq!(
-            p.modal.incremental, false,
-            "jog modifiers apply to the jog only"
-        );
+        assert!(!p.modal.incremental, "jog modifiers apply to the jog only");
     }
 
     #[test]

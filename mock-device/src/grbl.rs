@@ -366,11 +366,7 @@ impl Grbl {
             b'!' => self.feed_hold(),
             b'~' => self.cycle_start(),
             0x84 => self.safety_door(),
-            0x85 => {
-                if self.state == State::Jog {
-                    self.begin_stop(StopAction::JogCancel);
-                }
-            }
+            0x85 if self.state == State::Jog => self.begin_stop(StopAction::JogCancel),
             0x90..=0x94 => {
                 let f = self.ov.feed as i16;
                 let nf = match b {
@@ -412,12 +408,10 @@ impl Grbl {
                     self.ovr_counter = 0;
                 }
             }
-            0xA0 => {
-                if !matches!(self.state, State::Alarm | State::Check) {
-                    self.flood = !self.flood;
-                    self.gc.modal.flood = self.flood;
-                    self.ovr_counter = 0;
-                }
+            0xA0 if !matches!(self.state, State::Alarm | State::Check) => {
+                self.flood = !self.flood;
+                self.gc.modal.flood = self.flood;
+                self.ovr_counter = 0;
             }
             // 0x9E (spindle stop in hold): the laser is already off in a hold. 0xA1 needs M7.
             _ => {}
@@ -917,10 +911,8 @@ impl Grbl {
         for f in self.config.faults.clone() {
             match f {
                 Fault::ResetAfter(k) if k == n => self.hardware_reset(),
-                Fault::AlarmAfter(k) if k == n => {
-                    if !self.critical {
-                        self.critical_alarm(alarm::HARD_LIMIT);
-                    }
+                Fault::AlarmAfter(k) if k == n && !self.critical => {
+                    self.critical_alarm(alarm::HARD_LIMIT)
                 }
                 Fault::DoorAfter(k) if k == n => self.safety_door(),
                 Fault::DisconnectAfter(k) if k == n => self.disconnect = true,

@@ -14,3 +14,12 @@ pub use faults::Fault;
 pub use grbl::{Grbl, GrblConfig, State};
 pub use records::{BurnRecord, Summary};
 pub use settings::Settings;
+pub mod link;
+pub mod mock;
+pub mod render;
+pub mod session;
+pub mod transcript;
+
+pub use link::{Link, MockStream};
+pub use mock::{Mock, MockHandle};
+pub use session::{SessionConfig, SessionReport, Speed};

@@ -294,8 +294,8 @@ impl Planner {
     /// Sets the machine position (homing, reset), and the planner's step position with it.
     pub fn set_position(&mut self, pos: [f64; 3], settings: &Settings) {
         self.position = pos;
-        for a in 0..3 {
-            self.position_steps[a] = (pos[a] * settings.steps_per_mm(a)).round() as i64;
+        for (a, steps) in self.position_steps.iter_mut().enumerate() {
+            *steps = (pos[a] * settings.steps_per_mm(a)).round() as i64;
         }
     }
 

@@ -129,6 +129,8 @@ pub struct Grbl {
     starve_candidate: bool,
     lines_answered: u64,
     disconnect: bool,
+    /// Between a `disconnect-after` fault and the driver dropping the link, output is lost.
+    muted: bool,
 }
 
 impl Grbl {
@@ -164,6 +166,7 @@ impl Grbl {
             starve_candidate: false,
             lines_answered: 0,
             disconnect: false,
+            muted: false,
         };
         if g.settings.homing_enabled() {
             g.state = State::Alarm;
@@ -303,8 +306,10 @@ impl Grbl {
         std::mem::take(&mut self.burns)
     }
 
-    /// True once when a `disconnect-after` fault has fired (the driver drops the link).
+    /// True once when a `disconnect-after` fault has fired: the driver drops the link. What the
+    /// controller printed after the fault and before this call is lost, as on a dead cable.
     pub fn take_disconnect(&mut self) -> bool {
+        self.muted = false;
         std::mem::take(&mut self.disconnect)
     }
 
@@ -312,6 +317,9 @@ impl Grbl {
     // Output
 
     fn send(&mut self, text: &str) {
+        if self.muted {
+            return;
+        }
         let at = self
             .output
             .back()
@@ -334,7 +342,9 @@ impl Grbl {
                 Some(s) => base.max(self.now + s),
                 None => base,
             };
-            self.output.push_back((at, b"ok\r\n".to_vec()));
+            if !self.muted {
+                self.output.push_back((at, b"ok\r\n".to_vec()));
+            }
         } else {
             self.summary.errors += 1;
             self.send(&report::status(code));
@@ -915,7 +925,10 @@ impl Grbl {
                     self.critical_alarm(alarm::HARD_LIMIT)
                 }
                 Fault::DoorAfter(k) if k == n => self.safety_door(),
-                Fault::DisconnectAfter(k) if k == n => self.disconnect = true,
+                Fault::DisconnectAfter(k) if k == n => {
+                    self.disconnect = true;
+                    self.muted = true;
+                }
                 _ => {}
             }
         }

@@ -343,6 +343,31 @@ fn timing_and_burn_log_of_a_streamed_job() {
 }
 
 #[test]
+fn link_symlink_points_at_the_pty() {
+    let link = std::env::temp_dir().join(format!("ttyGRBL-test-{}", std::process::id()));
+    let mock = MockProc::start(
+        "link",
+        &["--speed", "max", "--link", link.to_str().unwrap()],
+    );
+    let target = std::fs::read_link(&link).unwrap();
+    assert_eq!(
+        Some(target.to_str().unwrap()),
+        mock.first_line.strip_prefix("pty ")
+    );
+    let mut port = serialport::new(link.to_str().unwrap(), 115_200)
+        .timeout(Duration::from_millis(20))
+        .open()
+        .unwrap();
+    let banner = read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
+    assert_eq!(banner, BANNER);
+    drop(port);
+    mock.finish();
+    assert!(!link.exists(), "the symlink is removed at the end");
+}
+
+#[test]
 fn tcp_link_speaks_the_same_protocol() {
     let mock = MockProc::start("tcp", &["--tcp", "127.0.0.1:0", "--speed", "max"]);
     let addr = mock

@@ -421,8 +421,8 @@ fn unknown_material_profile_and_unsupported_inputs_are_input_errors() {
     let out = dir.path().join("out.gcode");
     save_svg(&svg, &open_grid(1, 1, 10.0), PLATE).unwrap();
     let (s, o) = (svg.to_str().unwrap(), out.to_str().unwrap());
-    expect_input_error(&["gcode", s, "-o", o, "--material", "plywood-9mm"], "unknown material");
-    expect_input_error(&["gcode", s, "-o", o, "--profile", "no-such-machine"], "unknown profile");
+    expect_input_error(&["gcode", s, "-o", o, "--material", "plywood-9mm"], "no material named \"plywood-9mm\"");
+    expect_input_error(&["gcode", s, "-o", o, "--profile", "no-such-machine"], "no profile named \"no-such-machine\"");
     let stl = dir.path().join("scan.stl");
     std::fs::write(&stl, b"solid x\nendsolid x\n").unwrap();
     expect_input_error(&["gcode", stl.to_str().unwrap(), "-o", o], "pattern stage");

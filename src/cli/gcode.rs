@@ -23,6 +23,9 @@ pub struct Args {
     /// Material of the profile (power, speed, passes, air assist).
     #[arg(long, value_name = "NAME")]
     pub material: Option<String>,
+    /// Look for profiles in this folder first.
+    #[arg(long, value_name = "DIR")]
+    pub profile_dir: Option<PathBuf>,
     /// Time budget of the stroke-order improvement in ms (deterministic for a given input; 0 = nearest neighbour only).
     #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
     pub plan_budget_ms: u64,
@@ -33,7 +36,7 @@ pub struct Args {
 
 /// Runs `gcode`.
 pub fn run(args: Args) -> Result<Outcome> {
-    let settings = JobSettings::builtin(args.profile.as_deref(), args.material.as_deref())?;
+    let settings = JobSettings::load(args.profile.as_deref(), args.material.as_deref(), args.profile_dir.as_deref())?;
     let ext = args.input.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     if ext != "svg" {
         let what = match ext.as_str() {

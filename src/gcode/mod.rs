@@ -102,28 +102,54 @@ impl Default for JobSettings {
 }
 
 impl JobSettings {
-    /// The built-in settings for `--profile` / `--material` (either may be absent = the default).
-    /// Only the default machine and material are built in until the profile loader lands; anything
-    /// else is an input error that says so.
-    pub fn builtin(profile: Option<&str>, material: Option<&str>) -> Result<Self> {
-        if let Some(p) = profile {
-            if p != DEFAULT_PROFILE {
-                let looks_like_path = p.contains('/') || p.contains('\\') || p.ends_with(".toml");
-                return Err(Error::input(if looks_like_path {
-                    format!("--profile {p}: profile files are not read yet; built-in profile: {DEFAULT_PROFILE}")
-                } else {
-                    format!("--profile {p}: unknown profile (built-in: {DEFAULT_PROFILE})")
-                }));
+    /// The settings of machine profile `profile` (a name or a `.toml` path; `None` = the default
+    /// `grbl-1.1-co2-40w`) with its material `material` (`None` = `acrylic-3mm-cast`), looked up
+    /// through [`crate::profile::Profile::load`] (`profile_dir` first, then `firmware-profiles/`,
+    /// then the copies built into the binary). Errors (exit 2) name the profile or the material
+    /// and list what is available.
+    pub fn load(profile: Option<&str>, material: Option<&str>, profile_dir: Option<&std::path::Path>) -> Result<Self> {
+        let loaded = crate::profile::Profile::load(profile.unwrap_or(DEFAULT_PROFILE), profile_dir)?;
+        Self::from_profile(&loaded, material.unwrap_or(DEFAULT_MATERIAL))
+    }
+
+    /// Maps a machine profile and one of its materials onto the writer's and estimator's settings.
+    pub fn from_profile(profile: &crate::profile::Profile, material: &str) -> Result<Self> {
+        use crate::profile::{AirAssistCommand, PowerCommand};
+        let m = profile.material(material)?;
+        let op = |o: &crate::profile::Operation| OperationSettings {
+            power_pct: o.power_pct,
+            speed_mm_min: o.speed_mm_min,
+            passes: o.passes,
+            z_step_mm: o.z_step_mm,
+            air_assist: o.air_assist,
+        };
+        let defaults = Self::default();
+        Ok(Self {
+            profile: profile.name.clone(),
+            material: m.name.clone(),
+            s_max: profile.s_max,
+            power_command: match profile.power_command {
+                PowerCommand::M4 => "M4",
+                PowerCommand::M3 => "M3",
             }
-        }
-        if let Some(m) = material {
-            if m != DEFAULT_MATERIAL {
-                return Err(Error::input(format!(
-                    "--material {m}: unknown material for profile {DEFAULT_PROFILE} (known: {DEFAULT_MATERIAL})"
-                )));
-            }
-        }
-        Ok(Self::default())
+            .to_string(),
+            air_command: match profile.air_assist {
+                AirAssistCommand::M8 => Some("M8".to_string()),
+                AirAssistCommand::M7 => Some("M7".to_string()),
+                AirAssistCommand::None => None,
+            },
+            work_area_mm: profile.work_area_mm,
+            max_rate_mm_min: profile.max_rate_mm_min,
+            accel_mm_s2: profile.accel_mm_s2,
+            // Profiles carry no Z axis settings; GRBL's defaults ($112, $122) are what the
+            // machines we ship profiles for run with.
+            z_max_rate_mm_min: defaults.z_max_rate_mm_min,
+            z_accel_mm_s2: defaults.z_accel_mm_s2,
+            junction_deviation_mm: profile.junction_deviation_mm,
+            planner_blocks: profile.planner_blocks as usize,
+            engrave: op(&m.engrave),
+            cut: op(&m.cut),
+        })
     }
 
     /// The limits the time estimate uses.
@@ -420,5 +446,42 @@ mod tests {
         let pattern = Pattern { engrave: vec![], cut: vec![square([50.0, 50.0], 20.0)] };
         let e = build_job(&pattern, &settings, &options()).unwrap_err();
         assert!(e.message.contains("cut.passes"), "{}", e.message);
+    }
+}
+
+#[cfg(test)]
+mod profile_tests {
+    use super::*;
+    use crate::profile::Profile;
+
+    #[test]
+    fn default_settings_are_the_default_profile() {
+        let loaded = JobSettings::load(None, None, None).unwrap();
+        assert_eq!(loaded, JobSettings::default());
+    }
+
+    #[test]
+    fn default_profile_matches_the_simulated_engraver() {
+        let profile = Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap();
+        let mock = mock_device::Settings::default();
+        for (n, value) in profile.expected_settings() {
+            assert_eq!(mock.get(n as u16), Some(value), "${n}");
+        }
+        assert_eq!(profile.rx_buffer, 128);
+        assert_eq!(profile.planner_blocks, 15);
+    }
+
+    #[test]
+    fn other_profiles_map_their_own_values() {
+        let s = JobSettings::load(Some("grbl-1.1-diode"), Some("plywood-3mm"), None).unwrap();
+        assert_eq!(s.work_area_mm, [400.0, 400.0]);
+        assert_eq!(s.air_command, None);
+        let p = Profile::load("grbl-1.1-diode", None).unwrap();
+        let m = p.material("plywood-3mm").unwrap();
+        assert_eq!(s.cut.speed_mm_min, m.cut.speed_mm_min);
+        assert_eq!(s.engrave.power_pct, m.engrave.power_pct);
+        let err = JobSettings::load(Some("grbl-1.1-diode"), Some("acrylic-3mm-cast"), None).unwrap_err();
+        assert!(err.message.contains("no material named \"acrylic-3mm-cast\""), "{}", err.message);
+        assert!(err.message.contains("plywood-3mm"), "lists the available ones: {}", err.message);
     }
 }

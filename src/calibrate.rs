@@ -593,6 +593,72 @@ pub mod font {
     }
 }
 
+/// The calibration program: labels first (at the material's engrave settings), then every cell
+/// with its own power and speed (its passes from the material; cut lines go back and forth), all
+/// through the job writer, so the program obeys the same dialect and safety rules as a lamp job.
+/// Returns the program lines and the estimated motion time (s) from the GRBL planner model.
+pub fn calibration_program(
+    grid: &CalibrationGrid,
+    settings: &crate::gcode::JobSettings,
+    source: &str,
+) -> Result<(Vec<String>, crate::plan::estimate::Estimate)> {
+    use crate::gcode::writer::{header_lines, write_layers, Header, Layer, PassOrder};
+    use crate::gcode::OperationSettings;
+    use crate::pattern::Polyline as Line;
+    use glam::{DVec2, DVec3};
+    settings.validate()?;
+    let to_lines = |strokes: &[Polyline]| -> Vec<Line> {
+        strokes.iter().map(|s| Line::open(s.iter().map(|p| DVec2::new(p[0], p[1])).collect())).collect()
+    };
+    let label_op = OperationSettings {
+        power_pct: grid.label_power_pct,
+        speed_mm_min: grid.label_speed_mm_min,
+        passes: 1,
+        z_step_mm: None,
+        air_assist: false,
+    };
+    let labels: Vec<Line> = to_lines(&grid.label_strokes().cloned().collect::<Vec<_>>());
+    let base = match grid.mode {
+        CalibrationMode::Engrave => &settings.engrave,
+        CalibrationMode::Cut => &settings.cut,
+    };
+    let cell_ops: Vec<(OperationSettings, Vec<Line>)> = grid
+        .cells
+        .iter()
+        .map(|c| {
+            let op = OperationSettings {
+                power_pct: c.power_pct,
+                speed_mm_min: c.speed_mm_min,
+                passes: grid.passes,
+                z_step_mm: base.z_step_mm,
+                air_assist: grid.air_assist,
+            };
+            (op, to_lines(&c.strokes))
+        })
+        .collect();
+    let mut layers = vec![Layer { op: &label_op, strokes: &labels, passes: PassOrder::WholeLayer }];
+    let order = match grid.mode {
+        CalibrationMode::Engrave => PassOrder::WholeLayer,
+        CalibrationMode::Cut => PassOrder::PerStroke,
+    };
+    layers.extend(cell_ops.iter().map(|(op, strokes)| Layer { op, strokes, passes: order }));
+    let body = write_layers(&layers, settings, DVec3::ZERO);
+    let estimate = crate::plan::estimate::estimate(&body.motions, DVec3::ZERO, &settings.machine_limits());
+    let header = Header {
+        source,
+        profile: &settings.profile,
+        material: &settings.material,
+        bounds: grid.bounds_mm,
+        estimate,
+        strokes: body.strokes,
+        travel_mm: body.travel_mm,
+        settings,
+    };
+    let mut lines = header_lines(&header);
+    lines.extend(body.lines);
+    Ok((lines, estimate))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

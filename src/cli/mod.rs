@@ -10,6 +10,7 @@ use crate::error::Error;
 use clap::{Parser, Subcommand};
 use std::io::Write;
 
+pub mod calibrate;
 pub mod demo_scan;
 pub mod gcode;
 pub mod inspect;
@@ -36,6 +37,8 @@ pub enum Command {
     Repair(repair::Args),
     /// Write the built-in synthetic bust scan (with scanner defects) as binary STL.
     DemoScan(demo_scan::Args),
+    /// Write a power × speed test grid for a machine and material as G-code (and SVG).
+    Calibrate(calibrate::Args),
     /// Machine and material profiles: list, show, check, set.
     Profile(profile::Args),
     /// Convert a triangle mesh to a regular quad wireframe by wrapping-surface UV projection (paper §III).
@@ -69,6 +72,7 @@ impl Command {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
             Command::DemoScan(a) => a.json,
+            Command::Calibrate(a) => a.json,
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
             Command::Gcode(a) => a.json,
@@ -80,6 +84,7 @@ impl Command {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
             Command::DemoScan(a) => demo_scan::run(a),
+            Command::Calibrate(a) => calibrate::run(a),
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
             Command::Gcode(a) => gcode::run(a),

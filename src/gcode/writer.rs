@@ -160,6 +160,39 @@ fn drawn_points(p: &crate::pattern::Polyline) -> Vec<DVec2> {
 /// its passes in a row; open contours go back and forth), with power, feed, air and Z steps from
 /// `settings`. `start` is where the head is when the program starts.
 pub fn write_body(plan: &Plan, settings: &JobSettings, start: DVec3) -> Body {
+    let layers = [
+        Layer { op: &settings.engrave, strokes: &plan.engrave, passes: PassOrder::WholeLayer },
+        Layer { op: &settings.cut, strokes: &plan.cut, passes: PassOrder::PerStroke },
+    ];
+    write_layers(&layers, settings, start)
+}
+
+/// How a layer's passes are ordered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PassOrder {
+    /// Every stroke once, then every stroke again (engraving: the lines cool between passes).
+    WholeLayer,
+    /// Each stroke's passes in a row (cutting: one contour is finished before the next starts;
+    /// an open stroke goes back and forth).
+    PerStroke,
+}
+
+/// Strokes burned with one operation's power, feed, passes, Z step and air assist.
+#[derive(Debug, Clone, Copy)]
+pub struct Layer<'a> {
+    /// Power, feed, passes, Z step, air.
+    pub op: &'a super::OperationSettings,
+    /// The strokes, in burning order.
+    pub strokes: &'a [crate::pattern::Polyline],
+    /// How the passes are ordered.
+    pub passes: PassOrder,
+}
+
+/// Writes a program body burning `layers` in order (empty layers are skipped), bracketed by
+/// `G21 G90`, the power command with `S0`, and `M5 S0` plus air off at the end. Every S and F word
+/// comes from the layer's operation, so one program can carry many power/speed settings (the
+/// calibration grid does).
+pub fn write_layers(layers: &[Layer<'_>], settings: &JobSettings, start: DVec3) -> Body {
     let mut e = Emitter {
         body: Body::default(),
         pos: DVec3::new(round_mm(start.x), round_mm(start.y), 0.0),
@@ -179,43 +212,44 @@ pub fn write_body(plan: &Plan, settings: &JobSettings, start: DVec3) -> Body {
     e.line("G21 G90".to_string());
     e.sync(&format!("{} S0", settings.power_command));
     e.modal_s = Some("0".to_string());
-    if !plan.engrave.is_empty() {
-        let op = &settings.engrave;
+    for layer in layers.iter().filter(|l| !l.strokes.is_empty()) {
+        let op = layer.op;
         let words = op_words(op, settings.s_max);
         set_air(&mut e, op.air_assist, &mut air_on);
-        let mut lowered = 0.0;
-        for pass in 0..op.passes {
-            if pass > 0 {
-                if let Some(dz) = op.z_step_mm {
-                    e.z_relative(-dz);
-                    lowered += dz;
-                }
-            }
-            for s in &plan.engrave {
-                e.stroke(&drawn_points(s), &words);
-            }
-        }
-        e.z_relative(lowered);
-    }
-    if !plan.cut.is_empty() {
-        let op = &settings.cut;
-        let words = op_words(op, settings.s_max);
-        set_air(&mut e, op.air_assist, &mut air_on);
-        for c in &plan.cut {
-            let forward = drawn_points(c);
-            let backward: Vec<DVec2> = forward.iter().rev().copied().collect();
-            let mut lowered = 0.0;
-            for pass in 0..op.passes {
-                if pass > 0 {
-                    if let Some(dz) = op.z_step_mm {
-                        e.z_relative(-dz);
-                        lowered += dz;
+        match layer.passes {
+            PassOrder::WholeLayer => {
+                let mut lowered = 0.0;
+                for pass in 0..op.passes {
+                    if pass > 0 {
+                        if let Some(dz) = op.z_step_mm {
+                            e.z_relative(-dz);
+                            lowered += dz;
+                        }
+                    }
+                    for s in layer.strokes {
+                        e.stroke(&drawn_points(s), &words);
                     }
                 }
-                let pts = if !c.closed && pass % 2 == 1 { &backward } else { &forward };
-                e.stroke(pts, &words);
+                e.z_relative(lowered);
             }
-            e.z_relative(lowered);
+            PassOrder::PerStroke => {
+                for c in layer.strokes {
+                    let forward = drawn_points(c);
+                    let backward: Vec<DVec2> = forward.iter().rev().copied().collect();
+                    let mut lowered = 0.0;
+                    for pass in 0..op.passes {
+                        if pass > 0 {
+                            if let Some(dz) = op.z_step_mm {
+                                e.z_relative(-dz);
+                                lowered += dz;
+                            }
+                        }
+                        let pts = if !c.closed && pass % 2 == 1 { &backward } else { &forward };
+                        e.stroke(pts, &words);
+                    }
+                    e.z_relative(lowered);
+                }
+            }
         }
     }
     e.sync("M5 S0");

@@ -13,6 +13,7 @@ use std::io::Write;
 pub mod inspect;
 pub mod mesh_args;
 pub mod repair;
+pub mod simplify;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -30,6 +31,8 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
     Repair(repair::Args),
+    /// Simplify a mesh: the paper's edge-length vertex merging, a target face count, or quadric collapse.
+    Simplify(simplify::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -56,6 +59,7 @@ impl Command {
         match self {
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
+            Command::Simplify(a) => a.json,
         }
     }
 
@@ -63,6 +67,7 @@ impl Command {
         match self {
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
+            Command::Simplify(a) => simplify::run(a),
         }
     }
 }

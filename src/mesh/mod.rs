@@ -8,6 +8,7 @@ pub mod inspect;
 pub mod load;
 pub mod obj;
 pub mod repair;
+pub mod simplify;
 pub mod stl;
 pub mod topology;
 pub mod units;

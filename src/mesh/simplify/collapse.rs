@@ -1,0 +1,635 @@
+//! The edge-collapse engine both methods share: a dynamic vertex→face adjacency in plain arrays,
+//! the guards that decide whether one collapse is allowed, and a bucketed priority queue.
+//!
+//! Every collapse is checked against the mesh as it is at that moment (collapses run one after
+//! another), so a guard's verdict is exact: nothing another collapse did can invalidate it.
+//!
+//! Layout: each vertex owns a slice `refs[start[v]..start[v] + len[v]]` of the ids of its live
+//! faces. A collapse writes the merged vertex's new list at the end of `refs` (its old slices
+//! become garbage) and the whole array is compacted when garbage outweighs live entries. Dead
+//! faces are `[DEAD; 3]`; dead vertices have `len == 0` and no `ALIVE` flag.
+
+use super::quadric::Quadric;
+use crate::mesh::repair::{classify, DegenerateOptions, Verdict};
+use crate::mesh::topology::EdgeTable;
+use crate::mesh::{face_normal, Mesh};
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Marks a deleted face.
+const DEAD: u32 = u32::MAX;
+/// Vertex flag: still in the mesh.
+const ALIVE: u8 = 1;
+/// Vertex flag: on an open border (an edge used by one face).
+const BOUNDARY: u8 = 2;
+
+/// Collapses the guards refused, by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct RefusalCounts {
+    /// The link condition failed: the end points share a neighbour that is not across a face of
+    /// the edge (the collapse would pinch the surface or fold it onto itself).
+    pub link: usize,
+    /// An edge around the merged vertex would be used by three or more faces.
+    pub nonmanifold: usize,
+    /// Two faces around the merged vertex would have the same three points.
+    pub duplicate: usize,
+    /// A face normal would turn by more than the allowed angle (90°: the face would flip).
+    pub flip: usize,
+    /// A changed face would be degenerate under the repair classifier.
+    pub degenerate: usize,
+    /// Both end points are on the border but the edge is not (the border would be pinched), or
+    /// `keep_boundary` forbids moving or removing a border vertex.
+    pub boundary: usize,
+}
+
+impl RefusalCounts {
+    /// The sum of all reasons.
+    pub fn total(&self) -> usize {
+        self.link + self.nonmanifold + self.duplicate + self.flip + self.degenerate + self.boundary
+    }
+}
+
+/// Why a collapse was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Refusal {
+    Link,
+    Nonmanifold,
+    Duplicate,
+    Flip,
+    Degenerate,
+    Boundary,
+}
+
+/// Guard settings.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Guards {
+    /// Border vertices neither move nor disappear.
+    pub keep_boundary: bool,
+    /// Cosine of the largest allowed turn of a face normal (0 for 90°).
+    pub min_normal_cos: f64,
+    /// Changed faces must pass this classifier.
+    pub degenerate: DegenerateOptions,
+}
+
+/// How the merged point is placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Placement {
+    /// The point of the edge with the smallest quadric error.
+    QuadricOnEdge,
+    /// The quadric-optimal point, or the best point of the edge when that is ill defined or far.
+    QuadricOptimal,
+}
+
+/// One planned collapse: `remove` disappears, `keep` moves to `to`.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Plan {
+    pub remove: u32,
+    pub keep: u32,
+    pub to: DVec3,
+}
+
+/// A queue entry: edge `u`–`v`, valid while both stamps are unchanged.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Entry {
+    pub u: u32,
+    pub v: u32,
+    su: u32,
+    sv: u32,
+}
+
+/// Bits of an f32 cost dropped to form its bucket: 7 mantissa bits remain (buckets 0.8% wide).
+const BUCKET_SHIFT: u32 = 16;
+/// Number of buckets: every finite non-negative f32, plus infinity.
+const BUCKETS: usize = (0x7F80_0000u32 >> BUCKET_SHIFT) as usize + 1;
+
+/// A monotone bucket priority queue over non-negative costs: O(1) push and pop, order exact up
+/// to the bucket width (costs within 0.8% of each other may come out in either order).
+pub(super) struct BucketQueue {
+    buckets: Vec<Vec<Entry>>,
+    cursor: usize,
+}
+
+impl BucketQueue {
+    fn new() -> Self {
+        Self { buckets: (0..BUCKETS).map(|_| Vec::new()).collect(), cursor: BUCKETS }
+    }
+
+    #[inline]
+    fn bucket_of(cost: f64) -> usize {
+        let c = if cost.is_nan() { f32::INFINITY } else { (cost.max(0.0) as f32).min(f32::INFINITY) };
+        (c.to_bits() >> BUCKET_SHIFT) as usize
+    }
+
+    /// The smallest cost bucket `b` can hold.
+    fn lower_bound(b: usize) -> f64 {
+        f32::from_bits((b as u32) << BUCKET_SHIFT) as f64
+    }
+
+    #[inline]
+    fn push(&mut self, cost: f64, e: Entry) {
+        let b = Self::bucket_of(cost);
+        self.cursor = self.cursor.min(b);
+        self.buckets[b].push(e);
+    }
+
+    /// The next entry and a lower bound of its cost, cheapest bucket first.
+    #[inline]
+    fn pop(&mut self) -> Option<(f64, Entry)> {
+        while self.cursor < BUCKETS {
+            if let Some(e) = self.buckets[self.cursor].pop() {
+                return Some((Self::lower_bound(self.cursor), e));
+            }
+            self.cursor += 1;
+        }
+        None
+    }
+
+    /// The lower cost bound of the cheapest non-empty bucket (infinity when empty).
+    fn peek_bound(&mut self) -> f64 {
+        while self.cursor < BUCKETS && self.buckets[self.cursor].is_empty() {
+            self.cursor += 1;
+        }
+        if self.cursor < BUCKETS {
+            Self::lower_bound(self.cursor)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    fn clear(&mut self) {
+        for b in &mut self.buckets[self.cursor.min(BUCKETS)..] {
+            b.clear();
+        }
+        self.cursor = BUCKETS;
+    }
+}
+
+/// The collapse engine over one mesh.
+pub(super) struct Engine {
+    /// Positions relative to `origin` (so quadric sums stay well conditioned), mm.
+    pos: Vec<DVec3>,
+    origin: DVec3,
+    faces: Vec<[u32; 3]>,
+    start: Vec<u32>,
+    len: Vec<u32>,
+    refs: Vec<u32>,
+    live_refs: usize,
+    flags: Vec<u8>,
+    stamp: Vec<u32>,
+    quadrics: Vec<Quadric>,
+    /// Faces still alive.
+    pub live_faces: usize,
+    guards: Guards,
+    placement: Placement,
+    /// Per-vertex scratch marks, valid where `mark[v] == generation`.
+    mark: Vec<u32>,
+    count: Vec<u8>,
+    generation: u32,
+    scratch_a: Vec<u32>,
+    scratch_b: Vec<u32>,
+    scratch_new: Vec<(u32, [u32; 3])>,
+    scratch_pairs: Vec<(u32, u32)>,
+    /// Collapses refused so far, by reason.
+    pub refused: RefusalCounts,
+    /// Collapses done so far.
+    pub collapses: usize,
+    pub(super) queue: BucketQueue,
+}
+
+impl Engine {
+    /// Builds the engine for `mesh` (faces with repeated ids are dropped). `boundary_weight`
+    /// scales the border-preserving planes added to the quadrics (0: none).
+    pub fn new(mesh: &Mesh, guards: Guards, placement: Placement, boundary_weight: f64) -> Self {
+        let n = mesh.points.len();
+        let (origin, pos) = {
+            let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+            let origin = ((lo + hi) * 0.5).as_dvec3();
+            (origin, mesh.points.par_iter().map(|p| p.as_dvec3() - origin).collect::<Vec<_>>())
+        };
+        let faces: Vec<[u32; 3]> = mesh.faces.iter().map(|f| if crate::mesh::topology::is_proper(f) { *f } else { [DEAD; 3] }).collect();
+        let live_faces = faces.iter().filter(|f| f[0] != DEAD).count();
+        // CSR vertex → faces.
+        let mut start = vec![0u32; n + 1];
+        for f in faces.iter().filter(|f| f[0] != DEAD) {
+            for &v in f {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut refs = vec![0u32; start[n] as usize];
+        let mut fill = start.clone();
+        for (fi, f) in faces.iter().enumerate().filter(|(_, f)| f[0] != DEAD) {
+            for &v in f {
+                refs[fill[v as usize] as usize] = fi as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        let len: Vec<u32> = (0..n).map(|v| start[v + 1] - start[v]).collect();
+        start.truncate(n);
+        let mut flags: Vec<u8> = len.iter().map(|&l| if l > 0 { ALIVE } else { 0 }).collect();
+
+        // Face quadrics, summed per vertex in parallel over the adjacency (area-weighted planes).
+        let face_quadric = |f: &[u32; 3]| {
+            let [a, b, c] = f.map(|v| pos[v as usize]);
+            let cross = (b - a).cross(c - a);
+            let twice_area = cross.length();
+            if twice_area > 0.0 {
+                let nrm = cross / twice_area;
+                Quadric::from_plane(nrm, -nrm.dot(a), 0.5 * twice_area)
+            } else {
+                Quadric::default()
+            }
+        };
+        let mut quadrics: Vec<Quadric> = (0..n)
+            .into_par_iter()
+            .map(|v| {
+                let mut q = Quadric::default();
+                for &fi in &refs[start[v] as usize..(start[v] + len[v]) as usize] {
+                    q.add(&face_quadric(&faces[fi as usize]));
+                }
+                q
+            })
+            .collect();
+        // Border planes: through each border edge, perpendicular to its face.
+        let table = EdgeTable::build(mesh);
+        table.for_each_edge(|a, b, uses| {
+            if uses.len() == 1 {
+                flags[a as usize] |= BOUNDARY;
+                flags[b as usize] |= BOUNDARY;
+                if boundary_weight > 0.0 {
+                    let f = faces[uses[0].1 as usize];
+                    let [p0, p1, p2] = f.map(|v| pos[v as usize]);
+                    let fnrm = (p1 - p0).cross(p2 - p0);
+                    let e = pos[b as usize] - pos[a as usize];
+                    let side = e.cross(fnrm);
+                    let l = side.length();
+                    if l > 0.0 {
+                        let nrm = side / l;
+                        let q = Quadric::from_plane(nrm, -nrm.dot(pos[a as usize]), boundary_weight * e.length_squared());
+                        quadrics[a as usize].add(&q);
+                        quadrics[b as usize].add(&q);
+                    }
+                }
+            }
+        });
+        let live_refs = refs.len();
+        Engine {
+            pos,
+            origin,
+            faces,
+            start,
+            len,
+            refs,
+            live_refs,
+            flags,
+            stamp: vec![0; n],
+            quadrics,
+            live_faces,
+            guards,
+            placement,
+            mark: vec![0; n],
+            count: vec![0; n],
+            generation: 0,
+            scratch_a: Vec::new(),
+            scratch_b: Vec::new(),
+            scratch_new: Vec::new(),
+            scratch_pairs: Vec::new(),
+            refused: RefusalCounts::default(),
+            collapses: 0,
+            queue: BucketQueue::new(),
+        }
+    }
+
+    #[inline]
+    fn faces_of(&self, v: u32) -> &[u32] {
+        let s = self.start[v as usize] as usize;
+        &self.refs[s..s + self.len[v as usize] as usize]
+    }
+
+    #[inline]
+    fn is_alive(&self, v: u32) -> bool {
+        self.flags[v as usize] & ALIVE != 0
+    }
+
+    #[inline]
+    fn is_boundary(&self, v: u32) -> bool {
+        self.flags[v as usize] & BOUNDARY != 0
+    }
+
+    fn next_generation(&mut self) -> u32 {
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.mark.fill(0);
+            self.generation = 1;
+        }
+        self.generation
+    }
+
+    /// Current length of edge `u`–`v`, mm.
+    #[inline]
+    pub fn edge_length(&self, u: u32, v: u32) -> f64 {
+        (self.pos[u as usize] - self.pos[v as usize]).length()
+    }
+
+    /// Every distinct edge of the live faces, each once, as `(smaller id, larger id)`.
+    pub fn edges(&self) -> Vec<(u32, u32)> {
+        let mut edges: Vec<(u32, u32)> = (0..self.len.len() as u32)
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                self.faces_of(v).iter().flat_map(move |&fi| {
+                    let f = self.faces[fi as usize];
+                    f.into_iter().filter(move |&w| w > v).map(move |w| (v, w))
+                })
+            })
+            .collect();
+        edges.par_sort_unstable();
+        edges.dedup();
+        edges
+    }
+
+    /// A queue entry for edge `u`–`v` as it is now.
+    #[inline]
+    pub fn entry(&self, u: u32, v: u32) -> Entry {
+        Entry { u, v, su: self.stamp[u as usize], sv: self.stamp[v as usize] }
+    }
+
+    /// Whether `e` still describes the current state of its edge.
+    #[inline]
+    pub fn is_current(&self, e: &Entry) -> bool {
+        self.is_alive(e.u) && self.is_alive(e.v) && self.stamp[e.u as usize] == e.su && self.stamp[e.v as usize] == e.sv
+    }
+
+    /// Pushes `e` with priority `cost`.
+    #[inline]
+    pub fn push(&mut self, cost: f64, e: Entry) {
+        self.queue.push(cost, e);
+    }
+
+    /// Pops the cheapest entry (see [`BucketQueue::pop`]).
+    #[inline]
+    pub fn pop(&mut self) -> Option<(f64, Entry)> {
+        self.queue.pop()
+    }
+
+    /// The lower cost bound of the cheapest queued entry.
+    pub fn peek_bound(&mut self) -> f64 {
+        self.queue.peek_bound()
+    }
+
+    /// Empties the queue.
+    pub fn clear_queue(&mut self) {
+        self.queue.clear();
+    }
+
+    /// Where the collapse of `u`–`v` would put the merged point, which end survives, and its
+    /// quadric error; `Err` when a border rule forbids it. Applies the border rules: a border
+    /// vertex stays where it is when its partner is interior; two border vertices merge along
+    /// their edge; with `keep_boundary` no border vertex moves or disappears.
+    pub fn place(&self, u: u32, v: u32) -> Result<(Plan, f64), Refusal> {
+        let (bu, bv) = (self.is_boundary(u), self.is_boundary(v));
+        let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
+        let q = self.quadrics[u as usize].sum(&self.quadrics[v as usize]);
+        let plan = match (bu, bv) {
+            (true, true) if self.guards.keep_boundary => return Err(Refusal::Boundary),
+            (true, false) => Plan { remove: v, keep: u, to: pu },
+            (false, true) => Plan { remove: u, keep: v, to: pv },
+            (true, true) => Plan { remove: u.max(v), keep: u.min(v), to: q.best_on_segment(pu, pv) },
+            (false, false) => {
+                let on_edge = q.best_on_segment(pu, pv);
+                let to = match self.placement {
+                    Placement::QuadricOnEdge => on_edge,
+                    Placement::QuadricOptimal => match q.optimum() {
+                        // A far optimum comes from a nearly singular quadric: prefer the edge.
+                        Some(p) if (p - (pu + pv) * 0.5).length_squared() <= (pu - pv).length_squared()
+                            && q.eval(p) <= q.eval(on_edge) =>
+                        {
+                            p
+                        }
+                        _ => on_edge,
+                    },
+                };
+                Plan { remove: u.max(v), keep: u.min(v), to }
+            }
+        };
+        // Round to f32 now, so the guards judge exactly the coordinates that will be written.
+        let to = ((plan.to + self.origin).as_vec3().as_dvec3()) - self.origin;
+        let plan = Plan { to, ..plan };
+        Ok((plan, q.eval(to)))
+    }
+
+    /// Checks every guard for `plan` against the current mesh. `Ok(false)` means the edge no
+    /// longer exists (a stale entry, not a refusal).
+    pub fn check(&mut self, plan: &Plan) -> Result<bool, Refusal> {
+        let (a, b) = (plan.remove, plan.keep);
+        self.scratch_a.clear();
+        self.scratch_b.clear();
+        let s = self.start[a as usize] as usize;
+        self.scratch_a.extend_from_slice(&self.refs[s..s + self.len[a as usize] as usize]);
+        let s = self.start[b as usize] as usize;
+        self.scratch_b.extend_from_slice(&self.refs[s..s + self.len[b as usize] as usize]);
+
+        // Faces on the edge, and their apexes.
+        let mut apex = [DEAD; 2];
+        let mut on_edge = 0usize;
+        for &fi in &self.scratch_a {
+            let f = self.faces[fi as usize];
+            if f.contains(&b) {
+                if on_edge < 2 {
+                    apex[on_edge] = f.into_iter().find(|&w| w != a && w != b).expect("proper face");
+                }
+                on_edge += 1;
+            }
+        }
+        if on_edge == 0 {
+            return Ok(false);
+        }
+        if on_edge > 2 {
+            return Err(Refusal::Nonmanifold);
+        }
+        if on_edge == 2 && self.is_boundary(a) && self.is_boundary(b) {
+            return Err(Refusal::Boundary);
+        }
+        // Link condition: every common neighbour of a and b is an apex of a face on the edge.
+        let g = self.next_generation();
+        for &fi in &self.scratch_b {
+            for w in self.faces[fi as usize] {
+                self.mark[w as usize] = g;
+            }
+        }
+        for &fi in &self.scratch_a {
+            for w in self.faces[fi as usize] {
+                if w != a && w != b && self.mark[w as usize] == g && w != apex[0] && w != apex[1] {
+                    return Err(Refusal::Link);
+                }
+            }
+        }
+        // The faces around the merged vertex afterwards (face id, new corners).
+        self.scratch_new.clear();
+        for &fi in &self.scratch_a {
+            let f = self.faces[fi as usize];
+            if !f.contains(&b) {
+                self.scratch_new.push((fi, f.map(|w| if w == a { b } else { w })));
+            }
+        }
+        for &fi in &self.scratch_b {
+            let f = self.faces[fi as usize];
+            if !f.contains(&a) {
+                self.scratch_new.push((fi, f));
+            }
+        }
+        // Edge uses around b, and duplicate faces.
+        let g = self.next_generation();
+        self.scratch_pairs.clear();
+        for &(_, f) in &self.scratch_new {
+            let k = f.iter().position(|&w| w == b).expect("face holds the merged vertex");
+            let (x, y) = (f[(k + 1) % 3], f[(k + 2) % 3]);
+            for w in [x, y] {
+                if self.mark[w as usize] != g {
+                    self.mark[w as usize] = g;
+                    self.count[w as usize] = 0;
+                }
+                self.count[w as usize] += 1;
+                if self.count[w as usize] > 2 {
+                    return Err(Refusal::Nonmanifold);
+                }
+            }
+            self.scratch_pairs.push((x.min(y), x.max(y)));
+        }
+        self.scratch_pairs.sort_unstable();
+        if self.scratch_pairs.windows(2).any(|w| w[0] == w[1]) {
+            return Err(Refusal::Duplicate);
+        }
+        // Geometry of every face that changes.
+        let moved_b = plan.to != self.pos[b as usize];
+        let origin = self.origin;
+        for &(fi, nf) in &self.scratch_new {
+            let old = self.faces[fi as usize];
+            if old == nf && !moved_b {
+                continue;
+            }
+            let old_p = old.map(|w| self.pos[w as usize]);
+            let new_p = nf.map(|w| if w == b { plan.to } else { self.pos[w as usize] });
+            let n_old = (old_p[1] - old_p[0]).cross(old_p[2] - old_p[0]);
+            let n_new = (new_p[1] - new_p[0]).cross(new_p[2] - new_p[0]);
+            if n_old.dot(n_new) <= self.guards.min_normal_cos * n_old.length() * n_new.length() {
+                return Err(Refusal::Flip);
+            }
+            let [p0, p1, p2] = new_p.map(|p| (p + origin).as_vec3());
+            if classify(p0, p1, p2, &self.guards.degenerate) != Verdict::Good {
+                return Err(Refusal::Degenerate);
+            }
+        }
+        Ok(true)
+    }
+
+    /// Counts one refusal.
+    pub fn count_refusal(&mut self, r: Refusal) {
+        let c = &mut self.refused;
+        match r {
+            Refusal::Link => c.link += 1,
+            Refusal::Nonmanifold => c.nonmanifold += 1,
+            Refusal::Duplicate => c.duplicate += 1,
+            Refusal::Flip => c.flip += 1,
+            Refusal::Degenerate => c.degenerate += 1,
+            Refusal::Boundary => c.boundary += 1,
+        }
+    }
+
+    /// Performs `plan`, which [`Engine::check`] must just have accepted (its scratch lists are
+    /// reused). Returns the merged vertex.
+    pub fn apply(&mut self, plan: &Plan) -> u32 {
+        let (a, b) = (plan.remove, plan.keep);
+        let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
+        // Kill the faces on the edge and drop them from their apex's list.
+        for i in 0..self.scratch_a.len() {
+            let fi = self.scratch_a[i];
+            let f = self.faces[fi as usize];
+            if f.contains(&b) {
+                let c = f.into_iter().find(|&w| w != a && w != b).expect("proper face");
+                let s = self.start[c as usize] as usize;
+                let l = self.len[c as usize] as usize;
+                let list = &mut self.refs[s..s + l];
+                if let Some(k) = list.iter().position(|&x| x == fi) {
+                    list.swap(k, l - 1);
+                    self.len[c as usize] -= 1;
+                    self.live_refs -= 1;
+                }
+                self.faces[fi as usize] = [DEAD; 3];
+                self.live_faces -= 1;
+            }
+        }
+        // Rewrite the survivors and give b its new list at the end of `refs`.
+        let new_start = self.refs.len() as u32;
+        for i in 0..self.scratch_new.len() {
+            let (fi, nf) = self.scratch_new[i];
+            self.faces[fi as usize] = nf;
+            self.refs.push(fi);
+        }
+        let new_len = self.scratch_new.len();
+        self.start[b as usize] = new_start;
+        self.len[b as usize] = new_len as u32;
+        self.len[a as usize] = 0;
+        self.live_refs = self.live_refs + new_len - old_refs;
+        self.pos[b as usize] = plan.to;
+        let qa = self.quadrics[a as usize];
+        self.quadrics[b as usize].add(&qa);
+        self.flags[b as usize] |= self.flags[a as usize] & BOUNDARY;
+        self.flags[a as usize] = 0;
+        self.stamp[b as usize] = self.stamp[b as usize].wrapping_add(1);
+        self.collapses += 1;
+        if self.refs.len() > 2 * self.live_refs + (1 << 16) {
+            self.compact_refs();
+        }
+        b
+    }
+
+    /// Rewrites `refs` with only the live lists.
+    fn compact_refs(&mut self) {
+        let mut refs = Vec::with_capacity(self.live_refs * 3 / 2 + 1024);
+        for v in 0..self.len.len() {
+            let s = self.start[v] as usize;
+            let l = self.len[v] as usize;
+            self.start[v] = refs.len() as u32;
+            refs.extend_from_slice(&self.refs[s..s + l]);
+        }
+        self.refs = refs;
+    }
+
+    /// The distinct neighbours of `v`, into `out`.
+    pub fn neighbours(&mut self, v: u32, out: &mut Vec<u32>) {
+        out.clear();
+        let g = self.next_generation();
+        let s = self.start[v as usize] as usize;
+        for &fi in &self.refs[s..s + self.len[v as usize] as usize] {
+            for w in self.faces[fi as usize] {
+                if w != v && self.mark[w as usize] != g {
+                    self.mark[w as usize] = g;
+                    out.push(w);
+                }
+            }
+        }
+    }
+
+    /// The current mesh: live faces, referenced points renumbered in order of first use.
+    pub fn to_mesh(&self) -> Mesh {
+        let mut new_id = vec![DEAD; self.pos.len()];
+        let mut points = Vec::new();
+        let mut faces = Vec::with_capacity(self.live_faces);
+        for f in self.faces.iter().filter(|f| f[0] != DEAD) {
+            faces.push(f.map(|v| {
+                let slot = &mut new_id[v as usize];
+                if *slot == DEAD {
+                    *slot = points.len() as u32;
+                    points.push((self.pos[v as usize] + self.origin).as_vec3());
+                }
+                *slot
+            }));
+        }
+        let mut mesh = Mesh { points, faces, normals: Vec::new() };
+        mesh.normals = mesh.faces.iter().map(|f| face_normal(mesh.points[f[0] as usize], mesh.points[f[1] as usize], mesh.points[f[2] as usize])).collect();
+        mesh
+    }
+}

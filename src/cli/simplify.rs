@@ -79,7 +79,8 @@ pub fn run(args: Args) -> Result<Outcome> {
     let (out, report) = simplify(&repaired, &options)?;
     drop(repaired);
     let t = Instant::now();
-    let distance = hausdorff(&loaded.mesh, &out, &HausdorffOptions { samples: args.hausdorff_samples, ..Default::default() });
+    let distance =
+        hausdorff(&loaded.mesh, &out, &HausdorffOptions { samples: args.hausdorff_samples, ..Default::default() });
     let hausdorff_seconds = t.elapsed().as_secs_f64();
     let degenerate_out = count_degenerate(&out, &RepairOptions::default().degenerate).total();
     let t = Instant::now();

@@ -11,7 +11,7 @@
 
 use super::quadric::Quadric;
 use crate::mesh::repair::{classify, DegenerateOptions, Verdict};
-use crate::mesh::topology::EdgeTable;
+use crate::mesh::topology::{face_components, is_proper, EdgeTable};
 use crate::mesh::{face_normal, Mesh};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -23,6 +23,20 @@ const DEAD: u32 = u32::MAX;
 const ALIVE: u8 = 1;
 /// Vertex flag: on an open border (an edge used by one face).
 const BOUNDARY: u8 = 2;
+
+/// Edge-connected pieces of proper faces (as [`crate::mesh::topology::analyze`] counts them).
+fn count_components(mesh: &Mesh, table: &EdgeTable) -> usize {
+    let (labels, count) = face_components(mesh, table);
+    let mut seen = vec![false; count];
+    let mut components = 0;
+    for (f, &l) in mesh.faces.iter().zip(&labels) {
+        if is_proper(f) && !seen[l as usize] {
+            seen[l as usize] = true;
+            components += 1;
+        }
+    }
+    components
+}
 
 /// Collapses the guards refused, by reason.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
@@ -181,7 +195,13 @@ pub(super) struct Engine {
     /// Faces still alive.
     pub live_faces: usize,
     guards: Guards,
+    /// Square of 1.01 × sin(min angle), for [`Engine::clearly_good`].
+    min_sine2: f64,
     placement: Placement,
+    /// The distinct edges of the input (each once), for the first seeding of the queue.
+    pub initial_edges: Vec<(u32, u32)>,
+    /// Edge-connected pieces of the input.
+    pub components_in: usize,
     /// Per-vertex scratch marks, valid where `mark[v] == generation`.
     mark: Vec<u32>,
     count: Vec<u8>,
@@ -207,7 +227,7 @@ impl Engine {
             let origin = ((lo + hi) * 0.5).as_dvec3();
             (origin, mesh.points.par_iter().map(|p| p.as_dvec3() - origin).collect::<Vec<_>>())
         };
-        let faces: Vec<[u32; 3]> = mesh.faces.iter().map(|f| if crate::mesh::topology::is_proper(f) { *f } else { [DEAD; 3] }).collect();
+        let faces: Vec<[u32; 3]> = mesh.faces.iter().map(|f| if is_proper(f) { *f } else { [DEAD; 3] }).collect();
         let live_faces = faces.iter().filter(|f| f[0] != DEAD).count();
         // CSR vertex → faces.
         let mut start = vec![0u32; n + 1];
@@ -255,7 +275,9 @@ impl Engine {
             .collect();
         // Border planes: through each border edge, perpendicular to its face.
         let table = EdgeTable::build(mesh);
+        let mut initial_edges = Vec::with_capacity(table.entries.len() / 2 + 16);
         table.for_each_edge(|a, b, uses| {
+            initial_edges.push((a, b));
             if uses.len() == 1 {
                 flags[a as usize] |= BOUNDARY;
                 flags[b as usize] |= BOUNDARY;
@@ -268,13 +290,15 @@ impl Engine {
                     let l = side.length();
                     if l > 0.0 {
                         let nrm = side / l;
-                        let q = Quadric::from_plane(nrm, -nrm.dot(pos[a as usize]), boundary_weight * e.length_squared());
+                        let q =
+                            Quadric::from_plane(nrm, -nrm.dot(pos[a as usize]), boundary_weight * e.length_squared());
                         quadrics[a as usize].add(&q);
                         quadrics[b as usize].add(&q);
                     }
                 }
             }
         });
+        let components_in = count_components(mesh, &table);
         let live_refs = refs.len();
         Engine {
             pos,
@@ -289,7 +313,13 @@ impl Engine {
             quadrics,
             live_faces,
             guards,
+            min_sine2: {
+                let s = (guards.degenerate.min_angle_deg.to_radians().sin() * 1.01).min(1.0);
+                s * s
+            },
             placement,
+            initial_edges,
+            components_in,
             mark: vec![0; n],
             count: vec![0; n],
             generation: 0,
@@ -398,17 +428,12 @@ impl Engine {
             (false, true) => Plan { remove: u, keep: v, to: pv },
             (true, true) => Plan { remove: u.max(v), keep: u.min(v), to: q.best_on_segment(pu, pv) },
             (false, false) => {
-                let on_edge = q.best_on_segment(pu, pv);
                 let to = match self.placement {
-                    Placement::QuadricOnEdge => on_edge,
+                    Placement::QuadricOnEdge => q.best_on_segment(pu, pv),
                     Placement::QuadricOptimal => match q.optimum() {
                         // A far optimum comes from a nearly singular quadric: prefer the edge.
-                        Some(p) if (p - (pu + pv) * 0.5).length_squared() <= (pu - pv).length_squared()
-                            && q.eval(p) <= q.eval(on_edge) =>
-                        {
-                            p
-                        }
-                        _ => on_edge,
+                        Some(p) if (p - (pu + pv) * 0.5).length_squared() <= (pu - pv).length_squared() => p,
+                        _ => q.best_on_segment(pu, pv),
                     },
                 };
                 Plan { remove: u.max(v), keep: u.min(v), to }
@@ -517,12 +542,38 @@ impl Engine {
             if n_old.dot(n_new) <= self.guards.min_normal_cos * n_old.length() * n_new.length() {
                 return Err(Refusal::Flip);
             }
-            let [p0, p1, p2] = new_p.map(|p| (p + origin).as_vec3());
-            if classify(p0, p1, p2, &self.guards.degenerate) != Verdict::Good {
-                return Err(Refusal::Degenerate);
+            if !self.clearly_good(&new_p, n_new) {
+                let [p0, p1, p2] = new_p.map(|p| (p + origin).as_vec3());
+                if classify(p0, p1, p2, &self.guards.degenerate) != Verdict::Good {
+                    return Err(Refusal::Degenerate);
+                }
             }
         }
         Ok(true)
+    }
+
+    /// Whether a triangle is far enough from every degenerate threshold that the classifier
+    /// (which works on the f32 coordinates and uses atan2) need not be asked: every side at least
+    /// 1% longer than the minimum and every angle's sine 1% above the minimum angle's.
+    #[inline]
+    fn clearly_good(&self, p: &[DVec3; 3], cross: DVec3) -> bool {
+        let l2 = [(p[1] - p[0]).length_squared(), (p[2] - p[1]).length_squared(), (p[0] - p[2]).length_squared()];
+        let min_edge = self.guards.degenerate.min_edge_mm * 1.01;
+        if l2.iter().any(|&l| l < min_edge * min_edge) {
+            return false;
+        }
+        // sin(angle at a corner) = |cross| / (product of its two sides); the smallest angle is at
+        // the corner between the two longest sides, and it is acute.
+        let c2 = cross.length_squared();
+        let (mut hi1, mut hi2) = (l2[0], l2[1]);
+        if hi1 < hi2 {
+            std::mem::swap(&mut hi1, &mut hi2);
+        }
+        if l2[2] > hi2 {
+            hi2 = l2[2].min(hi1);
+            hi1 = hi1.max(l2[2]);
+        }
+        c2 > self.min_sine2 * hi1 * hi2
     }
 
     /// Counts one refusal.
@@ -629,7 +680,11 @@ impl Engine {
             }));
         }
         let mut mesh = Mesh { points, faces, normals: Vec::new() };
-        mesh.normals = mesh.faces.iter().map(|f| face_normal(mesh.points[f[0] as usize], mesh.points[f[1] as usize], mesh.points[f[2] as usize])).collect();
+        mesh.normals = mesh
+            .faces
+            .iter()
+            .map(|f| face_normal(mesh.points[f[0] as usize], mesh.points[f[1] as usize], mesh.points[f[2] as usize]))
+            .collect();
         mesh
     }
 }

@@ -163,7 +163,7 @@ pub fn point_triangle_distance2(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
         return (p - (b + (c - b) * w)).length_squared();
     }
     let sum = va + vb + vc;
-    if !(sum > 0.0) {
+    if sum.is_nan() || sum <= 0.0 {
         return segment_distance2(p, a, b).min(segment_distance2(p, b, c)).min(segment_distance2(p, c, a));
     }
     let v = vb / sum;
@@ -345,7 +345,7 @@ mod tests {
         assert!((d(DVec3::new(0.0, 5.0, 0.0)) - 2.0).abs() < 1e-12); // vertex c
         assert!((d(DVec3::new(2.0, -1.0, 0.0)) - 1.0).abs() < 1e-12); // edge ab
         assert!((d(DVec3::new(-1.0, 1.0, 0.0)) - 1.0).abs() < 1e-12); // edge ac
-        // Edge bc: the line 3x + 4y = 12; the point (4, 3) is 12/5 = 2.4 from it.
+                                                                      // Edge bc: the line 3x + 4y = 12; the point (4, 3) is 12/5 = 2.4 from it.
         assert!((d(DVec3::new(4.0, 3.0, 0.0)) - 2.4).abs() < 1e-12);
         // A degenerate (collinear) triangle acts as its segments.
         let e = point_triangle_distance2(DVec3::new(1.0, 1.0, 0.0), a, b, DVec3::new(2.0, 0.0, 0.0)).sqrt();
@@ -401,14 +401,23 @@ mod tests {
 
     #[test]
     fn samples_are_area_uniform() {
-        // Two triangles, the second with three times the area: about 3/4 of the samples land in it.
+        // Two triangles of area 0.5 and 3: 3/3.5 of the samples land in the second.
         let m = Mesh::new(
-            vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(10.0, 0.0, 0.0), Vec3::new(13.0, 0.0, 0.0), Vec3::new(10.0, 2.0, 0.0)],
+            vec![
+                Vec3::ZERO,
+                Vec3::X,
+                Vec3::Y,
+                Vec3::new(10.0, 0.0, 0.0),
+                Vec3::new(13.0, 0.0, 0.0),
+                Vec3::new(10.0, 2.0, 0.0),
+            ],
             vec![[0, 1, 2], [3, 4, 5]],
         );
         let s = sample_surface(&m, 40_000, 3);
         let big = s.iter().filter(|p| p.x >= 9.0).count() as f64 / s.len() as f64;
-        assert!((big - 0.75).abs() < 0.01, "{big}");
-        assert!(s.iter().all(|p| p.x + p.y <= 1.0 + 1e-9 || (p.x >= 10.0 && (p.x - 10.0) / 3.0 + p.y / 2.0 <= 1.0 + 1e-9)));
+        assert!((big - 3.0 / 3.5).abs() < 0.01, "{big}");
+        assert!(s
+            .iter()
+            .all(|p| p.x + p.y <= 1.0 + 1e-9 || (p.x >= 10.0 && (p.x - 10.0) / 3.0 + p.y / 2.0 <= 1.0 + 1e-9)));
     }
 }

@@ -211,11 +211,13 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         Method::Qem => Placement::QuadricOptimal,
     };
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
-    let (topology_in, engine) = rayon::join(
-        || analyze(mesh),
-        || (!no_op).then(|| Engine::new(mesh, guards, placement, options.boundary_weight)),
-    );
+    let t0 = Instant::now();
+    let engine = (!no_op).then(|| Engine::new(mesh, guards, placement, options.boundary_weight));
+    if std::env::var_os("EDGELIT_DEBUG").is_some() {
+        eprintln!("debug: setup {:.3} s", t0.elapsed().as_secs_f64());
+    }
     let Some(mut engine) = engine else {
+        let topology_in = analyze(mesh);
         let report = SimplifyReport {
             method: options.method,
             faces_in,
@@ -254,6 +256,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         }
         (Method::Qem, Goal::EdgeThreshold(_)) => unreachable!("rejected above"),
     };
+    let t_loop = start.elapsed().as_secs_f64();
     let mut out = engine.to_mesh();
     // The guards keep every changed face non-degenerate; check anyway and repair what slipped by.
     let degenerate = count_degenerate(&out, &options.degenerate).total();
@@ -261,6 +264,13 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         repair(&mut out, &RepairOptions { degenerate: options.degenerate, min_component_faces: 0 });
     }
     let topology_out = analyze(&out);
+    if std::env::var_os("EDGELIT_DEBUG").is_some() {
+        eprintln!(
+            "debug: loop done at {t_loop:.3} s, total {:.3} s, collapses {}",
+            start.elapsed().as_secs_f64(),
+            engine.collapses
+        );
+    }
     let report = SimplifyReport {
         method: options.method,
         faces_in,
@@ -273,7 +283,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         collapses: engine.collapses,
         goal_met,
         no_op: false,
-        components_in: topology_in.components,
+        components_in: engine.components_in,
         components_out: topology_out.components,
         nonmanifold_edges_out: topology_out.nonmanifold_edges,
         degenerate_fixed: degenerate,
@@ -293,14 +303,20 @@ fn count_referenced(mesh: &Mesh) -> usize {
     used.iter().filter(|&&u| u).count()
 }
 
+/// The current edges: the input's on the first call, recomputed afterwards.
+fn take_edges(engine: &mut Engine) -> Vec<(u32, u32)> {
+    if engine.collapses == 0 && !engine.initial_edges.is_empty() {
+        std::mem::take(&mut engine.initial_edges)
+    } else {
+        engine.edges()
+    }
+}
+
 /// Queues every edge shorter than `threshold` (all edges for infinity), keyed by length.
 fn seed_by_length(engine: &mut Engine, threshold: f64) {
-    let edges = engine.edges();
-    let keyed: Vec<(f64, u32, u32)> = edges
-        .par_iter()
-        .map(|&(u, v)| (engine.edge_length(u, v), u, v))
-        .filter(|&(l, _, _)| l < threshold)
-        .collect();
+    let edges = take_edges(engine);
+    let keyed: Vec<(f64, u32, u32)> =
+        edges.par_iter().map(|&(u, v)| (engine.edge_length(u, v), u, v)).filter(|&(l, _, _)| l < threshold).collect();
     for (l, u, v) in keyed {
         let e = engine.entry(u, v);
         engine.push(l, e);
@@ -390,7 +406,7 @@ fn merge_sweeps(engine: &mut Engine, threshold: f64) -> usize {
 
 /// Queues every edge with its quadric cost.
 fn seed_by_quadric(engine: &mut Engine) {
-    let edges = engine.edges();
+    let edges = take_edges(engine);
     let keyed: Vec<(f64, u32, u32)> =
         edges.par_iter().filter_map(|&(u, v)| engine.place(u, v).ok().map(|(_, c)| (c, u, v))).collect();
     for (c, u, v) in keyed {

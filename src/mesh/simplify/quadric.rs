@@ -46,7 +46,11 @@ impl Quadric {
     #[inline]
     fn mul3(&self, v: DVec3) -> DVec3 {
         let q = &self.0;
-        DVec3::new(q[0] * v.x + q[1] * v.y + q[2] * v.z, q[1] * v.x + q[3] * v.y + q[4] * v.z, q[2] * v.x + q[4] * v.y + q[5] * v.z)
+        DVec3::new(
+            q[0] * v.x + q[1] * v.y + q[2] * v.z,
+            q[1] * v.x + q[3] * v.y + q[4] * v.z,
+            q[2] * v.x + q[4] * v.y + q[5] * v.z,
+        )
     }
 
     /// The linear part `b`.
@@ -72,7 +76,7 @@ impl Quadric {
         let c02 = b * e - c * d;
         let det = a * c00 + b * c01 + c * c02;
         let scale = (a + d + f) / 3.0;
-        if !(det.abs() > 1e-9 * scale * scale * scale) || scale <= 0.0 {
+        if det.is_nan() || det.abs() <= 1e-9 * scale * scale * scale || scale <= 0.0 {
             return None;
         }
         let c11 = a * f - c * c;

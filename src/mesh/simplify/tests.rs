@@ -1,1 +1,355 @@
-#[test] fn placeholder_compiles() {}
+//! Simplification tests on meshes built here, checked against independent counts and geometry.
+
+use super::*;
+use crate::mesh::topology::analyze;
+use glam::Vec3;
+use std::collections::{HashMap, HashSet};
+
+/// An icosphere of radius `r`: the icosahedron subdivided `level` times, projected onto the
+/// sphere (20·4^level faces, closed, genus 0). `noise` pushes vertex `i` radially by a
+/// deterministic pseudo-random fraction in ±noise.
+pub(crate) fn icosphere(level: u32, r: f32, noise: f32) -> Mesh {
+    let t = (1.0 + 5f32.sqrt()) / 2.0;
+    let mut points: Vec<Vec3> = [
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut faces: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut midpoint = |a: u32, b: u32, points: &mut Vec<Vec3>| {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                points.push(((points[a as usize] + points[b as usize]) * 0.5).normalize());
+                points.len() as u32 - 1
+            })
+        };
+        let mut next = Vec::with_capacity(faces.len() * 4);
+        for [a, b, c] in faces {
+            let ab = midpoint(a, b, &mut points);
+            let bc = midpoint(b, c, &mut points);
+            let ca = midpoint(c, a, &mut points);
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    for (i, p) in points.iter_mut().enumerate() {
+        let h = (i as u32).wrapping_mul(2_654_435_761) >> 8;
+        let jitter = (h as f32 / (1u32 << 24) as f32) * 2.0 - 1.0;
+        *p *= r * (1.0 + noise * jitter);
+    }
+    Mesh::new(points, faces)
+}
+
+/// A strip of quads between the rows y = 0 and y = 10 with columns at `xs` (all vertices on the
+/// border; the interior column edges are interior edges).
+fn strip(xs: &[f32]) -> Mesh {
+    let mut points = Vec::new();
+    for &x in xs {
+        points.push(Vec3::new(x, 0.0, 0.0));
+        points.push(Vec3::new(x, 10.0, 0.0));
+    }
+    let mut faces = Vec::new();
+    for i in 0..xs.len() as u32 - 1 {
+        let (b0, t0, b1, t1) = (2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3);
+        faces.push([b0, b1, t1]);
+        faces.push([b0, t1, t0]);
+    }
+    Mesh::new(points, faces)
+}
+
+/// A bumpy open `n × n` sheet over [0, 10]² (one border loop).
+fn sheet(n: usize) -> Mesh {
+    let mut points = Vec::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, y) = (10.0 * i as f32 / n as f32, 10.0 * j as f32 / n as f32);
+            points.push(Vec3::new(x, y, 0.4 * (x * 0.9).sin() * (y * 0.6).cos()));
+        }
+    }
+    let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+    let mut faces = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Mesh::new(points, faces)
+}
+
+/// Distinct undirected edges, counted independently of the library's topology code.
+fn edge_set(mesh: &Mesh) -> HashSet<(u32, u32)> {
+    mesh.faces.iter().flat_map(|f| (0..3).map(move |k| (f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3])))).collect()
+}
+
+fn euler_characteristic(mesh: &Mesh) -> i64 {
+    let used: HashSet<u32> = mesh.faces.iter().flatten().copied().collect();
+    used.len() as i64 - edge_set(mesh).len() as i64 + mesh.faces.len() as i64
+}
+
+fn short_edges(mesh: &Mesh, threshold: f64) -> usize {
+    edge_set(mesh)
+        .into_iter()
+        .filter(|&(a, b)| (mesh.points[a as usize] - mesh.points[b as usize]).as_dvec3().length() < threshold)
+        .count()
+}
+
+fn run(mesh: &Mesh, method: Method, goal: Goal) -> (Mesh, SimplifyReport) {
+    simplify(mesh, &SimplifyOptions::new(method, goal)).expect("simplifies")
+}
+
+fn assert_clean(out: &Mesh, components_in: usize) {
+    let t = analyze(out);
+    assert_eq!(t.nonmanifold_edges, 0, "non-manifold edges");
+    assert_eq!(t.duplicate_faces, 0, "duplicate faces");
+    assert!(t.components <= components_in, "{} components from {components_in}", t.components);
+    assert_eq!(count_degenerate(out, &DegenerateOptions::default()).total(), 0, "degenerate faces");
+}
+
+#[test]
+fn strip_merges_the_shortest_edges_first_in_a_known_sequence() {
+    // Column gaps 10, 1, 1.5, 10. With threshold 1.9 the two 1-long border edges go first (to
+    // their midpoints x = 10.5, the error being flat along them); the 1.5 gap then measures
+    // 12.5 - 10.5 = 2 and stays. Longest-first would have merged 11–12.5 first and then 10–11.75.
+    let m = strip(&[0.0, 10.0, 11.0, 12.5, 22.5]);
+    let (out, report) = run(&m, Method::Merge, Goal::EdgeThreshold(1.9));
+    assert_eq!(report.collapses, 2);
+    assert_eq!((out.faces.len(), out.points.len()), (6, 8));
+    assert_eq!(report.refused_collapses, 0);
+    let mut xs: Vec<(i32, i32)> = out.points.iter().map(|p| ((p.x * 100.0).round() as i32, p.y as i32)).collect();
+    xs.sort_unstable();
+    let want: Vec<(i32, i32)> =
+        [0, 1050, 1250, 2250].iter().flat_map(|&x| [(x, 0), (x, 10)]).collect::<Vec<_>>().into_iter().collect();
+    let mut want = want;
+    want.sort_unstable();
+    assert_eq!(xs, want);
+    assert_clean(&out, 1);
+}
+
+#[test]
+fn border_pinch_is_refused_across_a_thin_strip() {
+    // A strip 0.5 high: the column edge at x = 10 is interior but both its ends are on the
+    // border, so collapsing it would pinch the strip into two pieces meeting at a point.
+    let mut m = strip(&[0.0, 10.0, 20.0]);
+    for p in &mut m.points {
+        p.y *= 0.05;
+    }
+    m.recompute_normals();
+    let (out, report) = run(&m, Method::Merge, Goal::EdgeThreshold(1.0));
+    assert!(report.refused_by.boundary >= 1, "{report:?}");
+    let middle = out.points.iter().filter(|p| (p.x - 10.0).abs() < 1e-6).count();
+    assert_eq!(middle, 2, "the middle column edge survived");
+    assert_eq!(short_edges(&out, 1.0), report.refused_collapses);
+    assert_clean(&out, 1);
+}
+
+#[test]
+fn closed_icosphere_stays_closed_with_its_euler_characteristic() {
+    let m = icosphere(4, 20.0, 0.02);
+    assert_eq!(m.faces.len(), 5120);
+    assert_eq!(euler_characteristic(&m), 2);
+    for (method, goal) in [
+        (Method::Merge, Goal::EdgeThreshold(4.0)),
+        (Method::Merge, Goal::TargetFaces(300)),
+        (Method::Qem, Goal::TargetFaces(300)),
+        (Method::Qem, Goal::TargetFaces(MIN_TARGET_FACES)),
+    ] {
+        let (out, report) = run(&m, method, goal);
+        assert!(out.faces.len() < m.faces.len());
+        assert_eq!(euler_characteristic(&out), 2, "{method:?} {goal:?}");
+        let t = analyze(&out);
+        assert_eq!(t.boundary_edges, 0, "{method:?} {goal:?}: opened");
+        assert_eq!(t.components, 1);
+        assert_eq!(report.components_out, 1);
+        assert_clean(&out, 1);
+    }
+}
+
+#[test]
+fn larger_threshold_never_leaves_more_faces() {
+    let m = icosphere(4, 20.0, 0.05);
+    let mut last = usize::MAX;
+    for t in [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 9.0] {
+        let (out, _) = run(&m, Method::Merge, Goal::EdgeThreshold(t));
+        assert!(out.faces.len() <= last, "threshold {t}: {} faces after {last}", out.faces.len());
+        last = out.faces.len();
+    }
+    assert!(last < 200);
+}
+
+#[test]
+fn only_refused_edges_stay_shorter_than_the_threshold() {
+    for (m, t) in [(icosphere(4, 20.0, 0.05), 3.0), (sheet(40), 0.9), (icosphere(3, 20.0, 0.0), 30.0)] {
+        let components = analyze(&m).components;
+        let (out, report) = run(&m, Method::Merge, Goal::EdgeThreshold(t));
+        // Independent count of the short edges left, against the engine's refusal count.
+        assert_eq!(short_edges(&out, t), report.refused_collapses, "threshold {t}");
+        assert_eq!(report.refused_by.total(), report.refused_collapses);
+        assert_clean(&out, components);
+    }
+    // A threshold above every edge of a sphere must still stop at a closed mesh: the guards
+    // refuse the collapses that would flatten it, and those are exactly the short edges left.
+    let (out, report) = run(&icosphere(3, 20.0, 0.0), Method::Merge, Goal::EdgeThreshold(1000.0));
+    assert_eq!(report.refused_collapses, edge_set(&out).len());
+    assert_eq!(euler_characteristic(&out), 2);
+}
+
+#[test]
+fn target_counts_land_within_tolerance() {
+    let m = icosphere(5, 20.0, 0.03);
+    for n in [200, 1000, 5000] {
+        let (out, report) = run(&m, Method::Merge, Goal::TargetFaces(n));
+        let err = (out.faces.len() as f64 - n as f64).abs() / n as f64;
+        assert!(err <= MERGE_TARGET_TOLERANCE, "merge to {n}: {} faces", out.faces.len());
+        assert!(report.goal_met);
+        let t = report.threshold_mm.expect("merge reports its threshold");
+        assert!(t > 0.0 && t.is_finite());
+        // The threshold found is honest: no edge below it is left unless refused.
+        assert_eq!(short_edges(&out, t), report.refused_collapses);
+
+        let (out, report) = run(&m, Method::Qem, Goal::TargetFaces(n));
+        let err = (out.faces.len() as f64 - n as f64).abs() / n as f64;
+        assert!(err <= QEM_TARGET_TOLERANCE, "qem to {n}: {} faces", out.faces.len());
+        assert!(report.goal_met && report.threshold_mm.is_none());
+        assert_clean(&out, 1);
+    }
+}
+
+#[test]
+fn qem_keeps_a_sphere_round() {
+    // Every vertex of the result stays close to the sphere: within 2% of the radius at 500 faces.
+    let m = icosphere(5, 20.0, 0.0);
+    let (out, _) = run(&m, Method::Qem, Goal::TargetFaces(500));
+    for p in &out.points {
+        assert!((p.length() - 20.0).abs() < 0.4, "{p:?} is {} from the centre", p.length());
+    }
+    let h = hausdorff::hausdorff(&m, &out, &hausdorff::HausdorffOptions { samples: 5000, seed: 1 });
+    assert!(h.hausdorff_mm < 1.0, "{h:?}");
+}
+
+#[test]
+fn tetrahedron_cannot_collapse() {
+    let m = Mesh::new(
+        vec![Vec3::ZERO, Vec3::new(10.0, 0.0, 0.0), Vec3::new(0.0, 10.0, 0.0), Vec3::new(0.0, 0.0, 10.0)],
+        vec![[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]],
+    );
+    let (out, report) = run(&m, Method::Merge, Goal::EdgeThreshold(100.0));
+    assert_eq!(out.faces.len(), 4);
+    assert_eq!(report.refused_collapses, 6);
+    assert_eq!(report.refused_by.duplicate + report.refused_by.link, 6);
+    let (out, _) = run(&m, Method::Qem, Goal::TargetFaces(4));
+    assert_eq!(out.faces.len(), 4);
+}
+
+#[test]
+fn border_vertices_stay_on_the_border_and_keep_boundary_pins_them() {
+    let m = sheet(30);
+    let on_border =
+        |p: &Vec3| p.x.abs() < 1e-4 || p.y.abs() < 1e-4 || (p.x - 10.0).abs() < 1e-4 || (p.y - 10.0).abs() < 1e-4;
+    let border_in: HashSet<[u32; 3]> =
+        m.points.iter().filter(|p| on_border(p)).map(|p| p.to_array().map(|c| (c + 0.0).to_bits())).collect();
+    for method in [Method::Merge, Method::Qem] {
+        let (out, _) = run(&m, method, Goal::TargetFaces(300));
+        let t = analyze(&out);
+        assert!(t.boundary_edges > 0);
+        // Every vertex on an open edge of the result lies on the square's border, except where a
+        // border edge cuts a corner of the square (its points then lie on that edge, near the
+        // corner): border vertices move only along border edges.
+        let near_corner = |p: &Vec3| {
+            [(0.0, 0.0), (10.0, 0.0), (0.0, 10.0), (10.0, 10.0)]
+                .iter()
+                .any(|&(x, y)| (p.x - x).abs() + (p.y - y).abs() < 2.0)
+        };
+        let mut border_vertices = 0;
+        for (a, b) in edge_set(&out) {
+            let uses = out.faces.iter().filter(|f| f.contains(&a) && f.contains(&b)).count();
+            if uses == 1 {
+                for p in [out.points[a as usize], out.points[b as usize]] {
+                    assert!(on_border(&p) || near_corner(&p), "{method:?}: {p:?} left the border");
+                    border_vertices += 1;
+                }
+            }
+        }
+        assert!(border_vertices > 20);
+        let options = SimplifyOptions { keep_boundary: true, ..SimplifyOptions::new(method, Goal::TargetFaces(300)) };
+        let (out, _) = simplify(&m, &options).expect("simplifies");
+        let border_out: HashSet<[u32; 3]> =
+            out.points.iter().filter(|p| on_border(p)).map(|p| p.to_array().map(|c| (c + 0.0).to_bits())).collect();
+        assert_eq!(border_out, border_in, "{method:?}: keep_boundary moved or removed a border vertex");
+        assert_clean(&out, 1);
+    }
+}
+
+#[test]
+fn bad_goals_are_input_errors() {
+    let m = icosphere(2, 20.0, 0.0);
+    for goal in [
+        Goal::EdgeThreshold(0.0),
+        Goal::EdgeThreshold(-1.0),
+        Goal::EdgeThreshold(f64::NAN),
+        Goal::EdgeThreshold(f64::INFINITY),
+        Goal::TargetFaces(3),
+        Goal::TargetFaces(0),
+    ] {
+        let e = simplify(&m, &SimplifyOptions::new(Method::Merge, goal)).expect_err("refused");
+        assert_eq!(e.exit_code(), 2, "{goal:?}: {e}");
+        assert!(e.message.contains("--edge-threshold") || e.message.contains("--target-faces"), "{e}");
+    }
+    let e = simplify(&m, &SimplifyOptions::new(Method::Qem, Goal::EdgeThreshold(1.0))).expect_err("refused");
+    assert!(e.message.contains("qem"), "{e}");
+}
+
+#[test]
+fn target_at_or_above_the_input_is_a_no_op() {
+    let m = icosphere(2, 20.0, 0.0);
+    for n in [m.faces.len(), m.faces.len() + 1, 1_000_000] {
+        let (out, report) = run(&m, Method::Qem, Goal::TargetFaces(n));
+        assert!(report.no_op);
+        assert_eq!(out.faces, m.faces);
+        assert_eq!(report.faces_out, m.faces.len());
+    }
+}
+
+#[test]
+fn simplification_is_deterministic() {
+    let m = icosphere(4, 20.0, 0.05);
+    for method in [Method::Merge, Method::Qem] {
+        let (a, _) = run(&m, method, Goal::TargetFaces(700));
+        let (b, _) = run(&m, method, Goal::TargetFaces(700));
+        assert_eq!(a, b);
+    }
+}

@@ -1,0 +1,91 @@
+//! Simplification benchmarks on the real scans (release): `cargo bench --bench simplify`.
+//!
+//! Prints, per scan and method, the time of the simplification itself (repaired mesh in memory →
+//! simplified mesh, as `mesh::simplify::simplify` does it), the Hausdorff figure and its time,
+//! and the whole `simplify --json` command (load, repair, simplify, Hausdorff, save) run
+//! in-process through the CLI code. Skips with a message when the scans folder is absent.
+
+use clap::Parser;
+use edgelit::mesh::load::{load_mesh, LoadOptions};
+use edgelit::mesh::repair::{repair, RepairOptions};
+use edgelit::mesh::simplify::hausdorff::{hausdorff, HausdorffOptions};
+use edgelit::mesh::simplify::{simplify, Goal, Method, SimplifyOptions};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+fn scans_dir() -> Option<PathBuf> {
+    [Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans"), PathBuf::from("/work/shared/scans")]
+        .into_iter()
+        .find(|p| p.is_dir())
+}
+
+/// The best of `runs` wall times of `f`, seconds, and its last result.
+fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..runs {
+        let t = Instant::now();
+        let r = f();
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    (best, last.expect("at least one run"))
+}
+
+fn main() {
+    let Some(dir) = scans_dir() else {
+        println!("simplify bench: scans folder not found (../shared/scans or /work/shared/scans); skipped");
+        return;
+    };
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let target = 20_000;
+    let scans = ["bunny-69k", "igea-head-269k", "armadillo-346k", "happy-buddha-rawscans-1949k"];
+    println!("simplify to {target} faces; times are the best of 3 runs (1 for the whole command on the Buddha)");
+    for name in scans {
+        if filter.as_deref().is_some_and(|f| !name.contains(f)) {
+            continue;
+        }
+        let path = dir.join(format!("{name}.stl"));
+        let loaded = load_mesh(&path, &LoadOptions::default()).expect("scan loads");
+        let mut mesh = loaded.mesh.clone();
+        mesh.normals.clear();
+        repair(&mut mesh, &RepairOptions::default());
+        println!("{name}: {} faces loaded, {} after repair", loaded.mesh.faces.len(), mesh.faces.len());
+        for method in [Method::Merge, Method::Qem] {
+            let options = SimplifyOptions::new(method, Goal::TargetFaces(target));
+            let (secs, (out, report)) = best_of(3, || simplify(&mesh, &options).expect("simplifies"));
+            let (hsecs, h) = best_of(1, || hausdorff(&loaded.mesh, &out, &HausdorffOptions::default()));
+            println!(
+                "  {:5} simplify {:.3} s  faces {} (threshold {}) refused {}  hausdorff {:.4} mm ({:.3} s)",
+                method.name(),
+                secs,
+                report.faces_out,
+                report.threshold_mm.map(|t| format!("{t:.4} mm")).unwrap_or_else(|| "-".into()),
+                report.refused_collapses,
+                h.hausdorff_mm,
+                hsecs,
+            );
+            let out_path = std::env::temp_dir().join(format!("edgelit-bench-{name}-{}.stl", method.name()));
+            let runs = if mesh.faces.len() > 1_000_000 { 1 } else { 3 };
+            let (csecs, outcome) = best_of(runs, || {
+                let cli = edgelit::cli::Cli::try_parse_from([
+                    "edgelit",
+                    "simplify",
+                    path.to_str().expect("utf-8 path"),
+                    "-o",
+                    out_path.to_str().expect("utf-8 path"),
+                    "--target-faces",
+                    &target.to_string(),
+                    "--method",
+                    method.name(),
+                    "--json",
+                ])
+                .expect("arguments parse");
+                let edgelit::cli::Command::Simplify(args) = cli.command else { unreachable!() };
+                edgelit::cli::simplify::run(args).expect("command runs")
+            });
+            println!("        whole command {:.3} s  ({})", csecs, outcome.json["timings"]);
+            let _ = std::fs::remove_file(&out_path);
+        }
+    }
+}

@@ -19,10 +19,58 @@ use serde::Serialize;
 
 /// Marks a deleted face.
 const DEAD: u32 = u32::MAX;
-/// Vertex flag: still in the mesh.
-const ALIVE: u8 = 1;
-/// Vertex flag: on an open border (an edge used by one face).
-const BOUNDARY: u8 = 2;
+/// Vertex state bit: still in the mesh.
+const ALIVE: u32 = 1;
+/// Vertex state bit: on an open border (an edge used by one face).
+const BOUNDARY: u32 = 2;
+/// Vertex state increment: the bits above the flags count how often the vertex survived a
+/// collapse (its stamp); one word holds both so a queue entry is validated with one load per end.
+const STAMP: u32 = 4;
+
+/// Spreads the low 10 bits of `x` to every third bit.
+fn spread_bits(x: u32) -> u32 {
+    let mut x = x & 0x3ff;
+    x = (x | (x << 16)) & 0x0300_00ff;
+    x = (x | (x << 8)) & 0x0300_f00f;
+    x = (x | (x << 4)) & 0x030c_30c3;
+    (x | (x << 2)) & 0x0924_9249
+}
+
+/// A copy of `mesh` with its points renumbered along a Morton (Z-order) curve and its faces sorted
+/// by their smallest point id, so that a vertex's neighbourhood sits in a few cache lines: the
+/// queue visits the mesh in cost order, i.e. all over the place, and each visit then misses the
+/// cache a few times instead of a few dozen.
+fn spatially_ordered(mesh: &Mesh) -> Mesh {
+    let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ONE));
+    let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
+    let mut keyed: Vec<(u32, u32)> = mesh
+        .points
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = ((*p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+            let code = spread_bits(q.x as u32) | (spread_bits(q.y as u32) << 1) | (spread_bits(q.z as u32) << 2);
+            (code, i as u32)
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    let mut new_id = vec![0u32; mesh.points.len()];
+    for (rank, &(_, old)) in keyed.iter().enumerate() {
+        new_id[old as usize] = rank as u32;
+    }
+    let points = keyed.iter().map(|&(_, old)| mesh.points[old as usize]).collect();
+    let mut faces: Vec<(u64, [u32; 3])> = mesh
+        .faces
+        .par_iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let g = f.map(|v| new_id[v as usize]);
+            (((g[0].min(g[1]).min(g[2]) as u64) << 32) | i as u64, g)
+        })
+        .collect();
+    faces.par_sort_unstable_by_key(|&(k, _)| k);
+    Mesh { points, faces: faces.into_iter().map(|(_, f)| f).collect(), normals: Vec::new() }
+}
 
 /// Edge-connected pieces of proper faces (as [`crate::mesh::topology::analyze`] counts them).
 fn count_components(mesh: &Mesh, table: &EdgeTable) -> usize {
@@ -189,8 +237,8 @@ pub(super) struct Engine {
     len: Vec<u32>,
     refs: Vec<u32>,
     live_refs: usize,
-    flags: Vec<u8>,
-    stamp: Vec<u32>,
+    /// Per vertex: `ALIVE | BOUNDARY` flags plus the stamp (see [`STAMP`]).
+    state: Vec<u32>,
     quadrics: Vec<Quadric>,
     /// Faces still alive.
     pub live_faces: usize,
@@ -214,6 +262,8 @@ pub(super) struct Engine {
     pub refused: RefusalCounts,
     /// Collapses done so far.
     pub collapses: usize,
+    /// Queue entries popped so far (diagnostics).
+    pub pops: usize,
     pub(super) queue: BucketQueue,
 }
 
@@ -221,6 +271,8 @@ impl Engine {
     /// Builds the engine for `mesh` (faces with repeated ids are dropped). `boundary_weight`
     /// scales the border-preserving planes added to the quadrics (0: none).
     pub fn new(mesh: &Mesh, guards: Guards, placement: Placement, boundary_weight: f64) -> Self {
+        let ordered = spatially_ordered(mesh);
+        let mesh = &ordered;
         let n = mesh.points.len();
         let (origin, pos) = {
             let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
@@ -249,7 +301,7 @@ impl Engine {
         }
         let len: Vec<u32> = (0..n).map(|v| start[v + 1] - start[v]).collect();
         start.truncate(n);
-        let mut flags: Vec<u8> = len.iter().map(|&l| if l > 0 { ALIVE } else { 0 }).collect();
+        let mut state: Vec<u32> = len.iter().map(|&l| if l > 0 { ALIVE } else { 0 }).collect();
 
         // Face quadrics, summed per vertex in parallel over the adjacency (area-weighted planes).
         let face_quadric = |f: &[u32; 3]| {
@@ -279,8 +331,8 @@ impl Engine {
         table.for_each_edge(|a, b, uses| {
             initial_edges.push((a, b));
             if uses.len() == 1 {
-                flags[a as usize] |= BOUNDARY;
-                flags[b as usize] |= BOUNDARY;
+                state[a as usize] |= BOUNDARY;
+                state[b as usize] |= BOUNDARY;
                 if boundary_weight > 0.0 {
                     let f = faces[uses[0].1 as usize];
                     let [p0, p1, p2] = f.map(|v| pos[v as usize]);
@@ -308,8 +360,7 @@ impl Engine {
             len,
             refs,
             live_refs,
-            flags,
-            stamp: vec![0; n],
+            state,
             quadrics,
             live_faces,
             guards,
@@ -329,6 +380,7 @@ impl Engine {
             scratch_pairs: Vec::new(),
             refused: RefusalCounts::default(),
             collapses: 0,
+            pops: 0,
             queue: BucketQueue::new(),
         }
     }
@@ -339,14 +391,20 @@ impl Engine {
         &self.refs[s..s + self.len[v as usize] as usize]
     }
 
+    /// Vertex slots (live or not); ids run `0..vertex_slots()` in spatial (Morton) order.
+    pub fn vertex_slots(&self) -> usize {
+        self.state.len()
+    }
+
+    /// Whether vertex `v` is still in the mesh.
     #[inline]
-    fn is_alive(&self, v: u32) -> bool {
-        self.flags[v as usize] & ALIVE != 0
+    pub fn is_alive(&self, v: u32) -> bool {
+        self.state[v as usize] & ALIVE != 0
     }
 
     #[inline]
     fn is_boundary(&self, v: u32) -> bool {
-        self.flags[v as usize] & BOUNDARY != 0
+        self.state[v as usize] & BOUNDARY != 0
     }
 
     fn next_generation(&mut self) -> u32 {
@@ -356,6 +414,27 @@ impl Engine {
             self.generation = 1;
         }
         self.generation
+    }
+
+    /// Hints the CPU to start loading `v`'s quadric and state (a no-op off x86-64).
+    #[inline]
+    pub fn prefetch_vertex(&self, v: u32) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let q = self.quadrics[v as usize].0.as_ptr() as *const i8;
+            let s = &self.state[v as usize] as *const u32 as *const i8;
+            // SAFETY: prefetching is a hint; the pointers are in bounds (indexed above) and never
+            // dereferenced by the instruction.
+            #[allow(unused_unsafe)]
+            unsafe {
+                _mm_prefetch(q, _MM_HINT_T0);
+                _mm_prefetch(q.add(64), _MM_HINT_T0);
+                _mm_prefetch(s, _MM_HINT_T0);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = v;
     }
 
     /// Current length of edge `u`–`v`, mm.
@@ -383,13 +462,14 @@ impl Engine {
     /// A queue entry for edge `u`–`v` as it is now.
     #[inline]
     pub fn entry(&self, u: u32, v: u32) -> Entry {
-        Entry { u, v, su: self.stamp[u as usize], sv: self.stamp[v as usize] }
+        Entry { u, v, su: self.state[u as usize], sv: self.state[v as usize] }
     }
 
     /// Whether `e` still describes the current state of its edge.
     #[inline]
     pub fn is_current(&self, e: &Entry) -> bool {
-        self.is_alive(e.u) && self.is_alive(e.v) && self.stamp[e.u as usize] == e.su && self.stamp[e.v as usize] == e.sv
+        // Entries are made of live vertices, so a dead one (state 0) never matches.
+        self.state[e.u as usize] == e.su && self.state[e.v as usize] == e.sv
     }
 
     /// Pushes `e` with priority `cost`.
@@ -401,6 +481,7 @@ impl Engine {
     /// Pops the cheapest entry (see [`BucketQueue::pop`]).
     #[inline]
     pub fn pop(&mut self) -> Option<(f64, Entry)> {
+        self.pops += 1;
         self.queue.pop()
     }
 
@@ -627,9 +708,9 @@ impl Engine {
         self.pos[b as usize] = plan.to;
         let qa = self.quadrics[a as usize];
         self.quadrics[b as usize].add(&qa);
-        self.flags[b as usize] |= self.flags[a as usize] & BOUNDARY;
-        self.flags[a as usize] = 0;
-        self.stamp[b as usize] = self.stamp[b as usize].wrapping_add(1);
+        let merged = (self.state[b as usize] | (self.state[a as usize] & BOUNDARY)).wrapping_add(STAMP);
+        self.state[b as usize] = merged | ALIVE;
+        self.state[a as usize] = 0;
         self.collapses += 1;
         if self.refs.len() > 2 * self.live_refs + (1 << 16) {
             self.compact_refs();

@@ -34,6 +34,7 @@
 mod collapse;
 pub mod hausdorff;
 mod quadric;
+mod sweep;
 
 pub use collapse::RefusalCounts;
 
@@ -45,6 +46,7 @@ use collapse::{Engine, Guards, Placement};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
+use sweep::{SweepCost, Sweeper};
 
 /// The simplification method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -240,16 +242,19 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     };
     let (threshold_mm, refused_collapses, goal_met) = match (options.method, options.goal) {
         (Method::Merge, Goal::EdgeThreshold(t)) => {
+            bulk_levels(&mut engine, SweepCost::Length, t, 0);
             let refused = merge_sweeps(&mut engine, t);
             (Some(t), refused, true)
         }
         (Method::Merge, Goal::TargetFaces(n)) => {
+            bulk_levels(&mut engine, SweepCost::Length, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
             let t = merge_to_target(&mut engine, n);
             let refused = merge_sweeps(&mut engine, t);
             let met = (engine.live_faces as f64 - n as f64).abs() <= MERGE_TARGET_TOLERANCE * n as f64;
             (Some(t), refused, met)
         }
         (Method::Qem, Goal::TargetFaces(n)) => {
+            bulk_levels(&mut engine, SweepCost::Quadric, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
             qem_to_target(&mut engine, n);
             let met = (engine.live_faces as f64 - n as f64).abs() <= QEM_TARGET_TOLERANCE * n as f64;
             (None, engine.refused.total(), met)
@@ -266,9 +271,11 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     let topology_out = analyze(&out);
     if std::env::var_os("EDGELIT_DEBUG").is_some() {
         eprintln!(
-            "debug: loop done at {t_loop:.3} s, total {:.3} s, collapses {}",
+            "debug: loop done at {t_loop:.3} s, total {:.3} s, collapses {} pops {} refused {}",
             start.elapsed().as_secs_f64(),
-            engine.collapses
+            engine.collapses,
+            engine.pops,
+            engine.refused.total()
         );
     }
     let report = SimplifyReport {
@@ -291,6 +298,59 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     };
     Ok((out, report))
 }
+
+/// The bulk phase hands over to the priority queue at this many times the target face count.
+const HANDOFF_FACTOR: usize = 2;
+
+/// Cost levels of the bulk phase: merge lengths rise by 2^(1/4) a level (levels at 2^(k/4) mm,
+/// the same for every input and threshold), quadric errors (which grow about as a length to the
+/// fourth power) by 2.
+const LENGTH_LEVEL_RATIO: f64 = 1.189_207_115_002_721;
+const QUADRIC_LEVEL_RATIO: f64 = 2.0;
+
+/// The bulk phase (see [`sweep`]): levels of rising cost up to `final_limit` (the last level is
+/// exactly it), stopping early once the mesh is down to `stop_faces`. Only worth it on meshes
+/// larger than the handoff; below that the priority queue alone is as fast.
+fn bulk_levels(engine: &mut Engine, cost: SweepCost, final_limit: f64, stop_faces: usize) {
+    if engine.live_faces <= stop_faces.max(BULK_MIN_FACES) {
+        return;
+    }
+    let mut sweeper = Sweeper::new(engine, cost);
+    let edges = take_edges(engine);
+    let mut minima = sweeper.evaluate_all(engine, &edges);
+    drop(edges);
+    if minima.is_empty() {
+        return;
+    }
+    let (mut limit, ratio) = match cost {
+        SweepCost::Length => {
+            let shortest = minima.iter().copied().fold(f64::INFINITY, f64::min).max(1e-9);
+            // The first level 2^(k/4) mm above the shortest edge.
+            (2f64.powf(((shortest.log2() * 4.0).floor() + 1.0) / 4.0), LENGTH_LEVEL_RATIO)
+        }
+        SweepCost::Quadric => {
+            let mid = minima.len() / 2;
+            let median = *minima.select_nth_unstable_by(mid, f64::total_cmp).1;
+            ((median / 1024.0).max(f64::MIN_POSITIVE), QUADRIC_LEVEL_RATIO)
+        }
+    };
+    let mut idle_levels = 0;
+    loop {
+        let level = limit.min(final_limit);
+        let (stopped, collapses) = sweeper.run_level(engine, level, stop_faces, try_collapse_pair);
+        if stopped || level >= final_limit {
+            return;
+        }
+        idle_levels = if collapses == 0 { idle_levels + 1 } else { 0 };
+        if idle_levels > 64 {
+            return;
+        }
+        limit *= ratio;
+    }
+}
+
+/// Meshes with at most this many faces skip the bulk phase.
+const BULK_MIN_FACES: usize = 0;
 
 /// Points referenced by at least one face.
 fn count_referenced(mesh: &Mesh) -> usize {
@@ -325,6 +385,11 @@ fn seed_by_length(engine: &mut Engine, threshold: f64) {
 
 /// Tries to collapse `u`–`v`; on success returns the merged vertex.
 fn try_collapse(engine: &mut Engine, u: u32, v: u32) -> Option<u32> {
+    try_collapse_pair(engine, u, v).map(|(_, kept)| kept)
+}
+
+/// Tries to collapse `u`–`v`; on success returns `(removed, kept)`.
+fn try_collapse_pair(engine: &mut Engine, u: u32, v: u32) -> Option<(u32, u32)> {
     let plan = match engine.place(u, v) {
         Ok((plan, _)) => plan,
         Err(r) => {
@@ -333,7 +398,7 @@ fn try_collapse(engine: &mut Engine, u: u32, v: u32) -> Option<u32> {
         }
     };
     match engine.check(&plan) {
-        Ok(true) => Some(engine.apply(&plan)),
+        Ok(true) => Some((plan.remove, engine.apply(&plan))),
         Ok(false) => None,
         Err(r) => {
             engine.count_refusal(r);
@@ -426,6 +491,10 @@ fn qem_to_target(engine: &mut Engine, target: usize) {
         }
         if let Some(b) = try_collapse(engine, e.u, e.v) {
             engine.neighbours(b, &mut scratch);
+            // Start every neighbour's quadric load at once (they are the cache misses here).
+            for &x in scratch.iter() {
+                engine.prefetch_vertex(x);
+            }
             for &x in scratch.iter() {
                 if let Ok((_, c)) = engine.place(b, x) {
                     let e = engine.entry(b, x);

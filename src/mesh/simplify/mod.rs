@@ -309,10 +309,9 @@ const LENGTH_LEVEL_RATIO: f64 = 1.189_207_115_002_721;
 const QUADRIC_LEVEL_RATIO: f64 = 2.0;
 
 /// The bulk phase (see [`sweep`]): levels of rising cost up to `final_limit` (the last level is
-/// exactly it), stopping early once the mesh is down to `stop_faces`. Only worth it on meshes
-/// larger than the handoff; below that the priority queue alone is as fast.
+/// exactly it), stopping early once the mesh is down to `stop_faces`.
 fn bulk_levels(engine: &mut Engine, cost: SweepCost, final_limit: f64, stop_faces: usize) {
-    if engine.live_faces <= stop_faces.max(BULK_MIN_FACES) {
+    if engine.live_faces <= stop_faces {
         return;
     }
     let mut sweeper = Sweeper::new(engine, cost);
@@ -348,9 +347,6 @@ fn bulk_levels(engine: &mut Engine, cost: SweepCost, final_limit: f64, stop_face
         limit *= ratio;
     }
 }
-
-/// Meshes with at most this many faces skip the bulk phase.
-const BULK_MIN_FACES: usize = 0;
 
 /// Points referenced by at least one face.
 fn count_referenced(mesh: &Mesh) -> usize {

@@ -262,8 +262,6 @@ pub(super) struct Engine {
     pub refused: RefusalCounts,
     /// Collapses done so far.
     pub collapses: usize,
-    /// Queue entries popped so far (diagnostics).
-    pub pops: usize,
     pub(super) queue: BucketQueue,
 }
 
@@ -380,7 +378,6 @@ impl Engine {
             scratch_pairs: Vec::new(),
             refused: RefusalCounts::default(),
             collapses: 0,
-            pops: 0,
             queue: BucketQueue::new(),
         }
     }
@@ -481,7 +478,6 @@ impl Engine {
     /// Pops the cheapest entry (see [`BucketQueue::pop`]).
     #[inline]
     pub fn pop(&mut self) -> Option<(f64, Entry)> {
-        self.pops += 1;
         self.queue.pop()
     }
 

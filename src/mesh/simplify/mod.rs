@@ -213,11 +213,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         Method::Qem => Placement::QuadricOptimal,
     };
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
-    let t0 = Instant::now();
     let engine = (!no_op).then(|| Engine::new(mesh, guards, placement, options.boundary_weight));
-    if std::env::var_os("EDGELIT_DEBUG").is_some() {
-        eprintln!("debug: setup {:.3} s", t0.elapsed().as_secs_f64());
-    }
     let Some(mut engine) = engine else {
         let topology_in = analyze(mesh);
         let report = SimplifyReport {
@@ -261,7 +257,6 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         }
         (Method::Qem, Goal::EdgeThreshold(_)) => unreachable!("rejected above"),
     };
-    let t_loop = start.elapsed().as_secs_f64();
     let mut out = engine.to_mesh();
     // The guards keep every changed face non-degenerate; check anyway and repair what slipped by.
     let degenerate = count_degenerate(&out, &options.degenerate).total();
@@ -269,15 +264,6 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         repair(&mut out, &RepairOptions { degenerate: options.degenerate, min_component_faces: 0 });
     }
     let topology_out = analyze(&out);
-    if std::env::var_os("EDGELIT_DEBUG").is_some() {
-        eprintln!(
-            "debug: loop done at {t_loop:.3} s, total {:.3} s, collapses {} pops {} refused {}",
-            start.elapsed().as_secs_f64(),
-            engine.collapses,
-            engine.pops,
-            engine.refused.total()
-        );
-    }
     let report = SimplifyReport {
         method: options.method,
         faces_in,

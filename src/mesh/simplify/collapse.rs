@@ -43,33 +43,40 @@ fn spread_bits(x: u32) -> u32 {
 fn spatially_ordered(mesh: &Mesh) -> Mesh {
     let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ONE));
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
-    let mut keyed: Vec<(u32, u32)> = mesh
+    // One u64 key per point (code above, id below): sorting plain integers is the fast path.
+    let mut keyed: Vec<u64> = mesh
         .points
         .par_iter()
         .enumerate()
         .map(|(i, p)| {
             let q = ((*p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
             let code = spread_bits(q.x as u32) | (spread_bits(q.y as u32) << 1) | (spread_bits(q.z as u32) << 2);
-            (code, i as u32)
+            ((code as u64) << 32) | i as u64
         })
         .collect();
     keyed.par_sort_unstable();
     let mut new_id = vec![0u32; mesh.points.len()];
-    for (rank, &(_, old)) in keyed.iter().enumerate() {
-        new_id[old as usize] = rank as u32;
+    for (rank, &k) in keyed.iter().enumerate() {
+        new_id[(k & 0xffff_ffff) as usize] = rank as u32;
     }
-    let points = keyed.iter().map(|&(_, old)| mesh.points[old as usize]).collect();
-    let mut faces: Vec<(u64, [u32; 3])> = mesh
-        .faces
-        .par_iter()
-        .enumerate()
-        .map(|(i, f)| {
-            let g = f.map(|v| new_id[v as usize]);
-            (((g[0].min(g[1]).min(g[2]) as u64) << 32) | i as u64, g)
-        })
-        .collect();
-    faces.par_sort_unstable_by_key(|&(k, _)| k);
-    Mesh { points, faces: faces.into_iter().map(|(_, f)| f).collect(), normals: Vec::new() }
+    let points = keyed.iter().map(|&k| mesh.points[(k & 0xffff_ffff) as usize]).collect();
+    drop(keyed);
+    // Faces by their smallest new point id: a counting sort (stable, so deterministic).
+    let renamed: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
+    let mut offsets = vec![0u32; mesh.points.len() + 1];
+    for f in &renamed {
+        offsets[f[0].min(f[1]).min(f[2]) as usize + 1] += 1;
+    }
+    for i in 0..mesh.points.len() {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut faces = vec![[0u32; 3]; renamed.len()];
+    for f in &renamed {
+        let slot = &mut offsets[f[0].min(f[1]).min(f[2]) as usize];
+        faces[*slot as usize] = *f;
+        *slot += 1;
+    }
+    Mesh { points, faces, normals: Vec::new() }
 }
 
 /// Edge-connected pieces of proper faces (as [`crate::mesh::topology::analyze`] counts them).

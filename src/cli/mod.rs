@@ -18,6 +18,7 @@ pub mod mesh_args;
 pub mod profile;
 pub mod quad;
 pub mod repair;
+pub mod simplify;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -45,6 +46,8 @@ pub enum Command {
     Quad(quad::Args),
     /// Plan a plate pattern (SVG) into the fewest strokes with little travel and write GRBL laser G-code.
     Gcode(gcode::Args),
+    /// Simplify a mesh: the paper's edge-length vertex merging, a target face count, or quadric collapse.
+    Simplify(simplify::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -76,6 +79,7 @@ impl Command {
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
             Command::Gcode(a) => a.json,
+            Command::Simplify(a) => a.json,
         }
     }
 
@@ -88,6 +92,7 @@ impl Command {
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
             Command::Gcode(a) => gcode::run(a),
+            Command::Simplify(a) => simplify::run(a),
         }
     }
 }

@@ -12,6 +12,7 @@ pub mod obj;
 pub mod quad;
 pub mod repair;
 pub mod shapes;
+pub mod simplify;
 pub mod stl;
 pub mod topology;
 pub mod units;

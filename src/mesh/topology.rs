@@ -154,24 +154,46 @@ pub fn face_components(mesh: &Mesh, edges: &EdgeTable) -> (Vec<u32>, usize) {
     (labels, count as usize)
 }
 
-/// Sort key of a face's point set, independent of order and winding.
-#[inline]
-fn face_key(f: &[u32; 3]) -> u128 {
-    let mut s = *f;
-    s.sort_unstable();
-    ((s[0] as u128) << 64) | ((s[1] as u128) << 32) | s[2] as u128
-}
-
 /// For each face, whether it repeats the point set of an earlier face (so deleting the marked
 /// faces keeps exactly the first of each group). Faces with repeated ids are never marked.
+///
+/// Linear time: faces are filed under their smallest point id (a counting sort), and each point's
+/// short list is compared on the other two ids.
 pub fn duplicate_face_mask(mesh: &Mesh) -> Vec<bool> {
-    let mut keyed: Vec<(u128, u32)> =
-        mesh.faces.par_iter().enumerate().filter(|(_, f)| is_proper(f)).map(|(i, f)| (face_key(f), i as u32)).collect();
-    keyed.par_sort_unstable();
+    let n = mesh.points.len();
+    let sorted = |f: &[u32; 3]| {
+        let mut s = *f;
+        s.sort_unstable();
+        s
+    };
+    let mut offsets = vec![0u32; n + 1];
+    for f in mesh.faces.iter().filter(|f| is_proper(f)) {
+        offsets[f[0].min(f[1]).min(f[2]) as usize + 1] += 1;
+    }
+    for i in 0..n {
+        offsets[i + 1] += offsets[i];
+    }
+    let mut fill = offsets.clone();
+    // (second id, third id, face), filed under the smallest id; faces arrive in index order.
+    let mut entries = vec![(0u32, 0u32, 0u32); offsets[n] as usize];
+    for (fi, f) in mesh.faces.iter().enumerate().filter(|(_, f)| is_proper(f)) {
+        let s = sorted(f);
+        let slot = &mut fill[s[0] as usize];
+        entries[*slot as usize] = (s[1], s[2], fi as u32);
+        *slot += 1;
+    }
     let mut mask = vec![false; mesh.faces.len()];
-    for w in keyed.windows(2) {
-        if w[0].0 == w[1].0 {
-            mask[w[1].1 as usize] = true;
+    for v in 0..n {
+        let list = &mut entries[offsets[v] as usize..offsets[v + 1] as usize];
+        if list.len() < 2 {
+            continue;
+        }
+        // Sorting by (b, c, face) puts each group together with its first face first.
+        list.sort_unstable();
+        for w in list.windows(2) {
+            if w[0].0 == w[1].0 && w[0].1 == w[1].1 {
+                mask[w[1].2 as usize] = true;
+            }
         }
     }
     mask

@@ -44,6 +44,7 @@
 //! place keeping its comments and layout.
 
 pub mod edit;
+pub mod peripherals;
 mod schema;
 pub mod sources;
 
@@ -179,6 +180,10 @@ pub struct Profile {
     pub air_assist: AirAssistCommand,
     /// The calibrated materials, by name.
     pub materials: BTreeMap<String, Material>,
+    /// The Modbus peripherals (air assist, exhaust, chiller, interlocks), when the machine has
+    /// any: the optional `[peripherals]` section (see [`peripherals`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peripherals: Option<peripherals::PeripheralsConfig>,
 }
 
 impl Profile {

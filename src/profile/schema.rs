@@ -6,6 +6,8 @@ use super::{fmt_num, AirAssistCommand, Firmware, Material, Operation, Origin, Po
 use std::collections::BTreeMap;
 use toml_edit::{Item, Key, TableLike};
 
+mod peripherals;
+
 /// Keys of the machine (the top level of a profile), in the order the docs list them.
 pub(crate) const MACHINE_KEYS: &[&str] = &[
     "name",
@@ -326,7 +328,7 @@ impl Reader<'_> {
 
     fn profile(&mut self, root: &toml_edit::Table, file_stem: Option<&str>) -> Option<Profile> {
         let t = TableAt { table: root, path: String::new(), line: 1 };
-        self.unknown_keys(&t, MACHINE_KEYS);
+        self.unknown_keys_except(&t, MACHINE_KEYS, peripherals::SECTION);
         let name = self.string(&t, "name");
         if let (Some((name, line)), Some(stem)) = (&name, file_stem) {
             if name != stem {
@@ -378,6 +380,7 @@ impl Reader<'_> {
             has_air_assist: air_assist.map(|a| a != AirAssistCommand::None),
         };
         let materials = self.materials(&t, &machine);
+        let peripherals = self.peripherals(&t);
         Some(Profile {
             name: name?.0,
             firmware: firmware?,
@@ -396,6 +399,7 @@ impl Reader<'_> {
             power_command: power_command?,
             air_assist: air_assist?,
             materials: materials?,
+            peripherals: peripherals.ok()?,
         })
     }
 

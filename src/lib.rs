@@ -7,6 +7,7 @@
 
 pub mod calibrate;
 pub mod cli;
+pub mod device;
 pub mod error;
 pub mod mesh;
 pub mod output;

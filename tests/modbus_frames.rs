@@ -40,7 +40,10 @@ fn every_function_encodes_to_its_published_example() {
             },
             "11 0F 00 13 00 0A 02 CD 01 BF 0B",
         ),
-        (Request::WriteMultipleRegisters { address: 1, values: vec![0x000A, 0x0102] }, "11 10 00 01 00 02 04 00 0A 01 02 C6 F0"),
+        (
+            Request::WriteMultipleRegisters { address: 1, values: vec![0x000A, 0x0102] },
+            "11 10 00 01 00 02 04 00 0A 01 02 C6 F0",
+        ),
     ];
     for (req, frame) in cases {
         assert_eq!(rtu(0x11, &req), bytes(frame), "{req:?}");
@@ -53,7 +56,8 @@ fn every_function_encodes_to_its_published_example() {
 #[test]
 fn published_replies_decode_to_their_values() {
     let read_coils = Request::ReadCoils { address: 0x13, count: 0x25 };
-    let Response::Bits(bits) = decode(Framing::Rtu, 0x11, 0, &read_coils, &bytes("11 01 05 CD 6B B2 0E 1B 45 E6")).unwrap()
+    let Response::Bits(bits) =
+        decode(Framing::Rtu, 0x11, 0, &read_coils, &bytes("11 01 05 CD 6B B2 0E 1B 45 E6")).unwrap()
     else {
         panic!("bits expected")
     };
@@ -110,7 +114,10 @@ fn bad_crc_wrong_unit_and_wrong_echo_are_rejected() {
     let mut echo = bytes("11 06 00 01 00 04");
     let crc = crc16(&echo);
     echo.extend(crc.to_le_bytes());
-    assert!(decode(Framing::Rtu, 0x11, 0, &write, &echo).unwrap_err().to_string().contains("echo is address 1 value 0x0004"));
+    assert!(decode(Framing::Rtu, 0x11, 0, &write, &echo)
+        .unwrap_err()
+        .to_string()
+        .contains("echo is address 1 value 0x0004"));
     // Byte count that disagrees with the request: 2 registers asked, 1 sent.
     let two = Request::ReadInputRegisters { address: 8, count: 2 };
     let e = decode(Framing::Rtu, 0x11, 0, &two, &bytes("11 04 02 00 0A F8 F4")).unwrap_err();
@@ -120,7 +127,10 @@ fn bad_crc_wrong_unit_and_wrong_echo_are_rejected() {
 #[test]
 fn counts_outside_the_protocol_are_refused_before_sending() {
     let e = encode(Framing::Rtu, 1, 0, &Request::ReadHoldingRegisters { address: 0, count: 126 }).unwrap_err();
-    assert_eq!(e.to_string(), "invalid request: read holding registers: 126 values asked for (a request carries from 1 to 125)");
+    assert_eq!(
+        e.to_string(),
+        "invalid request: read holding registers: 126 values asked for (a request carries from 1 to 125)"
+    );
     assert!(encode(Framing::Rtu, 1, 0, &Request::ReadCoils { address: 65535, count: 2 }).is_err());
     assert!(encode(Framing::Rtu, 1, 0, &Request::WriteMultipleRegisters { address: 0, values: vec![] }).is_err());
 }
@@ -182,10 +192,7 @@ fn client_retries_a_timeout_and_then_reports_every_attempt() {
     let mut now = t0;
     let mut sent = 0;
     while c.poll_result().is_none_or(|r| {
-        assert_eq!(
-            r,
-            Err(ModbusError::Timeout { unit: 0x11, attempts: 3, timeout: Duration::from_millis(100) })
-        );
+        assert_eq!(r, Err(ModbusError::Timeout { unit: 0x11, attempts: 3, timeout: Duration::from_millis(100) }));
         false
     }) {
         if c.poll_transmit(now).is_some() {

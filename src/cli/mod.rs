@@ -13,6 +13,7 @@ use std::io::Write;
 pub mod demo_scan;
 pub mod inspect;
 pub mod mesh_args;
+pub mod peripherals;
 pub mod profile;
 pub mod quad;
 pub mod repair;
@@ -39,6 +40,8 @@ pub enum Command {
     Profile(profile::Args),
     /// Convert a triangle mesh to a regular quad wireframe by wrapping-surface UV projection (paper §III).
     Quad(quad::Args),
+    /// Modbus peripherals (air assist, exhaust, chiller, interlocks): status, on NAME, off NAME.
+    Peripherals(peripherals::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -68,6 +71,7 @@ impl Command {
             Command::DemoScan(a) => a.json,
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
+            Command::Peripherals(a) => a.json(),
         }
     }
 
@@ -78,6 +82,7 @@ impl Command {
             Command::DemoScan(a) => demo_scan::run(a),
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
+            Command::Peripherals(a) => peripherals::run(a),
         }
     }
 }

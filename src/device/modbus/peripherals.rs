@@ -167,7 +167,11 @@ impl Peripherals {
                     }
                 }
                 Err(e @ (ModbusError::Timeout { .. } | ModbusError::Io(_))) => {
-                    let reason = format!("{}: {e}", self.connection.describe());
+                    // I/O messages already name the link.
+                    let reason = match e {
+                        ModbusError::Io(m) => m,
+                        e => format!("{}: {e}", self.connection.describe()),
+                    };
                     faults.insert(0, Fault { point: LINK_POINT.into(), value: None, reason });
                     break;
                 }

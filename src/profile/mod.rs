@@ -42,6 +42,9 @@
 //! (unknown keys, missing keys, wrong types, values out of range, speeds above the machine's max
 //! rate), each naming the file, the line and the dotted key; [`edit::set_values`] edits a file in
 //! place keeping its comments and layout.
+//!
+//! A machine with Modbus peripherals (air assist, exhaust, chiller, interlocks) adds the optional
+//! `[peripherals]` section, described in [`peripherals`].
 
 pub mod edit;
 pub mod peripherals;

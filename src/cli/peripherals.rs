@@ -36,7 +36,7 @@ pub enum Action {
 /// Options every `peripherals` subcommand takes.
 #[derive(Debug, clap::Args)]
 pub struct Common {
-    /// The machine profile whose [peripherals] section to use (a name or a .toml path).
+    /// The machine profile whose `[peripherals]` section to use (a name or a .toml path).
     #[arg(long, value_name = "NAME", default_value = DEFAULT_PROFILE)]
     pub profile: String,
     /// A folder of profiles searched before the built-in `firmware-profiles/`.

@@ -15,6 +15,7 @@ pub mod demo_scan;
 pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
+pub mod peripherals;
 pub mod profile;
 pub mod quad;
 pub mod repair;
@@ -48,6 +49,8 @@ pub enum Command {
     Gcode(gcode::Args),
     /// Simplify a mesh: the paper's edge-length vertex merging, a target face count, or quadric collapse.
     Simplify(simplify::Args),
+    /// Modbus peripherals (air assist, exhaust, chiller, interlocks): status, on NAME, off NAME.
+    Peripherals(peripherals::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -80,6 +83,7 @@ impl Command {
             Command::Quad(a) => a.json,
             Command::Gcode(a) => a.json,
             Command::Simplify(a) => a.json,
+            Command::Peripherals(a) => a.json(),
         }
     }
 
@@ -93,6 +97,7 @@ impl Command {
             Command::Quad(a) => quad::run(a),
             Command::Gcode(a) => gcode::run(a),
             Command::Simplify(a) => simplify::run(a),
+            Command::Peripherals(a) => peripherals::run(a),
         }
     }
 }

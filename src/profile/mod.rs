@@ -42,8 +42,12 @@
 //! (unknown keys, missing keys, wrong types, values out of range, speeds above the machine's max
 //! rate), each naming the file, the line and the dotted key; [`edit::set_values`] edits a file in
 //! place keeping its comments and layout.
+//!
+//! A machine with Modbus peripherals (air assist, exhaust, chiller, interlocks) adds the optional
+//! `[peripherals]` section, described in [`peripherals`].
 
 pub mod edit;
+pub mod peripherals;
 mod schema;
 pub mod sources;
 
@@ -179,6 +183,10 @@ pub struct Profile {
     pub air_assist: AirAssistCommand,
     /// The calibrated materials, by name.
     pub materials: BTreeMap<String, Material>,
+    /// The Modbus peripherals (air assist, exhaust, chiller, interlocks), when the machine has
+    /// any: the optional `[peripherals]` section (see [`peripherals`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peripherals: Option<peripherals::PeripheralsConfig>,
 }
 
 impl Profile {

@@ -7,12 +7,13 @@
 
 pub mod calibrate;
 pub mod cli;
+pub mod device;
 pub mod error;
 pub mod gcode;
 pub mod mesh;
 pub mod output;
-pub mod profile;
 pub mod pattern;
 pub mod plan;
+pub mod profile;
 
 pub use error::{Error, ErrorKind, Result};

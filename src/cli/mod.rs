@@ -17,6 +17,7 @@ pub mod mesh_args;
 pub mod profile;
 pub mod quad;
 pub mod repair;
+pub mod send;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -42,6 +43,8 @@ pub enum Command {
     Quad(quad::Args),
     /// Plan a plate pattern (SVG) into the fewest strokes with little travel and write GRBL laser G-code.
     Gcode(gcode::Args),
+    /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
+    Send(send::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -72,6 +75,7 @@ impl Command {
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
             Command::Gcode(a) => a.json,
+            Command::Send(a) => a.json,
         }
     }
 
@@ -83,6 +87,7 @@ impl Command {
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
             Command::Gcode(a) => gcode::run(a),
+            Command::Send(a) => send::run(a),
         }
     }
 }

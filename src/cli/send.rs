@@ -1,0 +1,228 @@
+//! `edgelit send JOB.gcode --port PATH|tcp://HOST:PORT|mock`: stream a job to a GRBL controller
+//! with pre-flight checks, safe stop and a journal for `--resume`.
+//!
+//! Operator control: Ctrl-C once = controlled stop (feed hold, `Hold:0`, soft reset, laser off,
+//! journal); twice = immediate soft reset. When stdin is a terminal: `p` pause, `r` resume, `s` stop.
+
+use super::Outcome;
+use crate::device::grbl::Mode;
+use crate::device::job::{default_journal_path, run_job, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
+use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::error::{Error, Result};
+use crate::profile::{Profile, DEFAULT_PROFILE};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Flow control on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModeArg {
+    /// Character counting against the RX buffer (fast).
+    Count,
+    /// Send-response: one line at a time (always safe).
+    Ack,
+}
+
+/// Arguments of `edgelit send`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The G-code job (e.g. from `edgelit gcode`).
+    pub job: PathBuf,
+    /// The controller: a serial device path, tcp://HOST:PORT, or mock (the in-process simulated engraver).
+    #[arg(long, value_name = "PATH|tcp://HOST:PORT|mock")]
+    pub port: String,
+    /// Machine profile: a built-in name or a profile file (baud, RX buffer, laser mode, travel, DTR).
+    #[arg(long, value_name = "NAME|PATH")]
+    pub profile: Option<String>,
+    /// A folder of profiles searched before the built-in ones.
+    #[arg(long, value_name = "DIR")]
+    pub profile_dir: Option<PathBuf>,
+    /// Flow control: count (character counting) or ack (send-response).
+    #[arg(long, value_enum, default_value = "count")]
+    pub mode: ModeArg,
+    /// Run the whole job in GRBL check mode ($C) first; refuse to burn if any line errors.
+    #[arg(long)]
+    pub check: bool,
+    /// Journal file (default: JOB.journal.json next to the job).
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
+    /// Resume the job after the last completed line of this journal.
+    #[arg(long, value_name = "FILE")]
+    pub resume: Option<PathBuf>,
+    /// Print the report as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+static SIGINTS: AtomicUsize = AtomicUsize::new(0);
+
+extern "C" fn on_sigint(_: libc::c_int) {
+    SIGINTS.fetch_add(1, Ordering::SeqCst);
+}
+
+/// Raw, non-echoing stdin while a job runs; restored on drop.
+struct RawTerminal {
+    saved: libc::termios,
+}
+
+impl RawTerminal {
+    fn enable() -> Option<RawTerminal> {
+        // SAFETY: tcgetattr/tcsetattr on fd 0 with a termios we own.
+        unsafe {
+            let mut t: libc::termios = std::mem::zeroed();
+            if libc::tcgetattr(0, &mut t) != 0 {
+                return None;
+            }
+            let saved = t;
+            t.c_lflag &= !(libc::ICANON | libc::ECHO);
+            t.c_cc[libc::VMIN] = 0;
+            t.c_cc[libc::VTIME] = 1;
+            if libc::tcsetattr(0, libc::TCSANOW, &t) != 0 {
+                return None;
+            }
+            Some(RawTerminal { saved })
+        }
+    }
+}
+
+impl Drop for RawTerminal {
+    fn drop(&mut self) {
+        // SAFETY: restores the attributes read in `enable`.
+        unsafe {
+            libc::tcsetattr(0, libc::TCSANOW, &self.saved);
+        }
+    }
+}
+
+/// Starts the Ctrl-C and key watchers; they end when `done` is set.
+fn operator_controls(done: Arc<AtomicBool>) -> (crossbeam_channel::Receiver<Control>, Option<RawTerminal>) {
+    let (tx, rx) = crossbeam_channel::unbounded();
+    SIGINTS.store(0, Ordering::SeqCst);
+    // SAFETY: the handler only increments an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t);
+    }
+    let sig_tx = tx.clone();
+    let sig_done = done.clone();
+    std::thread::spawn(move || {
+        let mut seen = 0;
+        while !sig_done.load(Ordering::Relaxed) {
+            let n = SIGINTS.load(Ordering::SeqCst);
+            while seen < n {
+                seen += 1;
+                let c = if seen == 1 { Control::Stop } else { Control::Reset };
+                if seen == 1 {
+                    eprintln!("\nstopping: feed hold, then soft reset (Ctrl-C again to reset at once)");
+                }
+                let _ = sig_tx.send(c);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    });
+    let raw = if std::io::stdin().is_terminal() { RawTerminal::enable() } else { None };
+    if raw.is_some() {
+        eprintln!("keys: p pause, r resume, s stop");
+        std::thread::spawn(move || {
+            let mut b = [0u8; 1];
+            while !done.load(Ordering::Relaxed) {
+                // SAFETY: reading one byte from fd 0 into our buffer (VTIME makes it return).
+                let n = unsafe { libc::read(0, b.as_mut_ptr().cast(), 1) };
+                if n == 1 {
+                    let c = match b[0] {
+                        b'p' | b'P' => Some(Control::Pause),
+                        b'r' | b'R' => Some(Control::Resume),
+                        b's' | b'S' => Some(Control::Stop),
+                        _ => None,
+                    };
+                    if let Some(c) = c {
+                        let _ = tx.send(c);
+                    }
+                }
+            }
+        });
+    }
+    (rx, raw)
+}
+
+/// Runs `send`.
+pub fn run(args: Args) -> Result<Outcome> {
+    let profile = Profile::load(args.profile.as_deref().unwrap_or(DEFAULT_PROFILE), args.profile_dir.as_deref())?;
+    let text = std::fs::read_to_string(&args.job)
+        .map_err(|e| Error::input(format!("{}: cannot read job: {e}", args.job.display())))?;
+    let spec = LinkSpec::parse(&args.port)?;
+    let resume = args.resume.as_deref().map(Journal::load).transpose()?;
+    let journal =
+        args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
+    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
+    let done = Arc::new(AtomicBool::new(false));
+    let (control, raw) = operator_controls(done.clone());
+    let opts = JobOptions {
+        mode: match args.mode {
+            ModeArg::Count => Mode::CharacterCounting,
+            ModeArg::Ack => Mode::SendResponse,
+        },
+        check: args.check,
+        journal: Some(journal),
+        job_label: args.job.display().to_string(),
+        resume,
+        progress: ProgressStyle::auto(),
+        control: Some(control),
+        ..JobOptions::default()
+    };
+    let result = run_job(&text, &profile, link, &opts).map_err(|e| e.context(args.job.display()));
+    done.store(true, Ordering::Relaxed);
+    drop(raw);
+    // SAFETY: back to the default SIGINT action.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_DFL);
+    }
+    let report = result?;
+    let mut json = serde_json::to_value(&report).expect("report serialises");
+    if let Some(m) = &report.mock {
+        json["mock"] = serde_json::to_value(&m.summary).expect("summary serialises");
+    }
+    let mut human = format!(
+        "{} -> {}: {} ({}/{} lines acknowledged, {} bytes, at most {} of {} RX bytes in flight, {:.1} s)",
+        args.job.display(),
+        args.port,
+        match report.outcome {
+            JobOutcome::Completed => "completed",
+            JobOutcome::Refused => "REFUSED",
+            JobOutcome::Stopped => "STOPPED",
+            JobOutcome::Aborted => "ABORTED",
+        },
+        report.lines_acked,
+        report.lines_total,
+        report.bytes_sent,
+        report.max_rx_in_flight,
+        report.rx_buffer,
+        report.seconds
+    );
+    for e in &report.errors {
+        human.push_str(&format!("\nline {}: {} -> error:{} ({})", e.line, e.text, e.code, e.meaning));
+    }
+    for a in &report.alarms {
+        human.push_str(&format!("\nALARM:{}: {}", a.code, a.meaning));
+    }
+    for w in &report.warnings {
+        human.push_str(&format!("\nwarning: {w}"));
+    }
+    if let Some(r) = &report.reason {
+        human.push_str(&format!("\nreason: {r}"));
+        if report.outcome != JobOutcome::Refused {
+            human.push_str(&format!(
+                "\nlaser {}; last completed line {}; journal {}\nto finish: edgelit send {} --port {} --resume {}",
+                if report.laser_off { "off" } else { "state unknown" },
+                report.completed_line,
+                report.journal.as_ref().map_or("-".into(), |p| p.display().to_string()),
+                args.job.display(),
+                args.port,
+                report.journal.as_ref().map_or("-".into(), |p| p.display().to_string()),
+            ));
+        }
+    }
+    let exit_code = if report.outcome == JobOutcome::Completed { 0 } else { 3 };
+    Ok(Outcome { json, human, exit_code })
+}

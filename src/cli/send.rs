@@ -169,6 +169,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         resume,
         progress: ProgressStyle::auto(),
         control: Some(control),
+        // A board whose DTR resets it prints its banner after the bootloader (1-2 s); without
+        // that reset no banner is coming, so a short wait before asking with '?' is enough.
+        welcome_timeout: Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 }),
         ..JobOptions::default()
     };
     let result = run_job(&text, &profile, link, &opts).map_err(|e| e.context(args.job.display()));

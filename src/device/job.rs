@@ -428,18 +428,27 @@ struct JobModel {
     /// Cumulative length/feed seconds after each line (for progress).
     cumulative: Vec<f64>,
     final_state: ModalState,
+    /// The first line the model cannot follow (coordinate offsets): bounds and resume are unsure.
+    unfollowed: Option<String>,
 }
 
-fn follow(lines: &[JobLine], start: &ModalState, limits: &MachineLimits) -> std::result::Result<JobModel, String> {
+fn follow(lines: &[JobLine], start: &ModalState, limits: &MachineLimits) -> JobModel {
     let mut st = start.clone();
     let mut bounds: Option<[f64; 4]> = None;
     let mut motions = Vec::new();
     let mut cumulative = Vec::with_capacity(lines.len());
     let mut total = 0.0;
+    let mut unfollowed = None;
     let mm = |st: &ModalState, v: f64| if st.units == "G20" { v * 25.4 } else { v };
     for l in lines {
         let before = st.position;
-        let step = st.apply(&l.send).map_err(|e| format!("line {}: {e}", l.number))?;
+        let step = match st.apply(&l.send) {
+            Ok(step) => step,
+            Err(e) => {
+                unfollowed.get_or_insert(format!("line {}: {e}", l.number));
+                Step { moved: false, sync: false }
+            }
+        };
         if step.sync {
             motions.push(Motion::Sync);
         }
@@ -462,7 +471,7 @@ fn follow(lines: &[JobLine], start: &ModalState, limits: &MachineLimits) -> std:
         }
         cumulative.push(total);
     }
-    Ok(JobModel { bounds, motions, cumulative, final_state: st })
+    JobModel { bounds, motions, cumulative, final_state: st, unfollowed }
 }
 
 /// The lines to stream when resuming after `journal`'s completed line, and the file line number
@@ -729,7 +738,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
     };
     let limits = machine_limits(profile);
     let start_state = ModalState::default();
-    let model = follow(&lines, &start_state, &limits).map_err(Error::input)?;
+    let model = follow(&lines, &start_state, &limits);
     let rx_buffer = profile.rx_buffer as usize;
     if let Some(l) = lines.iter().find(|l| l.send.len() + 1 > rx_buffer) {
         return Err(Error::input(format!(
@@ -793,6 +802,9 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             }
         };
         run.report.warnings.extend(pre.warnings);
+        if let Some(u) = &model.unfollowed {
+            run.report.warnings.push(format!("{u}: the travel check and a later --resume cannot rely on positions"));
+        }
         if opts.check {
             if let Err(reason) = check_mode(&mut run, &lines, profile) {
                 refused(&mut run, reason);

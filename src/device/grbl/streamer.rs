@@ -287,6 +287,8 @@ pub struct Streamer {
     last_state: Option<MachineState>,
     last_position: Option<[f64; 3]>,
     last_wco: Option<[f64; 3]>,
+    /// An `Idle` report arrived while nothing was in flight (and nothing was sent since).
+    idle_and_drained: bool,
 }
 
 impl Streamer {
@@ -315,6 +317,7 @@ impl Streamer {
             last_state: None,
             last_position: None,
             last_wco: None,
+            idle_and_drained: false,
         };
         s.fill();
         s
@@ -393,6 +396,7 @@ impl Streamer {
                     self.last_position = Some(p);
                 }
                 self.last_state = s.state;
+                self.idle_and_drained = s.state == Some(MachineState::Idle) && self.in_flight.is_empty();
                 if s.state == Some(MachineState::Idle) && !self.stopping {
                     // Planner empty: every acknowledged line ran to its end.
                     self.maybe_running.clear();
@@ -481,6 +485,12 @@ impl Streamer {
             if !fits || (line.kind == LineKind::EepromWrite && !self.in_flight.is_empty()) {
                 break;
             }
+            // `$x=` needs Idle (error:8 while the planner still moves): wait for an Idle report
+            // after the drain. G10/G28.1/G30.1 make GRBL sync by itself.
+            if line.kind == LineKind::EepromWrite && line.send.starts_with('$') && !self.idle_and_drained {
+                break;
+            }
+            self.idle_and_drained = false;
             self.out.extend_from_slice(line.send.as_bytes());
             self.out.push(b'\n');
             self.in_flight.push_back((self.next, len));
@@ -639,10 +649,13 @@ mod tests {
         assert_eq!(s.take_output(), b"G21\nG90\n", "the setting waits for the buffer to drain");
         s.on_bytes(b"ok\r\n");
         assert!(s.take_output().is_empty());
-        s.on_bytes(b"ok\r\n");
+        assert!(s.take_output().is_empty(), "`$x=` also waits for an Idle report (error:8 while moving)");
+        s.on_bytes(b"<Run|MPos:0.000,0.000,0.000|FS:0,0>\r\n");
+        assert!(s.take_output().is_empty());
+        s.on_bytes(b"<Idle|MPos:0.000,0.000,0.000|FS:0,0>\r\n");
         assert_eq!(s.take_output(), b"$32=1\n");
         s.on_bytes(b"ok\r\n");
-        assert_eq!(s.take_output(), b"G10L20P1X0\n", "alone again");
+        assert_eq!(s.take_output(), b"G10L20P1X0\n", "alone again; GRBL syncs G10 itself");
         s.on_bytes(b"ok\r\n");
         assert_eq!(s.take_output(), b"M5\n");
     }

@@ -178,21 +178,32 @@ fn fault_garble_repairs_damaged_oks_or_stops_cleanly() {
 /// Line noise towards the controller. GRBL 1.1 has no checksum on received lines: a dropped
 /// letter, `\n` or sign gives an error (the stream stops there and resumes), but a dropped digit
 /// can turn `Y50.000` into `Y0.000`, a valid line no sender can tell from the real one. What the
-/// driver guarantees: a clean stop at the first error, a resume that completes, no job segment
-/// missing; and the damage of a silent drop stays on the moves into and out of the damaged
-/// line (each wrong burn starts or ends on a point of the job).
+/// driver guarantees: a clean stop at the first error and a resume that completes; the damage of a
+/// silent drop stays on the damaged line: each wrong burn starts or ends on a point of the job,
+/// and each job segment not burned shares an end with a wrong burn (the line that replaced it).
 #[test]
 fn fault_drop_byte_stops_at_the_first_error_and_resumes() {
     let (text, _) = lamp_job(12, 1.0);
     let (reports, burns) = fault_run("drop-byte:1499", &text);
     let job = job_burns(&text);
-    assert!(job_segments_missing(&job, &burns).is_empty(), "no job segment missing");
-    let on_job_point = |p: [f64; 2]| job.iter().any(|j| [j.from, j.to].iter().any(|q| (q[0] - p[0]).hypot(q[1] - p[1]) < TOL));
+    let near = |p: [f64; 2], q: [f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]) < TOL;
+    let on_job_point = |p: [f64; 2]| job.iter().any(|j| near(j.from, p) || near(j.to, p));
     let extra = burns_not_in_job(&job, &burns);
     for b in &extra {
         assert!(on_job_point(b.from) || on_job_point(b.to), "a wrong burn away from the job: {b:?}");
     }
+    let missing = job_segments_missing(&job, &burns);
+    for (i, m) in &missing {
+        let explained = extra.iter().any(|b| [b.from, b.to].iter().any(|&p| near(p, m.from) || near(p, m.to)));
+        assert!(explained, "job segment {i} {m:?} missing with no damaged line next to it");
+    }
     assert!(extra.len() <= 2 * reports.len() * 3, "{} wrong burns in {} runs", extra.len(), reports.len());
-    eprintln!("drop-byte:1499: {} runs, {} burns not in the job (silent digit drops)", reports.len(), extra.len());
+    eprintln!(
+        "drop-byte:1499: {} runs, {} burns not in the job, {} of {} job segments replaced (silent digit drops)",
+        reports.len(),
+        extra.len(),
+        missing.len(),
+        job.len()
+    );
 }
 

@@ -1157,6 +1157,7 @@ fn stream(
     let mut acked_before = 0;
     let mut state = MachineState::Idle;
     let mut paused = false;
+    let mut resets_before_reset = 0;
     let ending = loop {
         if let Some(rx) = &opts.control {
             while let Ok(c) = rx.try_recv() {
@@ -1171,6 +1172,7 @@ fn stream(
                     }
                     Control::Stop => st.stop(),
                     Control::Reset => {
+                        resets_before_reset = st.resets();
                         st.expect_reset();
                         st.realtime(0x18);
                     }
@@ -1325,7 +1327,7 @@ fn stream(
         }
         Ending::Reset(why) => {
             // The 0x18 already went out; wait for the banner and switch the laser off.
-            after_reset(run, &mut st);
+            after_reset(run, &mut st, resets_before_reset);
             run.report.outcome = JobOutcome::Stopped;
             Some(why)
         }
@@ -1419,17 +1421,22 @@ fn controlled_stop(run: &mut Run<'_>, st: &mut Streamer, hold: bool) {
             }
         }
     }
+    let before = st.resets();
     st.expect_reset();
     st.realtime(0x18);
     let out = st.take_output();
     run.conn.write(&out);
-    after_reset(run, st);
+    after_reset(run, st, before);
 }
 
-/// Waits for the banner after our `0x18`, then switches the laser off.
-fn after_reset(run: &mut Run<'_>, st: &mut Streamer) {
+/// Waits for the banner after our `0x18` (unless the streamer already saw more than `before`
+/// welcome lines), then switches the laser off.
+fn after_reset(run: &mut Run<'_>, st: &mut Streamer, before: usize) {
     let end = Instant::now() + Duration::from_secs(5);
     while Instant::now() < end && run.conn.lost.is_none() {
+        if st.resets() > before {
+            return after_banner(run, st);
+        }
         if let Some(b) = run.conn.recv(Duration::from_millis(10)) {
             st.on_bytes(&b);
         }

@@ -289,6 +289,7 @@ pub struct Streamer {
     last_wco: Option<[f64; 3]>,
     /// An `Idle` report arrived while nothing was in flight (and nothing was sent since).
     idle_and_drained: bool,
+    resets: usize,
 }
 
 impl Streamer {
@@ -318,6 +319,7 @@ impl Streamer {
             last_position: None,
             last_wco: None,
             idle_and_drained: false,
+            resets: 0,
         };
         s.fill();
         s
@@ -378,6 +380,7 @@ impl Streamer {
                 self.events.push_back(Event::Alarm(code));
             }
             Message::Welcome(version) => {
+                self.resets += 1;
                 self.splitter.clear();
                 self.in_flight.clear();
                 self.in_flight_bytes = 0;
@@ -549,6 +552,11 @@ impl Streamer {
     /// True when every line is known completed.
     pub fn all_completed(&self) -> bool {
         self.lines.is_empty() || self.completed == Some(self.lines.len() - 1)
+    }
+
+    /// Welcome lines seen so far.
+    pub fn resets(&self) -> usize {
+        self.resets
     }
 
     /// The state of the last status report.

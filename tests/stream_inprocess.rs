@@ -16,8 +16,12 @@ fn profile() -> Profile {
 }
 
 fn spawn(settings: Settings, rx_buffer: usize, speed: Speed) -> MockHandle {
-    Mock::spawn(SessionConfig { grbl: GrblConfig { settings, rx_buffer, faults: vec![] }, speed, ..SessionConfig::default() })
-        .unwrap()
+    Mock::spawn(SessionConfig {
+        grbl: GrblConfig { settings, rx_buffer, faults: vec![] },
+        speed,
+        ..SessionConfig::default()
+    })
+    .unwrap()
 }
 
 /// A link on the mock's current connection that leaves the mock running.

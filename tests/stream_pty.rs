@@ -24,11 +24,17 @@ fn full_job_over_pty_with_character_counting_burns_exactly_the_job() {
     assert_eq!(json["mode"], "count");
     let sent = json["lines_sent"].as_u64().unwrap();
     assert_eq!(json["lines_acked"].as_u64().unwrap(), sent);
-    let expected_bytes: usize = edgelit::device::grbl::prepare_lines(&text).unwrap().iter().map(|l| l.send.len() + 1).sum();
-    assert_eq!(json["bytes_sent"].as_u64().unwrap() as usize, expected_bytes, "every byte written is counted, \\n included");
+    let expected_bytes: usize =
+        edgelit::device::grbl::prepare_lines(&text).unwrap().iter().map(|l| l.send.len() + 1).sum();
+    assert_eq!(
+        json["bytes_sent"].as_u64().unwrap() as usize,
+        expected_bytes,
+        "every byte written is counted, \\n included"
+    );
     let max = json["max_rx_in_flight"].as_u64().unwrap();
     assert!(max <= 128 && max > 100, "max_rx_in_flight {max}");
-    let journal: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(json["journal"].as_str().unwrap()).unwrap()).unwrap();
+    let journal: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json["journal"].as_str().unwrap()).unwrap()).unwrap();
     assert_eq!(journal["finished"], true);
     let (summary, burns) = mock.finish();
     assert_eq!(summary["bytes_dropped"], 0, "pitfall 1: the RX buffer never overran");
@@ -206,4 +212,3 @@ fn fault_drop_byte_stops_at_the_first_error_and_resumes() {
         job.len()
     );
 }
-

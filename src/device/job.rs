@@ -404,7 +404,7 @@ impl ModalState {
         if self.coolant.1 {
             out.push("M8".into());
         }
-        let s = format!("{}", f(self.s).trim_end_matches('0').trim_end_matches('.'));
+        let s = f(self.s).trim_end_matches('0').trim_end_matches('.').to_string();
         let s = if s.is_empty() { "0".to_string() } else { s };
         if self.spindle == "M5" {
             out.push(format!("S{s}"));

@@ -123,9 +123,8 @@ pub fn read_burns(path: &Path) -> Vec<Burn> {
 pub fn edgelit(args: &[&str]) -> (i32, serde_json::Value, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_edgelit")).args(args).stdin(Stdio::null()).output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    let json = serde_json::from_slice(&out.stdout).unwrap_or_else(|_| {
-        panic!("no JSON on stdout: {:?}\nstderr: {stderr}", String::from_utf8_lossy(&out.stdout))
-    });
+    let json = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|_| panic!("no JSON on stdout: {:?}\nstderr: {stderr}", String::from_utf8_lossy(&out.stdout)));
     (out.status.code().unwrap_or(-1), json, stderr)
 }
 
@@ -157,7 +156,11 @@ pub fn lamp_job(spokes: usize, segment_mm: f64) -> (String, f64) {
         closed: true,
     }];
     let pattern = Pattern { engrave, cut };
-    let opts = GcodeOptions { source: "test".into(), plan: PlanOptions { budget_ms: 0, ..PlanOptions::default() }, plate_height_mm: None };
+    let opts = GcodeOptions {
+        source: "test".into(),
+        plan: PlanOptions { budget_ms: 0, ..PlanOptions::default() },
+        plate_height_mm: None,
+    };
     let job = build_job(&pattern, &JobSettings::default(), &opts).unwrap();
     (job.text(), job.report.est_seconds)
 }
@@ -249,7 +252,8 @@ pub fn burns_not_in_job(job: &[Burn], burns: &[Burn]) -> Vec<Burn> {
     burns
         .iter()
         .filter(|b| {
-            !job.iter().any(|j| dist_to_segment(b.from, j.from, j.to).0 < TOL && dist_to_segment(b.to, j.from, j.to).0 < TOL)
+            !job.iter()
+                .any(|j| dist_to_segment(b.from, j.from, j.to).0 < TOL && dist_to_segment(b.to, j.from, j.to).0 < TOL)
         })
         .copied()
         .collect()

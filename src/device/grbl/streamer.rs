@@ -199,7 +199,7 @@ pub fn words(send: &str) -> Vec<(char, String)> {
         }
     }
     for (l, v) in &mut out {
-        if matches!(l, 'G' | 'M') {
+        if matches!(l, 'G' | 'M' | 'L') {
             let t = v.trim_start_matches('0');
             *v = if t.is_empty() || t.starts_with('.') { format!("0{t}") } else { t.to_string() };
         }
@@ -611,29 +611,31 @@ mod tests {
 
     #[test]
     fn character_counting_exchange_is_byte_exact() {
-        // 10 lines of 18 bytes: 7 fit in 128 (126), the 8th waits for the first ok.
+        // 10 lines of 16 bytes: 8 fill the 128-byte buffer exactly, the 9th waits for the first ok.
         let text: String = (0..10).map(|i| format!("G1 X{i}0.000 Y5.000\n")).collect();
         let mut s = Streamer::new(StreamConfig::default(), job(&text));
         let first = s.take_output();
-        let expect: String = (0..7).map(|i| format!("G1X{i}0.000Y5.000\n")).collect();
+        let expect: String = (0..8).map(|i| format!("G1X{i}0.000Y5.000\n")).collect();
         assert_eq!(String::from_utf8(first).unwrap(), expect);
-        assert_eq!(s.in_flight_bytes(), 7 * 17);
+        assert_eq!(s.in_flight_bytes(), 128);
         s.realtime(b'?');
         assert_eq!(s.take_output(), b"?", "realtime bytes go out at once and are not counted");
-        assert_eq!(s.in_flight_bytes(), 7 * 17);
+        assert_eq!(s.in_flight_bytes(), 128);
         feed_bytewise(&mut s, b"o");
         assert!(s.take_output().is_empty(), "half an ok frees nothing");
         feed_bytewise(&mut s, b"k\r\n");
-        assert_eq!(s.take_output(), b"G1X70.000Y5.000\n");
+        assert_eq!(s.take_output(), b"G1X80.000Y5.000\n");
         assert_eq!(events(&mut s), [Event::Acked { index: 0 }]);
-        feed_bytewise(&mut s, b"ok\r\nok\r\nok\r\n");
-        assert_eq!(String::from_utf8(s.take_output()).unwrap(), "G1X80.000Y5.000\nG1X90.000Y5.000\n");
+        feed_bytewise(&mut s, b"ok\r\nerror");
+        assert_eq!(String::from_utf8(s.take_output()).unwrap(), "G1X90.000Y5.000\n");
         assert_eq!(s.lines_sent(), 10);
-        assert_eq!(s.max_in_flight(), 7 * 17);
-        assert!(s.max_in_flight() <= 128);
-        feed_bytewise(&mut s, &b"ok\r\n".repeat(6));
-        assert!(s.all_acked());
-        assert_eq!(s.bytes_sent(), 170);
+        assert_eq!(s.max_in_flight(), 128);
+        feed_bytewise(&mut s, b":20\r\n");
+        assert_eq!(s.halt(), Some(&Halt::Error { index: 2, code: 20 }));
+        feed_bytewise(&mut s, &b"ok\r\n".repeat(7));
+        assert_eq!(s.lines_acked(), 10);
+        assert_eq!(s.in_flight_bytes(), 0);
+        assert_eq!(s.bytes_sent(), 160);
     }
 
     #[test]
@@ -657,6 +659,7 @@ mod tests {
         assert_eq!(s.take_output(), b"G21\nG90\n", "the setting waits for the buffer to drain");
         s.on_bytes(b"ok\r\n");
         assert!(s.take_output().is_empty());
+        s.on_bytes(b"ok\r\n");
         assert!(s.take_output().is_empty(), "`$x=` also waits for an Idle report (error:8 while moving)");
         s.on_bytes(b"<Run|MPos:0.000,0.000,0.000|FS:0,0>\r\n");
         assert!(s.take_output().is_empty());

@@ -1193,7 +1193,13 @@ fn stream(
         let mut ending = None;
         while let Some(ev) = st.poll_event() {
             match ev {
-                Event::Acked { .. } | Event::DamagedOk(_) => last_response = Instant::now(),
+                Event::Acked { .. } => last_response = Instant::now(),
+                Event::DamagedOk(t) => {
+                    last_response = Instant::now();
+                    run.report
+                        .warnings
+                        .push(format!("damaged reply {t:?} read as ok (no other reply is 2 characters)"));
+                }
                 Event::Rejected { index, code } => {
                     last_response = Instant::now();
                     let l = &st.lines()[index];

@@ -20,6 +20,7 @@ pub mod profile;
 pub mod quad;
 pub mod repair;
 pub mod simplify;
+pub mod send;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -51,6 +52,8 @@ pub enum Command {
     Simplify(simplify::Args),
     /// Modbus peripherals (air assist, exhaust, chiller, interlocks): status, on NAME, off NAME.
     Peripherals(peripherals::Args),
+    /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
+    Send(send::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -84,6 +87,7 @@ impl Command {
             Command::Gcode(a) => a.json,
             Command::Simplify(a) => a.json,
             Command::Peripherals(a) => a.json(),
+            Command::Send(a) => a.json,
         }
     }
 
@@ -98,6 +102,7 @@ impl Command {
             Command::Gcode(a) => gcode::run(a),
             Command::Simplify(a) => simplify::run(a),
             Command::Peripherals(a) => peripherals::run(a),
+            Command::Send(a) => send::run(a),
         }
     }
 }

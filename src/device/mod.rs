@@ -1,4 +1,7 @@
-//! Everything that talks to a machine: the GRBL engraver (protocol, streamer, link, job driver; see
-//! DESIGN.md) and the auxiliary peripherals over Modbus ([`modbus`]).
+//! Everything that talks to a machine: the GRBL engraver (protocol, streamer, byte links, job
+//! driver; see DESIGN.md) and the auxiliary peripherals over Modbus ([`modbus`]).
 
+pub mod grbl;
+pub mod job;
+pub mod link;
 pub mod modbus;

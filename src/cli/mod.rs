@@ -14,6 +14,7 @@ pub mod demo_scan;
 pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
+pub mod pattern;
 pub mod profile;
 pub mod quad;
 pub mod repair;
@@ -42,6 +43,8 @@ pub enum Command {
     Quad(quad::Args),
     /// Plan a plate pattern (SVG) into the fewest strokes with little travel and write GRBL laser G-code.
     Gcode(gcode::Args),
+    /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
+    Pattern(pattern::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -72,6 +75,7 @@ impl Command {
             Command::Profile(a) => a.json(),
             Command::Quad(a) => a.json,
             Command::Gcode(a) => a.json,
+            Command::Pattern(a) => a.json,
         }
     }
 
@@ -83,6 +87,7 @@ impl Command {
             Command::Profile(a) => profile::run(a),
             Command::Quad(a) => quad::run(a),
             Command::Gcode(a) => gcode::run(a),
+            Command::Pattern(a) => pattern::run(a),
         }
     }
 }

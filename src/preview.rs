@@ -1,0 +1,363 @@
+//! PNG previews (tiny-skia): the finished lamp as it will look lit.
+//!
+//! [`render_lamp`] draws what the operator approves before the laser fires: a dark room, the
+//! acrylic plate cut to its outline (a faint sheen and a glowing cut edge — the edges of an
+//! edge-lit plate catch the light), the engraved lines glowing from the LEDs in the base (brighter
+//! near the base, fading upward as the light is scattered out), the base the tab stands in, with
+//! the light leaking from its slot, and a faint outline of the raw plate for reference.
+//!
+//! The glow is additive light: each line is drawn as a few strokes of falling width and rising
+//! intensity with the `Plus` blend, so crossings and dense regions shine brighter, as on the real
+//! plate. Colours are linear RGB in [0, 1] before blending.
+
+use crate::error::{Error, Result};
+use crate::output::write_atomic;
+use crate::pattern::Pattern;
+use glam::DVec2;
+use std::io::Write;
+use std::path::Path;
+use tiny_skia::{
+    BlendMode, Color, FillRule, GradientStop, LineCap, LineJoin, LinearGradient, Paint, PathBuilder, Pixmap, Point,
+    RadialGradient, Rect, Shader, SpreadMode, Stroke, Transform,
+};
+
+/// How the preview looks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LampOptions {
+    /// Pixels per plate mm (4: a 150 × 200 plate is 600 × 800 px plus the base).
+    pub px_per_mm: f64,
+    /// Light colour of the LEDs, RGB in [0, 1] (an ice blue by default).
+    pub light: [f32; 3],
+    /// Distance over which the glow falls to 1/e of its brightness at the base (mm).
+    pub falloff_mm: f64,
+    /// Brightness far from the base never falls below this fraction.
+    pub min_brightness: f32,
+    /// Whether the pattern was mirrored for back-face engraving (the preview shows the front).
+    pub mirrored: bool,
+}
+
+impl Default for LampOptions {
+    fn default() -> Self {
+        Self { px_per_mm: 4.0, light: [0.45, 0.78, 1.0], falloff_mm: 160.0, min_brightness: 0.35, mirrored: false }
+    }
+}
+
+/// Height of the drawn LED base (mm) and how far it reaches past the tab on each side.
+const BASE_HEIGHT_MM: f64 = 26.0;
+const BASE_OVERHANG_MM: f64 = 22.0;
+/// Space around the plate in the picture (mm).
+const BORDER_MM: f64 = 6.0;
+
+/// Renders the lamp preview of `pattern` on a plate of `plate_mm`; `tab` is the base tab
+/// `[xmin, ymin, xmax, ymax]` in plate mm (without one, the base goes under the lowest point).
+pub fn render_lamp(
+    pattern: &Pattern,
+    plate_mm: [f64; 2],
+    tab: Option<[f64; 4]>,
+    options: &LampOptions,
+) -> Result<Pixmap> {
+    let k = options.px_per_mm;
+    let [pw, ph] = plate_mm;
+    if !(k > 0.0 && pw > 0.0 && ph > 0.0) {
+        return Err(Error::input("preview: plate size and resolution must be > 0"));
+    }
+    let bounds = pattern.bounds().unwrap_or([0.0, 0.0, pw, ph]);
+    // Where the base stands: under the tab, or under the lowest point of the pattern.
+    let (slot_x0, slot_x1, slot_y) = match tab {
+        Some(t) => (t[0], t[2], t[1]),
+        None => {
+            let cx = (bounds[0] + bounds[2]) / 2.0;
+            (cx - 30.0, cx + 30.0, bounds[3])
+        }
+    };
+    let width_mm = pw + 2.0 * BORDER_MM;
+    let height_mm = ph.max(slot_y + BASE_HEIGHT_MM) + 2.0 * BORDER_MM;
+    let (w, h) = ((width_mm * k).round() as u32, (height_mm * k).round() as u32);
+    if w as u64 * h as u64 > 64_000_000 {
+        return Err(Error::input(format!("preview: {w} x {h} pixels is too large; lower the resolution")));
+    }
+    let mut pixmap = Pixmap::new(w.max(1), h.max(1)).ok_or_else(|| Error::other("preview: cannot allocate"))?;
+    // Plate mm → pixels (un-mirrored: the preview shows the lamp from the front).
+    let mirrored = options.mirrored;
+    let to_px = move |p: DVec2| {
+        let x = if mirrored { pw - p.x } else { p.x };
+        Point::from_xy(((x + BORDER_MM) * k) as f32, ((p.y + BORDER_MM) * k) as f32)
+    };
+    let (sx0, sx1) = if mirrored { (pw - slot_x1, pw - slot_x0) } else { (slot_x0, slot_x1) };
+    let slot_px = (
+        to_px(DVec2::new(slot_x0.min(slot_x1), slot_y)).y,
+        ((sx0 + BORDER_MM) * k) as f32,
+        ((sx1 + BORDER_MM) * k) as f32,
+    );
+
+    draw_room(&mut pixmap, slot_px, options);
+    // The raw plate, faintly, for where the part sits on the stock.
+    if let Some(path) = rect_path(to_px(DVec2::ZERO), to_px(DVec2::new(pw, ph))) {
+        let mut paint = solid(0.5, 0.55, 0.6, 0.10);
+        paint.anti_alias = true;
+        let mut stroke = Stroke { width: 1.0, ..Stroke::default() };
+        stroke.dash = tiny_skia::StrokeDash::new(vec![6.0, 6.0], 0.0);
+        pixmap.stroke_path(&path, &paint, &stroke, Transform::identity(), None);
+    }
+    // The cut part: a faint acrylic sheen, then its glowing edge.
+    for cut in &pattern.cut {
+        let Some(path) = polyline_path(cut.points.iter().map(|&p| to_px(p)), cut.closed) else { continue };
+        if cut.closed {
+            let shader = LinearGradient::new(
+                Point::from_xy(0.0, slot_px.0),
+                Point::from_xy(0.0, slot_px.0 - (ph * k) as f32),
+                vec![
+                    GradientStop::new(0.0, rgba(options.light, 0.10)),
+                    GradientStop::new(1.0, rgba(options.light, 0.03)),
+                ],
+                SpreadMode::Pad,
+                Transform::identity(),
+            );
+            if let Some(shader) = shader {
+                let paint = Paint { shader, blend_mode: BlendMode::Plus, anti_alias: true, ..Paint::default() };
+                pixmap.fill_path(&path, &paint, FillRule::Winding, Transform::identity(), None);
+            }
+        }
+        glow_stroke(&mut pixmap, &path, options.light, 0.55, k, &[(2.0, 0.05), (0.8, 0.12), (0.25, 0.5)]);
+    }
+    // The engraving, segment by segment so the brightness follows the distance from the base.
+    for line in &pattern.engrave {
+        let n = line.points.len();
+        let count = if line.closed && n >= 3 { n } else { n.saturating_sub(1) };
+        for i in 0..count {
+            let (a, b) = (line.points[i], line.points[(i + 1) % n]);
+            let distance = (slot_y - (a.y + b.y) / 2.0).max(0.0);
+            let fade = (-distance / options.falloff_mm).exp() as f32;
+            let brightness = options.min_brightness + (1.0 - options.min_brightness) * fade;
+            let mut pb = PathBuilder::new();
+            let (pa, pb2) = (to_px(a), to_px(b));
+            pb.move_to(pa.x, pa.y);
+            pb.line_to(pb2.x, pb2.y);
+            if let Some(path) = pb.finish() {
+                glow_stroke(
+                    &mut pixmap,
+                    &path,
+                    options.light,
+                    brightness,
+                    k,
+                    &[(1.6, 0.035), (0.7, 0.09), (0.22, 0.75)],
+                );
+            }
+        }
+    }
+    draw_base(&mut pixmap, slot_px, options);
+    Ok(pixmap)
+}
+
+/// Writes the lamp preview PNG atomically (see [`render_lamp`]).
+pub fn save_lamp_png(
+    path: &Path,
+    pattern: &Pattern,
+    plate_mm: [f64; 2],
+    tab: Option<[f64; 4]>,
+    options: &LampOptions,
+) -> Result<()> {
+    let pixmap = render_lamp(pattern, plate_mm, tab, options)?;
+    let bytes = pixmap.encode_png().map_err(|e| Error::other(format!("preview: PNG encoding failed: {e}")))?;
+    write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// The dark room: a near-black background with a soft glow on the wall above the base.
+fn draw_room(pixmap: &mut Pixmap, (slot_y, x0, x1): (f32, f32, f32), options: &LampOptions) {
+    let (w, h) = (pixmap.width() as f32, pixmap.height() as f32);
+    if let Some(shader) = LinearGradient::new(
+        Point::from_xy(0.0, 0.0),
+        Point::from_xy(0.0, h),
+        vec![
+            GradientStop::new(0.0, Color::from_rgba(0.015, 0.018, 0.028, 1.0).unwrap()),
+            GradientStop::new(1.0, Color::from_rgba(0.035, 0.035, 0.045, 1.0).unwrap()),
+        ],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint { shader, ..Paint::default() };
+        if let Some(r) = Rect::from_xywh(0.0, 0.0, w, h) {
+            pixmap.fill_rect(r, &paint, Transform::identity(), None);
+        }
+    }
+    let cx = (x0 + x1) / 2.0;
+    let radius = (x1 - x0).max(40.0) * 2.2;
+    if let Some(shader) = RadialGradient::new(
+        Point::from_xy(cx, slot_y),
+        0.0,
+        Point::from_xy(cx, slot_y),
+        radius,
+        vec![GradientStop::new(0.0, rgba(options.light, 0.10)), GradientStop::new(1.0, rgba(options.light, 0.0))],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint { shader, blend_mode: BlendMode::Plus, ..Paint::default() };
+        if let Some(r) = Rect::from_xywh(0.0, 0.0, w, h) {
+            pixmap.fill_rect(r, &paint, Transform::identity(), None);
+        }
+    }
+}
+
+/// The LED base: a dark box with a lit slot and a soft reflection on the table.
+fn draw_base(pixmap: &mut Pixmap, (slot_y, x0, x1): (f32, f32, f32), options: &LampOptions) {
+    let k = options.px_per_mm as f32;
+    let (bx0, bx1) = (x0 - BASE_OVERHANG_MM as f32 * k, x1 + BASE_OVERHANG_MM as f32 * k);
+    let (by0, by1) = (slot_y, slot_y + BASE_HEIGHT_MM as f32 * k);
+    // Light on the table around the base.
+    if let Some(shader) = RadialGradient::new(
+        Point::from_xy((bx0 + bx1) / 2.0, by1),
+        0.0,
+        Point::from_xy((bx0 + bx1) / 2.0, by1),
+        (bx1 - bx0) * 0.9,
+        vec![GradientStop::new(0.0, rgba(options.light, 0.08)), GradientStop::new(1.0, rgba(options.light, 0.0))],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint { shader, blend_mode: BlendMode::Plus, ..Paint::default() };
+        if let Some(r) = Rect::from_xywh(bx0 - (bx1 - bx0), by1 - 4.0 * k, 3.0 * (bx1 - bx0), 12.0 * k) {
+            pixmap.fill_rect(r, &paint, Transform::identity(), None);
+        }
+    }
+    // The box: dark satin with a lighter top edge.
+    if let Some(shader) = LinearGradient::new(
+        Point::from_xy(0.0, by0),
+        Point::from_xy(0.0, by1),
+        vec![
+            GradientStop::new(0.0, Color::from_rgba(0.20, 0.20, 0.22, 1.0).unwrap()),
+            GradientStop::new(0.08, Color::from_rgba(0.10, 0.10, 0.11, 1.0).unwrap()),
+            GradientStop::new(1.0, Color::from_rgba(0.04, 0.04, 0.045, 1.0).unwrap()),
+        ],
+        SpreadMode::Pad,
+        Transform::identity(),
+    ) {
+        let paint = Paint { shader, anti_alias: true, ..Paint::default() };
+        let mut pb = PathBuilder::new();
+        let r = 2.5 * k;
+        pb.move_to(bx0 + r, by0);
+        pb.line_to(bx1 - r, by0);
+        pb.quad_to(bx1, by0, bx1, by0 + r);
+        pb.line_to(bx1, by1);
+        pb.line_to(bx0, by1);
+        pb.line_to(bx0, by0 + r);
+        pb.quad_to(bx0, by0, bx0 + r, by0);
+        pb.close();
+        if let Some(path) = pb.finish() {
+            pixmap.fill_path(&path, &paint, FillRule::Winding, Transform::identity(), None);
+        }
+    }
+    // The slot glows where the plate goes in.
+    if let Some(r) = Rect::from_xywh(x0, by0 - 0.4 * k, x1 - x0, 0.9 * k) {
+        let paint = Paint {
+            shader: Shader::SolidColor(rgba(options.light, 0.85)),
+            blend_mode: BlendMode::Plus,
+            ..Paint::default()
+        };
+        pixmap.fill_rect(r, &paint, Transform::identity(), None);
+    }
+    // A thin line of light along the front edge of the base.
+    if let Some(r) = Rect::from_xywh(bx0 + 3.0 * k, by1 - 5.0 * k, bx1 - bx0 - 6.0 * k, 0.5 * k) {
+        let paint = Paint {
+            shader: Shader::SolidColor(rgba(options.light, 0.35)),
+            blend_mode: BlendMode::Plus,
+            ..Paint::default()
+        };
+        pixmap.fill_rect(r, &paint, Transform::identity(), None);
+    }
+}
+
+/// Strokes `path` as light: for each `(width mm, intensity)` a stroke of the light colour scaled
+/// by `brightness × intensity`, added to what is there.
+fn glow_stroke(
+    pixmap: &mut Pixmap,
+    path: &tiny_skia::Path,
+    light: [f32; 3],
+    brightness: f32,
+    k: f64,
+    layers: &[(f64, f32)],
+) {
+    for &(width_mm, intensity) in layers {
+        let a = (brightness * intensity).clamp(0.0, 1.0);
+        // The core of a bright line turns white, as an over-exposed photo of a lamp does.
+        let whiten = if width_mm < 0.3 { 0.55 * brightness } else { 0.0 };
+        let c = light.map(|v| v + (1.0 - v) * whiten);
+        let paint = Paint {
+            shader: Shader::SolidColor(rgba(c, a)),
+            blend_mode: BlendMode::Plus,
+            anti_alias: true,
+            ..Paint::default()
+        };
+        let stroke = Stroke {
+            width: ((width_mm * k) as f32).max(0.8),
+            line_cap: LineCap::Round,
+            line_join: LineJoin::Round,
+            ..Stroke::default()
+        };
+        pixmap.stroke_path(path, &paint, &stroke, Transform::identity(), None);
+    }
+}
+
+fn rgba(c: [f32; 3], a: f32) -> Color {
+    Color::from_rgba(c[0].clamp(0.0, 1.0), c[1].clamp(0.0, 1.0), c[2].clamp(0.0, 1.0), a.clamp(0.0, 1.0))
+        .unwrap_or(Color::BLACK)
+}
+
+fn solid(r: f32, g: f32, b: f32, a: f32) -> Paint<'static> {
+    Paint { shader: Shader::SolidColor(rgba([r, g, b], a)), ..Paint::default() }
+}
+
+fn polyline_path(points: impl Iterator<Item = Point>, closed: bool) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for (i, p) in points.enumerate() {
+        if i == 0 {
+            pb.move_to(p.x, p.y);
+        } else {
+            pb.line_to(p.x, p.y);
+        }
+    }
+    if closed {
+        pb.close();
+    }
+    pb.finish()
+}
+
+fn rect_path(a: Point, b: Point) -> Option<tiny_skia::Path> {
+    Rect::from_ltrb(a.x.min(b.x), a.y.min(b.y), a.x.max(b.x), a.y.max(b.y)).map(PathBuilder::from_rect)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pattern::Polyline;
+
+    fn brightness(p: &Pixmap, x: u32, y: u32) -> u32 {
+        let c = p.pixel(x, y).unwrap();
+        c.red() as u32 + c.green() as u32 + c.blue() as u32
+    }
+
+    /// Two equal horizontal lines, one near the base and one far up: both glow over a dark
+    /// background, the lower one brighter.
+    #[test]
+    fn lines_glow_brighter_near_the_base_over_a_dark_room() {
+        let pattern = Pattern {
+            engrave: vec![
+                Polyline::open(vec![DVec2::new(40.0, 170.0), DVec2::new(110.0, 170.0)]),
+                Polyline::open(vec![DVec2::new(40.0, 20.0), DVec2::new(110.0, 20.0)]),
+            ],
+            cut: vec![Polyline::closed(vec![
+                DVec2::new(10.0, 10.0),
+                DVec2::new(140.0, 10.0),
+                DVec2::new(140.0, 180.0),
+                DVec2::new(10.0, 180.0),
+            ])],
+        };
+        let options = LampOptions::default();
+        let p = render_lamp(&pattern, [150.0, 200.0], Some([45.0, 180.0, 105.0, 188.0]), &options).unwrap();
+        let k = options.px_per_mm;
+        let at = |x: f64, y: f64| brightness(&p, ((x + BORDER_MM) * k) as u32, ((y + BORDER_MM) * k) as u32);
+        let (low, high, dark) = (at(75.0, 170.0), at(75.0, 20.0), at(75.0, 95.0));
+        assert!(low > high && high > dark + 100, "low {low}, high {high}, background {dark}");
+        assert!(dark < 150, "the room is dark: {dark}");
+        // Outside the plate, far from the base, it is darker still.
+        assert!(brightness(&p, 2, 2) < 40);
+    }
+}

@@ -1,0 +1,428 @@
+//! 3D → 2D: the plate pattern from the quad wireframe (paper §IV steps 5–6).
+//!
+//! [`make_pattern`] is the whole stage: choose the view ([`orient`]), fit the projection to the
+//! plate, build the cut outline with its LED-base tab ([`outline`]), project the quad edges and
+//! remove the hidden parts against the triangle mesh ([`project`]), clip the engraving to the
+//! silhouette, centre on the plate and optionally mirror. [`mesh_stages`] and
+//! [`load_pattern_input`] bring a scan or a quad OBJ to its inputs.
+//!
+//! Plate coordinates are those of [`crate::pattern`]: mm, x right, y down, origin at the plate's
+//! top-left corner; the tab is at the bottom.
+
+pub mod orient;
+pub mod outline;
+pub mod project;
+
+use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, ViewChoice};
+use self::outline::{clip_to_region, outline, silhouette, OutlineOptions};
+use self::project::{project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, Projection, Projector};
+use crate::error::{Context, Error, Result};
+use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
+use crate::mesh::obj::parse_obj;
+use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport};
+use crate::mesh::repair::{repair, RepairOptions, RepairReport};
+use crate::mesh::{Mesh, QuadMesh};
+use crate::pattern::{bounds_of, Pattern, Polyline};
+use glam::{DVec2, DVec3};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Everything [`make_pattern`] can be told; `Default` is the issue's defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PatternOptions {
+    /// The view direction (default auto).
+    pub view: ViewChoice,
+    /// Counter-clockwise turn of the picture on the plate (degrees).
+    pub roll_deg: f64,
+    /// The guide axis, vertical on the plate (`None`: the principal axis, as the quad stage).
+    pub up: Option<DVec3>,
+    /// When the two largest principal extents differ by less than this fraction, the longest
+    /// bounding-box axis is the guide axis (as [`QuadOptions::axis_tie_fraction`], 0.30).
+    pub axis_tie_fraction: f64,
+    /// The search of the auto view.
+    pub auto_view: AutoViewOptions,
+    /// Orthographic (default) or perspective.
+    pub projection: Projection,
+    /// Hidden-line removal.
+    pub hidden: HiddenOptions,
+    /// Also engrave the silhouette curve.
+    pub silhouette: bool,
+    /// The cut outline and tab.
+    pub outline: OutlineOptions,
+    /// Plate `[width, height]` in mm (150 × 200).
+    pub plate_mm: [f64; 2],
+    /// Nothing within this distance of the plate edge (5 mm).
+    pub margin_mm: f64,
+    /// Plate mm per model mm; `None` fits the plate.
+    pub scale: Option<f64>,
+    /// Mirror in x, for engraving the back face.
+    pub mirror: bool,
+}
+
+impl Default for PatternOptions {
+    fn default() -> Self {
+        Self {
+            view: ViewChoice::Auto,
+            roll_deg: 0.0,
+            up: None,
+            axis_tie_fraction: QuadOptions::default().axis_tie_fraction,
+            auto_view: AutoViewOptions::default(),
+            projection: Projection::Orthographic,
+            hidden: HiddenOptions::default(),
+            silhouette: false,
+            outline: OutlineOptions::default(),
+            plate_mm: [150.0, 200.0],
+            margin_mm: 5.0,
+            scale: None,
+            mirror: false,
+        }
+    }
+}
+
+impl PatternOptions {
+    /// Checks every value (finite, positive where it must be, the tab fits the plate).
+    pub fn validate(&self) -> Result<()> {
+        self.outline.validate()?;
+        let [pw, ph] = self.plate_mm;
+        if !(pw.is_finite() && ph.is_finite() && pw > 0.0 && ph > 0.0) {
+            return Err(Error::input(format!("--plate {pw}x{ph}: width and height must be > 0 mm")));
+        }
+        if !self.margin_mm.is_finite() || self.margin_mm < 0.0 || 2.0 * self.margin_mm >= pw.min(ph) {
+            return Err(Error::input(format!(
+                "--margin {}: must be ≥ 0 and leave room on the {pw}x{ph} mm plate",
+                self.margin_mm
+            )));
+        }
+        if let Some(s) = self.scale {
+            if !s.is_finite() || s <= 0.0 {
+                return Err(Error::input(format!("--scale must be > 0 (plate mm per model mm), got {s}")));
+            }
+        }
+        if !self.roll_deg.is_finite() {
+            return Err(Error::input("--roll must be a finite number of degrees"));
+        }
+        let h = &self.hidden;
+        let positive = |x: f64| x.is_finite() && x > 0.0;
+        if !positive(h.pixel_mm) || h.pixel_mm > 1.0 {
+            return Err(Error::input(format!("view: the depth pixel must be in (0, 1] mm, got {}", h.pixel_mm)));
+        }
+        if ![h.depth_tolerance_mm, h.chord_factor, h.slope_pixels, h.max_slope_offset_mm, h.min_piece_mm]
+            .iter()
+            .all(|x| x.is_finite() && *x >= 0.0)
+        {
+            return Err(Error::input("view: hidden-line tolerances must be finite and ≥ 0"));
+        }
+        let o = &self.outline;
+        let [tw, th] = o.base_tab_mm;
+        let (aw, ah) = (pw - 2.0 * self.margin_mm, ph - 2.0 * self.margin_mm);
+        if tw + o.kerf_mm > aw || th + o.kerf_mm + 2.0 * o.offset_mm.max(0.0) >= ah {
+            return Err(Error::input(format!(
+                "--plate {pw}x{ph}: the plate is smaller than the base tab {tw}x{th} mm with its outline \
+                 (inside the {} mm margin there are {aw}x{ah} mm)",
+                self.margin_mm
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The model → plate mapping of a pattern (for tests and later stages).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlateTransform {
+    /// Model → view coordinates.
+    pub projector: Projector,
+    /// Added to view coordinates to land on the plate (before mirroring).
+    pub offset: DVec2,
+    /// The plate width when mirrored (`x → width − x`), else `None`.
+    pub mirror_width: Option<f64>,
+}
+
+impl PlateTransform {
+    /// Plate position of view point `v`.
+    pub fn view_to_plate(&self, v: DVec2) -> DVec2 {
+        let p = v + self.offset;
+        match self.mirror_width {
+            Some(w) => DVec2::new(w - p.x, p.y),
+            None => p,
+        }
+    }
+
+    /// Plate position of model point `p`.
+    pub fn model_to_plate(&self, p: DVec3) -> DVec2 {
+        self.view_to_plate(self.projector.project(p).0)
+    }
+}
+
+/// What [`make_pattern`] did; serialises to the `pattern --json` report.
+#[derive(Debug, Clone, Serialize)]
+pub struct PatternReport {
+    /// `[az, el, roll]` in degrees.
+    pub view: [f64; 3],
+    /// `ortho` or `persp`.
+    pub projection: &'static str,
+    /// Quads of the input wireframe.
+    pub quads_in: usize,
+    /// Distinct quad edges projected.
+    pub edges: usize,
+    /// Straight engrave segments written.
+    pub engrave_segments: usize,
+    /// Engraved length (mm).
+    pub engrave_mm: f64,
+    /// Projected length taken out by hidden-line removal (mm).
+    pub hidden_removed_mm: f64,
+    /// Cut contours (1).
+    pub cut_contours: usize,
+    /// Cut length (mm, the kerf-compensated path).
+    pub cut_mm: f64,
+    /// `[width, height]` of the plate (mm).
+    pub plate_mm: [f64; 2],
+    /// Plate mm per model mm.
+    pub scale: f64,
+    /// `[xmin, ymin, xmax, ymax]` of everything on the plate (mm).
+    pub bounds_mm: [f64; 4],
+    /// `[xmin, ymin, xmax, ymax]` of the base tab on the plate, if any (mm).
+    pub tab_mm: Option<[f64; 4]>,
+    /// Silhouette pieces dropped (under the minimum area), with their engraving.
+    pub dropped_pieces: usize,
+    /// Bridges added to join separate pieces.
+    pub bridges: usize,
+    /// The guide axis (model), vertical on the plate.
+    pub up_axis: [f64; 3],
+    /// Depth-buffer size in pixels `[w, h]` (`[0, 0]` with hidden lines kept).
+    pub depth_pixels: [usize; 2],
+    /// Wall time of the stage (s).
+    pub seconds: f64,
+    /// The model → plate mapping.
+    #[serde(skip)]
+    pub transform: PlateTransform,
+}
+
+/// The plate pattern of `quads` (the wireframe to engrave) with hidden lines tested against
+/// `triangles` (the surface; for a quad OBJ, its quads split into triangles). See the module
+/// docs. Errors (input): options out of range, a plate smaller than the tab, an empty
+/// wireframe, a mesh seen edge-on, a given `--scale` that does not fit, a negative offset that
+/// leaves nothing.
+pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<(Pattern, PatternReport)> {
+    let start = Instant::now();
+    options.validate()?;
+    if quads.quads.is_empty() {
+        return Err(Error::input("pattern: the wireframe has no quads"));
+    }
+    let frame = ModelFrame::of_mesh(triangles, options.up, options.axis_tie_fraction)?;
+    let mut view = match options.view {
+        ViewChoice::Auto => auto_view(quads, &frame, &options.auto_view),
+        ViewChoice::Angles { az, el } => ViewAngles { az, el, roll: 0.0 },
+    };
+    view.roll = options.roll_deg;
+    let camera = Camera::new(&frame, view);
+    let unit = Projector::new(camera, options.projection, 1.0)?;
+    let model_bounds =
+        bounds_of(triangles.faces.iter().flatten().map(|&v| unit.project(triangles.points[v as usize].as_dvec3()).0))
+            .ok_or_else(|| Error::input("pattern: the triangle mesh has no faces"))?;
+    let (w0, h0) = (model_bounds[2] - model_bounds[0], model_bounds[3] - model_bounds[1]);
+    let tiny = 1e-9 * frame.radius.max(1e-9);
+    if w0 <= tiny || h0 <= tiny {
+        return Err(Error::input("pattern: the mesh is seen edge-on (no width or height); choose another --view"));
+    }
+    let o = &options.outline;
+    let [pw, ph] = options.plate_mm;
+    let (aw, ah) = (pw - 2.0 * options.margin_mm, ph - 2.0 * options.margin_mm);
+    // What the outline adds around the silhouette, independent of the scale.
+    let grow = 2.0 * (o.offset_mm.max(0.0) + o.clip_tolerance_mm + 0.01) + o.kerf_mm;
+    let fit = ((aw - grow) / w0).min((ah - grow - o.base_tab_mm[1]) / h0);
+    let mut scale = options.scale.unwrap_or(fit);
+    if !(scale > 0.0) {
+        return Err(Error::input(format!(
+            "--plate {pw}x{ph}: no room for the object inside the margin, outline offset and tab"
+        )));
+    }
+    let mut attempt = 0;
+    let (projector, triangles_2d, sil, outl) = loop {
+        let projector = unit.with_scale(scale);
+        let triangles_2d = project_triangles(triangles, &projector);
+        let sil = silhouette(&triangles_2d, o.min_piece_fraction)?;
+        let outl = outline(&sil, o)?;
+        let b = bounds_of(outl.cut.iter().copied()).expect("the outline has points");
+        let (w, h) = (b[2] - b[0], b[3] - b[1]);
+        if w <= aw + 1e-9 && h <= ah + 1e-9 {
+            break (projector, triangles_2d, sil, outl);
+        }
+        if options.scale.is_some() {
+            return Err(Error::input(format!(
+                "--scale {scale}: the pattern is {w:.1} x {h:.1} mm but the plate has {aw:.1} x {ah:.1} mm inside \
+                 the margin; use a smaller --scale or leave it out to fit the plate"
+            )));
+        }
+        attempt += 1;
+        if attempt > 6 {
+            return Err(Error::other("pattern: could not fit the outline to the plate"));
+        }
+        scale *= 0.999 * (aw / w).min(ah / h);
+    };
+
+    let (depth, edges) = match options.hidden.mode {
+        HiddenMode::Remove => {
+            let depth = DepthBuffer::build(&triangles_2d, &options.hidden)?;
+            let edges = visible_edges(quads, &projector, &depth, &options.hidden);
+            (depth.size(), edges)
+        }
+        HiddenMode::Keep => {
+            let empty = DepthBuffer::build(&[], &options.hidden)?;
+            ((0, 0), visible_edges(quads, &projector, &empty, &options.hidden))
+        }
+    };
+    drop(triangles_2d);
+    let mut engrave_view = clip_to_region(&edges.segments, &outl.engrave_region);
+    if options.silhouette {
+        for piece in &sil.pieces {
+            let mut closed = piece.clone();
+            closed.push(piece[0]);
+            engrave_view.push(closed);
+        }
+    }
+
+    // Centre the cut path's box on the plate, then mirror.
+    let b = bounds_of(outl.cut.iter().copied()).expect("the outline has points");
+    let offset = DVec2::new(pw / 2.0 - (b[0] + b[2]) / 2.0, ph / 2.0 - (b[1] + b[3]) / 2.0);
+    let transform = PlateTransform { projector, offset, mirror_width: options.mirror.then_some(pw) };
+    let place = |v: DVec2| transform.view_to_plate(v);
+    let engrave: Vec<Polyline> =
+        engrave_view.into_iter().map(|line| Polyline::open(line.into_iter().map(place).collect())).collect();
+    let cut = vec![Polyline::closed(outl.cut.iter().map(|&v| place(v)).collect())];
+    let pattern = Pattern { engrave, cut };
+    let tab_mm = outl.tab.map(|t| {
+        let (a, c) = (place(DVec2::new(t[0], t[1])), place(DVec2::new(t[2], t[3])));
+        [a.x.min(c.x), a.y.min(c.y), a.x.max(c.x), a.y.max(c.y)]
+    });
+    let report = PatternReport {
+        view: [view.az, view.el, view.roll],
+        projection: match options.projection {
+            Projection::Orthographic => "ortho",
+            Projection::Perspective { .. } => "persp",
+        },
+        quads_in: quads.quads.len(),
+        edges: edges.edges,
+        engrave_segments: pattern.engrave.iter().map(|p| p.segments().count()).sum(),
+        engrave_mm: pattern.engrave.iter().map(Polyline::length).sum(),
+        hidden_removed_mm: edges.total_mm - edges.visible_mm,
+        cut_contours: pattern.cut.len(),
+        cut_mm: pattern.cut.iter().map(Polyline::length).sum(),
+        plate_mm: options.plate_mm,
+        scale,
+        bounds_mm: pattern.bounds().unwrap_or([0.0; 4]),
+        tab_mm,
+        dropped_pieces: sil.dropped,
+        bridges: outl.bridges,
+        up_axis: frame.up.to_array(),
+        depth_pixels: [depth.0, depth.1],
+        seconds: start.elapsed().as_secs_f64(),
+        transform,
+    };
+    Ok((pattern, report))
+}
+
+/// Options of [`mesh_stages`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshStageOptions {
+    /// Degenerate-triangle repair (defaults: 2°, 0.01 mm).
+    pub repair: RepairOptions,
+    /// Quad conversion: default wrap, [`DEFAULT_QUADS`] quads.
+    pub quad: QuadOptions,
+}
+
+/// Quads the scan-to-pattern path aims for (the issue: 2,500).
+pub const DEFAULT_QUADS: u32 = 2_500;
+
+impl Default for MeshStageOptions {
+    fn default() -> Self {
+        Self {
+            repair: RepairOptions::default(),
+            quad: QuadOptions { grid: GridChoice::TargetQuads(DEFAULT_QUADS), ..QuadOptions::default() },
+        }
+    }
+}
+
+/// The inputs of [`make_pattern`] made from a scan, with the stages' reports.
+#[derive(Debug, Clone)]
+pub struct MeshStages {
+    /// The repaired triangle mesh (the surface hidden lines are tested against).
+    pub triangles: Mesh,
+    /// The quad wireframe.
+    pub quads: QuadMesh,
+    /// What repair did.
+    pub repair: RepairReport,
+    /// What the quad conversion did.
+    pub quad: QuadReport,
+}
+
+/// The mesh stages a scan goes through before [`make_pattern`]: repair, then the quad
+/// conversion to about [`DEFAULT_QUADS`] quads.
+///
+/// **Simplification is not here yet**: the `[simplify]` stage (`mesh::simplify`, "simplify to
+/// 20,000 faces") is being finished separately; when it lands on main it goes between the repair
+/// and the quad conversion below, and nothing else changes. Until then the quads are projected
+/// from, and hidden lines tested against, the full-resolution repaired scan.
+pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
+    let repair_report = repair(&mut scan, &options.repair);
+    // (simplify to 20,000 faces goes here)
+    let quad = quadrangulate(&scan, &options.quad)?;
+    Ok(MeshStages { triangles: scan, quads: quad.mesh, repair: repair_report, quad: quad.report })
+}
+
+/// What an input file became.
+#[derive(Debug, Clone)]
+pub struct PatternInput {
+    /// The wireframe.
+    pub quads: QuadMesh,
+    /// The surface for hidden lines.
+    pub triangles: Mesh,
+    /// `quad-obj` or `scan`.
+    pub kind: &'static str,
+    /// The mesh stages' reports, for a scan.
+    pub stages: Option<(RepairReport, QuadReport)>,
+}
+
+/// Reads `path` for [`make_pattern`]: an OBJ with quad faces is the wireframe (its faces split into
+/// triangles are the surface); any other mesh (STL, or an OBJ of triangles) is a scan and goes
+/// through [`mesh_stages`]. Units as [`load_mesh`]. `axis` is the guide axis for the quad stage.
+pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOptions) -> Result<PatternInput> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        let bytes = read_input_file(path)?;
+        let mut data = parse_obj(&bytes).context(path.display())?;
+        if !data.quads.is_empty() {
+            let (lo, hi) = data
+                .points
+                .iter()
+                .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                    (lo.min(p.as_dvec3()), hi.max(p.as_dvec3()))
+                });
+            let diagonal = if lo.is_finite() { (hi - lo).length() } else { 0.0 };
+            let factor = load.units.resolve(diagonal).mm_per_unit();
+            for p in &mut data.points {
+                *p *= factor;
+            }
+            let quads = QuadMesh { points: data.points.clone(), quads: data.quads.clone() };
+            let triangles = data.into_mesh();
+            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None });
+        }
+    }
+    let loaded = load_mesh(path, load)?;
+    let s = mesh_stages(loaded.mesh, stages).context(path.display())?;
+    Ok(PatternInput { quads: s.quads, triangles: s.triangles, kind: "scan", stages: Some((s.repair, s.quad)) })
+}
+
+/// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
+/// (the guide axis of `options.up`, if given, is also the quad stage's axis).
+pub fn pattern_from_file(
+    path: &Path,
+    load: &LoadOptions,
+    options: &PatternOptions,
+) -> Result<(Pattern, PatternReport)> {
+    let mut stages = MeshStageOptions::default();
+    if let Some(up) = options.up {
+        stages.quad.axis = AxisChoice::Given(up);
+    }
+    let input = load_pattern_input(path, load, &stages)?;
+    make_pattern(&input.quads, &input.triangles, options).context(path.display())
+}

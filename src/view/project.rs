@@ -1,0 +1,496 @@
+//! Projection to the plate and hidden-line removal (paper §IV step 5).
+//!
+//! [`Projector`] maps model mm to **view coordinates**: plate millimetres (the plate scale already
+//! applied), x right, y **down**, the object's centre at the origin; the outline stage translates
+//! them onto the plate. It also gives each point a depth `z` (larger = nearer the viewer) that is
+//! affine in view coordinates over any triangle — the depth itself for the orthographic
+//! projection, `s·(D²/w − D)` for the perspective one (`w` the distance from the eye plane, `D` the
+//! eye's distance from the centre), which is in plate mm near the centre.
+//!
+//! Hidden lines ([`visible_edges`]): every distinct quad edge is sampled at pixel steps and each
+//! sample compared with a depth buffer of the **triangle** mesh rasterised at
+//! [`HiddenOptions::pixel_mm`] (0.1 mm on the plate). A sample is visible when nothing in the
+//! buffer is nearer than its own depth plus a tolerance: [`HiddenOptions::depth_tolerance_mm`], plus
+//! [`HiddenOptions::chord_factor`] × the edge's plate length (a quad edge is a chord of the finer
+//! triangle surface and sags below it by up to L²/8R, i.e. L/8 where the surface bends with a
+//! radius as small as the quad) divided by the cosine between the view direction and the normal
+//! of the most front-facing quad at the edge (the sag is along the normal; along the line of
+//! sight it grows as the surface turns away; the cosine is clamped at
+//! [`HiddenOptions::min_facing_cos`]), plus a per-triangle slope offset
+//! ([`HiddenOptions::slope_pixels`] pixels of the triangle's depth slope, capped at
+//! [`HiddenOptions::max_slope_offset_mm`]) so that a steep surface does not hide its own lines
+//! between pixel centres. Each edge is split where visibility changes, at the midpoint between two
+//! samples (±half a pixel); hidden gaps and visible pieces shorter than
+//! [`HiddenOptions::min_piece_mm`] are closed and dropped, which removes single-pixel flicker.
+
+use super::orient::Camera;
+use crate::error::{Error, Result};
+use crate::mesh::{Mesh, QuadMesh};
+use glam::{DVec2, DVec3};
+use std::collections::HashMap;
+
+/// The projection (`--projection`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Projection {
+    /// Parallel rays: sizes do not depend on depth (the default; what the paper does).
+    Orthographic,
+    /// A pinhole camera whose field of view (degrees) just holds the bounding sphere.
+    Perspective {
+        /// Full opening angle of the view cone, in degrees (0 < fov < 180).
+        fov_deg: f64,
+    },
+}
+
+/// Maps model points to view coordinates and depth (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Projector {
+    /// The camera.
+    pub camera: Camera,
+    /// Plate mm per model mm (at the centre, for the perspective projection).
+    pub scale: f64,
+    /// Eye distance from the centre (model mm) for the perspective projection; `None` for ortho.
+    pub eye_distance: Option<f64>,
+}
+
+impl Projector {
+    /// A projector for `camera` at `scale` plate mm per model mm. Errors for a field of view
+    /// outside (0, 180) degrees or a non-positive scale.
+    pub fn new(camera: Camera, projection: Projection, scale: f64) -> Result<Projector> {
+        if !scale.is_finite() || scale <= 0.0 {
+            return Err(Error::input(format!("view: the scale must be > 0, got {scale}")));
+        }
+        let eye_distance = match projection {
+            Projection::Orthographic => None,
+            Projection::Perspective { fov_deg } => {
+                if !fov_deg.is_finite() || fov_deg <= 0.0 || fov_deg >= 180.0 {
+                    return Err(Error::input(format!(
+                        "--fov must be between 0 and 180 degrees (exclusive), got {fov_deg}"
+                    )));
+                }
+                // The cone of half-angle fov/2 touches the bounding sphere.
+                Some(camera.radius.max(1e-9) / (fov_deg.to_radians() / 2.0).sin())
+            }
+        };
+        Ok(Projector { camera, scale, eye_distance })
+    }
+
+    /// The same projector at another scale.
+    pub fn with_scale(&self, scale: f64) -> Projector {
+        Projector { scale, ..*self }
+    }
+
+    /// View coordinates (plate mm, y down, centre at the origin) and depth of model point `p`.
+    #[inline]
+    pub fn project(&self, p: DVec3) -> (DVec2, f64) {
+        let c = &self.camera;
+        let q = p - c.center;
+        let (x, y, d) = (q.dot(c.right), q.dot(c.up), q.dot(c.eye));
+        let s = self.scale;
+        match self.eye_distance {
+            None => (DVec2::new(s * x, -s * y), s * d),
+            Some(dist) => {
+                let w = (dist - d).max(1e-9 * dist);
+                let k = dist / w;
+                (DVec2::new(s * x * k, -s * y * k), s * (dist * k - dist))
+            }
+        }
+    }
+
+    /// How many depth units one plate mm of depth is at model point `p` (1 for ortho; `(D/w)²`
+    /// for the perspective projection).
+    #[inline]
+    pub fn depth_units_per_mm(&self, p: DVec3) -> f64 {
+        match self.eye_distance {
+            None => 1.0,
+            Some(dist) => {
+                let w = (dist - (p - self.camera.center).dot(self.camera.eye)).max(1e-9 * dist);
+                (dist / w).powi(2)
+            }
+        }
+    }
+}
+
+/// Every triangle of `mesh` in view coordinates with depth: `[(x, y, z); 3]`. Faces with repeated
+/// ids are left out.
+pub fn project_triangles(mesh: &Mesh, projector: &Projector) -> Vec<[DVec3; 3]> {
+    let projected: Vec<(DVec2, f64)> = mesh.points.iter().map(|p| projector.project(p.as_dvec3())).collect();
+    mesh.faces
+        .iter()
+        .filter(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2])
+        .map(|f| {
+            f.map(|v| {
+                let (xy, z) = projected[v as usize];
+                DVec3::new(xy.x, xy.y, z)
+            })
+        })
+        .collect()
+}
+
+/// Whether hidden lines are removed (`--hidden`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HiddenMode {
+    /// Keep only what the surface does not hide (default).
+    Remove,
+    /// Draw every quad edge (a see-through wireframe).
+    Keep,
+}
+
+/// Options of [`visible_edges`]; all lengths are plate mm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HiddenOptions {
+    /// Remove or keep hidden lines.
+    pub mode: HiddenMode,
+    /// Depth-buffer pixel size (0.1).
+    pub pixel_mm: f64,
+    /// Depth tolerance of every sample (0.05).
+    pub depth_tolerance_mm: f64,
+    /// Extra tolerance per mm of the edge's plate length, for the chord's sag below a finer
+    /// triangle surface (0.125 = L/8).
+    pub chord_factor: f64,
+    /// Smallest cosine the chord tolerance is divided by (0.15: at most 6.7 times L/8).
+    pub min_facing_cos: f64,
+    /// Slope offset of each rasterised triangle, in pixels of its depth slope (1.5).
+    pub slope_pixels: f64,
+    /// Cap of the slope offset (1.0), so that steep surfaces still hide what is well behind them.
+    pub max_slope_offset_mm: f64,
+    /// Visible pieces and hidden gaps shorter than this are dropped and closed (0.2).
+    pub min_piece_mm: f64,
+}
+
+impl Default for HiddenOptions {
+    fn default() -> Self {
+        Self {
+            mode: HiddenMode::Remove,
+            pixel_mm: 0.1,
+            depth_tolerance_mm: 0.05,
+            chord_factor: 0.125,
+            min_facing_cos: 0.15,
+            slope_pixels: 1.5,
+            max_slope_offset_mm: 1.0,
+            min_piece_mm: 0.2,
+        }
+    }
+}
+
+/// Largest depth buffer accepted, in pixels (a 400 × 400 mm picture at 0.1 mm is 16 M).
+pub const MAX_DEPTH_PIXELS: usize = 64_000_000;
+
+/// A depth buffer over a rectangle of view coordinates: per pixel the largest (nearest) depth of
+/// the triangles covering its centre, each lowered by its slope offset; `-inf` where none does.
+#[derive(Debug, Clone)]
+pub struct DepthBuffer {
+    origin: DVec2,
+    pixel: f64,
+    width: usize,
+    height: usize,
+    depth: Vec<f32>,
+}
+
+impl DepthBuffer {
+    /// Rasterises `triangles` (view coordinates and depth) at `options.pixel_mm`.
+    pub fn build(triangles: &[[DVec3; 3]], options: &HiddenOptions) -> Result<DepthBuffer> {
+        let pixel = options.pixel_mm;
+        let mut lo = DVec2::splat(f64::INFINITY);
+        let mut hi = DVec2::splat(f64::NEG_INFINITY);
+        for t in triangles {
+            for p in t {
+                lo = lo.min(p.truncate());
+                hi = hi.max(p.truncate());
+            }
+        }
+        if triangles.is_empty() || !lo.is_finite() || !hi.is_finite() {
+            return Ok(DepthBuffer { origin: DVec2::ZERO, pixel, width: 0, height: 0, depth: Vec::new() });
+        }
+        let origin = lo - DVec2::splat(2.0 * pixel);
+        let width = ((hi.x - origin.x) / pixel).ceil() as usize + 3;
+        let height = ((hi.y - origin.y) / pixel).ceil() as usize + 3;
+        if width.saturating_mul(height) > MAX_DEPTH_PIXELS {
+            return Err(Error::input(format!(
+                "view: the depth buffer would be {width} x {height} pixels at {pixel} mm; use a coarser pixel"
+            )));
+        }
+        let mut buffer = DepthBuffer { origin, pixel, width, height, depth: vec![f32::NEG_INFINITY; width * height] };
+        for t in triangles {
+            buffer.rasterise(t, options);
+        }
+        Ok(buffer)
+    }
+
+    fn rasterise(&mut self, t: &[DVec3; 3], options: &HiddenOptions) {
+        // Pixel space: pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+        let to_px = |p: DVec3| DVec3::new((p.x - self.origin.x) / self.pixel, (p.y - self.origin.y) / self.pixel, p.z);
+        let [a, b, c] = t.map(to_px);
+        let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+        if area.abs() < 1e-12 {
+            return;
+        }
+        // Depth plane z = zx·x + zy·y + z0 in pixel units.
+        let zx = ((b.z - a.z) * (c.y - a.y) - (c.z - a.z) * (b.y - a.y)) / area;
+        let zy = ((c.z - a.z) * (b.x - a.x) - (b.z - a.z) * (c.x - a.x)) / area;
+        let offset = (options.slope_pixels * (zx.abs() + zy.abs())).min(options.max_slope_offset_mm);
+        let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+        let x1 = (a.x.max(b.x).max(c.x).ceil() as usize).min(self.width);
+        let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
+        let y1 = (a.y.max(b.y).max(c.y).ceil() as usize).min(self.height);
+        let sign = area.signum();
+        // Inclusive edges with a little slack: shared edges leave no cracks for lines to leak through.
+        let eps = -1e-9 * area.abs();
+        let edge = |p: DVec3, q: DVec3, x: f64, y: f64| sign * ((q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x));
+        for j in y0..y1 {
+            let y = j as f64 + 0.5;
+            let row = j * self.width;
+            for i in x0..x1 {
+                let x = i as f64 + 0.5;
+                if edge(a, b, x, y) >= eps && edge(b, c, x, y) >= eps && edge(c, a, x, y) >= eps {
+                    let z = (a.z + zx * (x - a.x) + zy * (y - a.y) - offset) as f32;
+                    let cell = &mut self.depth[row + i];
+                    if z > *cell {
+                        *cell = z;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The buffer's depth at view point `p` (`-inf` outside or where no triangle is).
+    #[inline]
+    pub fn depth_at(&self, p: DVec2) -> f32 {
+        let fx = (p.x - self.origin.x) / self.pixel;
+        let fy = (p.y - self.origin.y) / self.pixel;
+        if fx < 0.0 || fy < 0.0 {
+            return f32::NEG_INFINITY;
+        }
+        let (i, j) = (fx as usize, fy as usize);
+        if i >= self.width || j >= self.height {
+            return f32::NEG_INFINITY;
+        }
+        self.depth[j * self.width + i]
+    }
+
+    /// `(width, height)` in pixels.
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+}
+
+/// The distinct edges of the quads, as pairs of point ids, each once: edges are the same when
+/// their end positions are (so unwelded copies of a vertex do not draw an edge twice).
+pub fn unique_edges(quads: &QuadMesh) -> Vec<[u32; 2]> {
+    edges_with_quads(quads).into_iter().map(|(e, _)| e).collect()
+}
+
+/// [`unique_edges`] with the quads that use each edge.
+fn edges_with_quads(quads: &QuadMesh) -> Vec<([u32; 2], Vec<u32>)> {
+    let key = |v: u32| quads.points[v as usize].to_array().map(f32::to_bits);
+    let mut index: HashMap<([u32; 3], [u32; 3]), usize> = HashMap::with_capacity(quads.quads.len() * 2);
+    let mut edges: Vec<([u32; 2], Vec<u32>)> = Vec::with_capacity(quads.quads.len() * 2);
+    for (qi, q) in quads.quads.iter().enumerate() {
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            let (ka, kb) = (key(a), key(b));
+            if ka == kb {
+                continue;
+            }
+            let pair = if ka < kb { (ka, kb) } else { (kb, ka) };
+            let slot = *index.entry(pair).or_insert_with(|| {
+                edges.push(([a, b], Vec::new()));
+                edges.len() - 1
+            });
+            edges[slot].1.push(qi as u32);
+        }
+    }
+    edges
+}
+
+/// Cosine between `eye` and the unit normal of each quad (from its diagonals and winding).
+fn quad_facing(quads: &QuadMesh, eye: DVec3) -> Vec<f64> {
+    quads
+        .quads
+        .iter()
+        .map(|q| {
+            let p = q.map(|v| quads.points[v as usize].as_dvec3());
+            (p[2] - p[0]).cross(p[3] - p[1]).try_normalize().map_or(0.0, |n| n.dot(eye))
+        })
+        .collect()
+}
+
+/// The visible pieces of the quad edges in view coordinates, with their totals.
+#[derive(Debug, Clone, Default)]
+pub struct ProjectedEdges {
+    /// Visible pieces, each a straight segment.
+    pub segments: Vec<[DVec2; 2]>,
+    /// Plate length of every distinct edge, hidden or not (mm).
+    pub total_mm: f64,
+    /// Plate length of `segments` (mm).
+    pub visible_mm: f64,
+    /// Distinct quad edges.
+    pub edges: usize,
+}
+
+/// Projects every distinct quad edge and keeps what `depth` (the triangle mesh's
+/// [`DepthBuffer`] under the same projector) does not hide; see the module docs. With
+/// [`HiddenMode::Keep`] `depth` is not consulted.
+pub fn visible_edges(
+    quads: &QuadMesh,
+    projector: &Projector,
+    depth: &DepthBuffer,
+    options: &HiddenOptions,
+) -> ProjectedEdges {
+    use rayon::prelude::*;
+    let edges = edges_with_quads(quads);
+    let facing = quad_facing(quads, projector.camera.eye);
+    let pieces: Vec<(f64, Vec<[DVec2; 2]>)> = edges
+        .par_iter()
+        .map(|([a, b], users)| {
+            let (a, b) = (*a, *b);
+            let (pa, pb) = (quads.points[a as usize].as_dvec3(), quads.points[b as usize].as_dvec3());
+            let (sa, sb) = (projector.project(pa).0, projector.project(pb).0);
+            let length = sa.distance(sb);
+            if length < 1e-9 {
+                return (0.0, Vec::new());
+            }
+            if options.mode == HiddenMode::Keep {
+                return (length, vec![[sa, sb]]);
+            }
+            // Back-facing edges (on a closed surface always behind something) get no cosine boost.
+            let cos = users.iter().map(|&q| facing[q as usize]).fold(f64::NEG_INFINITY, f64::max);
+            let chord = options.chord_factor * length / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
+            let tolerance = options.depth_tolerance_mm + chord;
+            (length, visible_pieces(pa, pb, length, tolerance, projector, depth, options))
+        })
+        .collect();
+    let mut out = ProjectedEdges { edges: edges.len(), ..Default::default() };
+    for (length, segs) in pieces {
+        out.total_mm += length;
+        for s in segs {
+            out.visible_mm += s[0].distance(s[1]);
+            out.segments.push(s);
+        }
+    }
+    out
+}
+
+/// The visible pieces of the model segment `pa`–`pb` (plate length `length`) at this depth
+/// tolerance (plate mm).
+fn visible_pieces(
+    pa: DVec3,
+    pb: DVec3,
+    length: f64,
+    tolerance: f64,
+    projector: &Projector,
+    depth: &DepthBuffer,
+    options: &HiddenOptions,
+) -> Vec<[DVec2; 2]> {
+    let n = (length / options.pixel_mm).ceil().max(1.0) as usize;
+    // Runs of visible samples as parameter intervals [t0, t1].
+    let mut runs: Vec<[f64; 2]> = Vec::new();
+    let mut start: Option<usize> = None;
+    let half = 0.5 / n as f64;
+    for i in 0..=n {
+        let t = i as f64 / n as f64;
+        let p = pa + (pb - pa) * t;
+        let (xy, z) = projector.project(p);
+        let visible = (z + tolerance * projector.depth_units_per_mm(p)) as f32 >= depth.depth_at(xy);
+        match (visible, start) {
+            (true, None) => start = Some(i),
+            (false, Some(s)) => {
+                runs.push(run_interval(s, i - 1, n, half));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(s) = start {
+        runs.push(run_interval(s, n, n, half));
+    }
+    // Close short hidden gaps, then drop short visible pieces (both measured on the plate).
+    let min_t = options.min_piece_mm / length;
+    let mut merged: Vec<[f64; 2]> = Vec::with_capacity(runs.len());
+    for r in runs {
+        match merged.last_mut() {
+            Some(last) if r[0] - last[1] < min_t => last[1] = r[1],
+            _ => merged.push(r),
+        }
+    }
+    merged
+        .into_iter()
+        .filter(|r| r[1] - r[0] >= min_t.min(1.0))
+        .map(|[t0, t1]| [projector.project(pa + (pb - pa) * t0).0, projector.project(pa + (pb - pa) * t1).0])
+        .collect()
+}
+
+/// The parameter interval of the visible samples `first..=last` of `n` steps: ends at the edge's
+/// ends, otherwise half a step beyond the last visible sample.
+fn run_interval(first: usize, last: usize, n: usize, half: f64) -> [f64; 2] {
+    let t0 = if first == 0 { 0.0 } else { first as f64 / n as f64 - half };
+    let t1 = if last == n { 1.0 } else { last as f64 / n as f64 + half };
+    [t0, t1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::view::orient::{ModelFrame, ViewAngles};
+    use glam::Vec3;
+
+    fn front_camera() -> Camera {
+        Camera::new(&ModelFrame::with_up(DVec3::ZERO, 10.0, DVec3::Y), ViewAngles { az: 0.0, el: 0.0, roll: 0.0 })
+    }
+
+    #[test]
+    fn ortho_and_perspective_map_the_centre_and_keep_depth_order() {
+        let ortho = Projector::new(front_camera(), Projection::Orthographic, 2.0).unwrap();
+        let (xy, z) = ortho.project(DVec3::new(1.0, 2.0, 3.0));
+        assert_eq!((xy, z), (DVec2::new(2.0, -4.0), 6.0));
+        let persp = Projector::new(front_camera(), Projection::Perspective { fov_deg: 30.0 }, 2.0).unwrap();
+        let d = persp.eye_distance.unwrap();
+        assert!((d - 10.0 / 15f64.to_radians().sin()).abs() < 1e-9);
+        // A point nearer the eye appears larger and has a larger depth.
+        let (near, zn) = persp.project(DVec3::new(1.0, 0.0, 5.0));
+        let (far, zf) = persp.project(DVec3::new(1.0, 0.0, -5.0));
+        assert!(near.x > 2.0 && far.x < 2.0 && zn > 0.0 && zf < 0.0);
+        assert!((near.x - 2.0 * d / (d - 5.0)).abs() < 1e-9);
+        assert!(Projector::new(front_camera(), Projection::Perspective { fov_deg: 180.0 }, 1.0).is_err());
+    }
+
+    /// A square quad at depth 0 in front of a long edge at depth −5: the edge loses exactly the
+    /// part behind the square (to within half a pixel at each end).
+    #[test]
+    fn an_edge_behind_a_square_loses_the_covered_part() {
+        let square = Mesh::new(
+            vec![
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(1.0, -1.0, 0.0),
+                Vec3::new(1.0, 1.0, 0.0),
+                Vec3::new(-1.0, 1.0, 0.0),
+            ],
+            vec![[0, 1, 2], [0, 2, 3]],
+        );
+        let quads = QuadMesh {
+            points: vec![
+                Vec3::new(-3.0, 0.3, -5.0),
+                Vec3::new(3.0, 0.3, -5.0),
+                Vec3::new(3.0, 0.31, -5.0),
+                Vec3::new(-3.0, 0.31, -5.0),
+            ],
+            quads: vec![[0, 1, 2, 3]],
+        };
+        let projector = Projector::new(front_camera(), Projection::Orthographic, 10.0).unwrap();
+        let options = HiddenOptions::default();
+        let depth = DepthBuffer::build(&project_triangles(&square, &projector), &options).unwrap();
+        let edges = visible_edges(&quads, &projector, &depth, &options);
+        assert_eq!(edges.edges, 4);
+        // The two long edges (60 mm each on the plate) lose the middle 20 mm; the short ends stay.
+        let long: Vec<_> =
+            edges.segments.iter().filter(|s| (s[0].y - s[1].y).abs() < 1e-9 && (s[0].y + 3.0).abs() < 0.2).collect();
+        assert_eq!(long.len(), 4, "{:?}", edges.segments);
+        let visible: f64 = long.iter().map(|s| s[0].distance(s[1])).sum();
+        assert!((visible - 80.0).abs() <= 4.0 * 0.05 + 1e-9, "{visible}");
+        assert!((edges.total_mm - (120.0 + 0.2)).abs() < 1e-6);
+        for s in &long {
+            for p in s.iter() {
+                assert!(p.x.abs() >= 10.0 - 0.05 - 1e-9, "a visible end inside the square: {p}");
+            }
+        }
+    }
+}

@@ -425,7 +425,7 @@ fn unknown_material_profile_and_unsupported_inputs_are_input_errors() {
     expect_input_error(&["gcode", s, "-o", o, "--profile", "no-such-machine"], "unknown profile");
     let stl = dir.path().join("scan.stl");
     std::fs::write(&stl, b"solid x\nendsolid x\n").unwrap();
-    expect_input_error(&["gcode", stl.to_str().unwrap(), "-o", o], "pattern stage");
+    expect_input_error(&["gcode", stl.to_str().unwrap(), "-o", o], "scan.stl");
     let bad = dir.path().join("bad.svg");
     std::fs::write(&bad, r#"<svg viewBox="0 0 10 10"><path d="M0 0 L1 1" stroke="black"/></svg>"#).unwrap();
     expect_input_error(&["gcode", bad.to_str().unwrap(), "-o", o], "bad.svg");

@@ -1,7 +1,7 @@
 //! `edgelit gcode IN -o OUT.gcode`: plan a plate pattern and write the GRBL laser job.
 
 use super::Outcome;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::gcode::{build_job, JobOptions, JobSettings};
 use crate::output::write_atomic;
 use crate::pattern::load_svg;
@@ -12,7 +12,8 @@ use std::path::PathBuf;
 /// Arguments of `edgelit gcode`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The pattern: an SVG with groups id="engrave" / id="cut" (or blue / red strokes).
+    /// The pattern: an SVG with groups id="engrave" / id="cut" (or blue / red strokes), or a quad
+    /// OBJ / scan STL (the pattern stage then runs first with its defaults).
     pub input: PathBuf,
     /// The G-code file to write.
     #[arg(short, long)]
@@ -35,26 +36,23 @@ pub struct Args {
 pub fn run(args: Args) -> Result<Outcome> {
     let settings = JobSettings::builtin(args.profile.as_deref(), args.material.as_deref())?;
     let ext = args.input.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    if ext != "svg" {
-        let what = match ext.as_str() {
-            "obj" => "a quad OBJ",
-            "stl" => "a scan STL",
-            _ => "this file type",
-        };
-        return Err(Error::input(format!(
-            "{}: {what} needs the pattern stage, which `edgelit gcode` does not run yet; \
-             give a pattern SVG (with groups id=\"engrave\" / id=\"cut\")",
-            args.input.display()
-        )));
-    }
-    let svg = load_svg(&args.input)?;
-    let plate_height = svg.size_mm.map(|s| s[1]).or_else(|| svg.pattern.bounds().map(|b| b[3]));
+    let (pattern, plate_height) = if ext == "obj" || ext == "stl" {
+        // A quad OBJ or a scan: run the pattern stage with its defaults first.
+        let options = crate::view::PatternOptions::default();
+        let load = crate::mesh::load::LoadOptions::default();
+        let (pattern, _) = crate::view::pattern_from_file(&args.input, &load, &options)?;
+        (pattern, Some(options.plate_mm[1]))
+    } else {
+        let svg = load_svg(&args.input)?;
+        let plate_height = svg.size_mm.map(|s| s[1]).or_else(|| svg.pattern.bounds().map(|b| b[3]));
+        (svg.pattern, plate_height)
+    };
     let options = JobOptions {
         source: args.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
         plan: PlanOptions { budget_ms: args.plan_budget_ms, ..PlanOptions::default() },
         plate_height_mm: plate_height,
     };
-    let job = build_job(&svg.pattern, &settings, &options).map_err(|e| e.context(args.input.display()))?;
+    let job = build_job(&pattern, &settings, &options).map_err(|e| e.context(args.input.display()))?;
     let text = job.text();
     write_atomic(&args.output, |w| w.write_all(text.as_bytes()))?;
     let r = &job.report;

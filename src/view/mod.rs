@@ -413,7 +413,8 @@ pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOpt
 }
 
 /// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
-/// (the guide axis of `options.up`, if given, is also the quad stage's axis).
+/// (the guide axis of `options.up`, if given, is also the quad stage's axis). For a quad OBJ the
+/// surface is its own quads, so the chord allowance of the hidden-line test is turned off.
 pub fn pattern_from_file(
     path: &Path,
     load: &LoadOptions,
@@ -424,5 +425,9 @@ pub fn pattern_from_file(
         stages.quad.axis = AxisChoice::Given(up);
     }
     let input = load_pattern_input(path, load, &stages)?;
-    make_pattern(&input.quads, &input.triangles, options).context(path.display())
+    let mut options = options.clone();
+    if input.kind == "quad-obj" {
+        options.hidden.chord_factor = 0.0;
+    }
+    make_pattern(&input.quads, &input.triangles, &options).context(path.display())
 }

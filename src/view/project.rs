@@ -145,7 +145,9 @@ pub struct HiddenOptions {
     /// Depth tolerance of every sample (0.05).
     pub depth_tolerance_mm: f64,
     /// Extra tolerance per mm of the edge's plate length, for the chord's sag below a finer
-    /// triangle surface (0.125 = L/8).
+    /// triangle surface (0.125 = L/8). Set it to 0 when the surface is the quads' own triangles
+    /// (a quad OBJ): the edges then lie on it, and any allowance only lets hidden lines peek out
+    /// past silhouettes.
     pub chord_factor: f64,
     /// Smallest cosine the chord tolerance is divided by (0.15: at most 6.7 times L/8).
     pub min_facing_cos: f64,

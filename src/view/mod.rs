@@ -232,7 +232,7 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
     let grow = 2.0 * (o.offset_mm.max(0.0) + o.clip_tolerance_mm + 0.01) + o.kerf_mm;
     let fit = ((aw - grow) / w0).min((ah - grow - o.base_tab_mm[1]) / h0);
     let mut scale = options.scale.unwrap_or(fit);
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return Err(Error::input(format!(
             "--plate {pw}x{ph}: no room for the object inside the margin, outline offset and tab"
         )));

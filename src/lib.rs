@@ -11,10 +11,10 @@ pub mod error;
 pub mod gcode;
 pub mod mesh;
 pub mod output;
+pub mod profile;
 pub mod pattern;
 pub mod plan;
 pub mod preview;
-pub mod profile;
 pub mod view;
 
 pub use error::{Error, ErrorKind, Result};

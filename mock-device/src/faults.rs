@@ -27,8 +27,13 @@ pub enum Fault {
 impl FromStr for Fault {
     type Err = String;
     fn from_str(spec: &str) -> Result<Self, String> {
-        let (kind, arg) = spec.split_once(':').ok_or_else(|| format!("fault {spec:?}: expected KIND:ARG"))?;
-        let n: u64 = arg.trim().parse().map_err(|_| format!("fault {spec:?}: {arg:?} is not a whole number"))?;
+        let (kind, arg) = spec
+            .split_once(':')
+            .ok_or_else(|| format!("fault {spec:?}: expected KIND:ARG"))?;
+        let n: u64 = arg
+            .trim()
+            .parse()
+            .map_err(|_| format!("fault {spec:?}: {arg:?} is not a whole number"))?;
         let positive = |f: fn(u64) -> Fault| {
             if n == 0 {
                 Err(format!("fault {spec:?}: the argument must be at least 1"))
@@ -110,7 +115,10 @@ mod tests {
     fn parses_every_kind_and_rejects_nonsense() {
         assert_eq!("drop-byte:7".parse(), Ok(Fault::DropByte(7)));
         assert_eq!("stall-ok:250".parse(), Ok(Fault::StallOk(250)));
-        assert_eq!("door-after:3".parse::<Fault>().unwrap().to_string(), "door-after:3");
+        assert_eq!(
+            "door-after:3".parse::<Fault>().unwrap().to_string(),
+            "door-after:3"
+        );
         assert!("drop-byte:0".parse::<Fault>().is_err());
         assert!("drop-byte".parse::<Fault>().is_err());
         assert!("melt:3".parse::<Fault>().is_err());

@@ -80,7 +80,10 @@ pub enum MotionMode {
 impl MotionMode {
     /// G1, G2 or G3: the modes that may fire the laser.
     pub fn is_feed(self) -> bool {
-        matches!(self, MotionMode::Linear | MotionMode::CwArc | MotionMode::CcwArc)
+        matches!(
+            self,
+            MotionMode::Linear | MotionMode::CwArc | MotionMode::CcwArc
+        )
     }
 }
 
@@ -330,7 +333,12 @@ impl ParserState {
     /// persistent coordinate data kept, the position set to `machine_position`.
     pub fn reset(&mut self, machine_position: [f64; 3]) {
         let coords = self.coords;
-        *self = ParserState { coords, coord_system: coords[0], position: machine_position, ..ParserState::default() };
+        *self = ParserState {
+            coords,
+            coord_system: coords[0],
+            position: machine_position,
+            ..ParserState::default()
+        };
     }
 
     /// The work coordinate offset the status report shows: WCS + G92 (+ TLO on Z).
@@ -665,7 +673,10 @@ impl ParserState {
             }
         }
         // [14] Tool length offset.
-        if axis_command == AxisCommand::ToolLength && modal.tool_length_dynamic && axis_words != 1 << 2 {
+        if axis_command == AxisCommand::ToolLength
+            && modal.tool_length_dynamic
+            && axis_words != 1 << 2
+        {
             return Err(err::G43_AXIS);
         }
         // [15] Coordinate system selection.
@@ -697,7 +708,11 @@ impl ParserState {
                     }
                 }
                 value_words &= !(W_L | W_P);
-                coord_select = if pv > 0.0 { pv as usize - 1 } else { modal.coord_select };
+                coord_select = if pv > 0.0 {
+                    pv as usize - 1
+                } else {
+                    modal.coord_select
+                };
                 ijk = self.coords[coord_select];
                 for a in 0..3 {
                     if axis_words & (1 << a) != 0 {
@@ -746,7 +761,11 @@ impl ParserState {
                 }
                 match non_modal {
                     NM_HOME_0 | NM_HOME_1 => {
-                        ijk = self.coords[if non_modal == NM_HOME_0 { G28_INDEX } else { G30_INDEX }];
+                        ijk = self.coords[if non_modal == NM_HOME_0 {
+                            G28_INDEX
+                        } else {
+                            G30_INDEX
+                        }];
                         if axis_words != 0 {
                             for a in 0..3 {
                                 if axis_words & (1 << a) == 0 {
@@ -757,7 +776,9 @@ impl ParserState {
                             axis_command = AxisCommand::None;
                         }
                     }
-                    NM_ABSOLUTE if !matches!(modal.motion, MotionMode::Seek | MotionMode::Linear) => {
+                    NM_ABSOLUTE
+                        if !matches!(modal.motion, MotionMode::Seek | MotionMode::Linear) =>
+                    {
                         return Err(err::G53_MOTION);
                     }
                     _ => {}
@@ -914,7 +935,11 @@ impl ParserState {
             }
             self.spindle_speed = s;
         }
-        let pl_s = if laser_disable { 0.0 } else { self.spindle_speed };
+        let pl_s = if laser_disable {
+            0.0
+        } else {
+            self.spindle_speed
+        };
         // [5] Tool.
         self.tool = t;
         // [7] Spindle control.
@@ -936,7 +961,11 @@ impl ParserState {
         // [14] Tool length offset.
         if axis_command == AxisCommand::ToolLength {
             self.modal.tool_length_dynamic = modal.tool_length_dynamic;
-            let z = if modal.tool_length_dynamic { xyz[2] } else { 0.0 };
+            let z = if modal.tool_length_dynamic {
+                xyz[2]
+            } else {
+                0.0
+            };
             if self.tool_length_offset != z {
                 self.tool_length_offset = z;
                 actions.push(Action::WcoChanged);
@@ -1097,7 +1126,9 @@ impl Arc {
         let tol = self.tolerance.max(1e-6);
         let denom = (tol * (2.0 * self.radius - tol)).max(1e-12).sqrt();
         // Cap the count so a nonsense arc cannot exhaust memory (the firmware's is a uint16_t).
-        let segments = ((0.5 * angular * self.radius).abs() / denom).floor().min(65_535.0) as usize;
+        let segments = ((0.5 * angular * self.radius).abs() / denom)
+            .floor()
+            .min(65_535.0) as usize;
         let mut out = Vec::with_capacity(segments + 1);
         if segments > 0 {
             let theta = angular / segments as f64;
@@ -1122,12 +1153,18 @@ impl Arc {
 mod tests {
     use super::*;
 
-    const CTX: Context = Context { laser_mode: true, arc_tolerance: 0.002 };
+    const CTX: Context = Context {
+        laser_mode: true,
+        arc_tolerance: 0.002,
+    };
 
     fn run(lines: &[&str]) -> (ParserState, Vec<Result<Vec<Action>, u8>>) {
         let mut p = ParserState::default();
         // The protocol loop hands the parser lines without spaces.
-        let r = lines.iter().map(|l| p.execute(&l.replace(' ', ""), &CTX)).collect();
+        let r = lines
+            .iter()
+            .map(|l| p.execute(&l.replace(' ', ""), &CTX))
+            .collect();
         (p, r)
     }
 
@@ -1218,7 +1255,9 @@ mod tests {
         assert_eq!(code("$J=G4P1X10F100"), 16);
         assert_eq!(code("$J=G91G20X1F100"), 0);
         let (p, r) = run(&["$J=G91X10F100"]);
-        assert!(matches!(&r[0].as_ref().unwrap()[0], Action::Line(l) if l.jog && l.target[0] == 10.0));
+        assert!(
+            matches!(&r[0].as_ref().unwrap()[0], Action::Line(l) if l.jog && l.target[0] == 10.0)
+        );
         assert!(!p.modal.incremental, "jog modifiers apply to the jog only");
     }
 

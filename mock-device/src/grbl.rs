@@ -43,7 +43,11 @@ pub struct GrblConfig {
 
 impl Default for GrblConfig {
     fn default() -> Self {
-        GrblConfig { settings: Settings::k40(), rx_buffer: 128, faults: Vec::new() }
+        GrblConfig {
+            settings: Settings::k40(),
+            rx_buffer: 128,
+            faults: Vec::new(),
+        }
     }
 }
 
@@ -234,8 +238,16 @@ impl Grbl {
             return;
         }
         loop {
-            let due = self.planner.next_event().filter(|&e| e <= t).map(|e| e.max(self.now));
-            let dwell = self.pending.as_ref().and_then(|p| p.dwell_until).filter(|&d| d <= t);
+            let due = self
+                .planner
+                .next_event()
+                .filter(|&e| e <= t)
+                .map(|e| e.max(self.now));
+            let dwell = self
+                .pending
+                .as_ref()
+                .and_then(|p| p.dwell_until)
+                .filter(|&d| d <= t);
             match (due, dwell) {
                 (Some(e), Some(d)) if d < e => self.now = self.now.max(d),
                 (Some(e), _) => {
@@ -283,7 +295,9 @@ impl Grbl {
     /// The counters so far.
     pub fn summary(&self) -> Summary {
         let mut s = self.summary.clone();
-        s.motion_seconds = self.first_motion.map_or(0.0, |t0| (self.last_motion_end - t0).max(0.0));
+        s.motion_seconds = self
+            .first_motion
+            .map_or(0.0, |t0| (self.last_motion_end - t0).max(0.0));
         s
     }
 
@@ -306,7 +320,10 @@ impl Grbl {
         if self.muted {
             return;
         }
-        let at = self.output.back().map_or(self.now, |(t, _)| t.max(self.now));
+        let at = self
+            .output
+            .back()
+            .map_or(self.now, |(t, _)| t.max(self.now));
         self.output.push_back((at, text.as_bytes().to_vec()));
     }
 
@@ -317,7 +334,10 @@ impl Grbl {
                 Fault::StallOk(ms) => Some(*ms as f64 / 1000.0),
                 _ => None,
             });
-            let base = self.output.back().map_or(self.now, |(t, _)| t.max(self.now));
+            let base = self
+                .output
+                .back()
+                .map_or(self.now, |(t, _)| t.max(self.now));
             let at = match stall {
                 Some(s) => base.max(self.now + s),
                 None => base,
@@ -471,8 +491,11 @@ impl Grbl {
         if self.state == State::Idle || resumable {
             self.hold_complete = false;
             if !self.planner.is_empty() {
-                self.state =
-                    if self.planner.blocks().next().is_some_and(|b| b.jog) { State::Jog } else { State::Cycle };
+                self.state = if self.planner.blocks().next().is_some_and(|b| b.jog) {
+                    State::Jog
+                } else {
+                    State::Cycle
+                };
                 self.planner.start(self.now, self.ov);
             } else {
                 self.state = State::Idle;
@@ -513,7 +536,11 @@ impl Grbl {
         }
         self.pending = None;
         self.critical = false;
-        self.state = if self.settings.homing_enabled() { State::Alarm } else { State::Idle };
+        self.state = if self.settings.homing_enabled() {
+            State::Alarm
+        } else {
+            State::Idle
+        };
         self.summary.resets += 1;
         self.planner.set_position([0.0; 3], &self.settings);
         self.reinit([0.0; 3]);
@@ -559,8 +586,12 @@ impl Grbl {
             }
             let status = match self.gc.execute(&line, &self.context()) {
                 Ok(actions) => {
-                    self.pending =
-                        Some(Pending { actions: actions.into(), dwell_until: None, reply: false, locked: false });
+                    self.pending = Some(Pending {
+                        actions: actions.into(),
+                        dwell_until: None,
+                        reply: false,
+                        locked: false,
+                    });
                     self.continue_pending();
                     0
                 }
@@ -574,7 +605,10 @@ impl Grbl {
     // Protocol loop
 
     fn context(&self) -> Context {
-        Context { laser_mode: self.settings.laser_mode(), arc_tolerance: self.settings.arc_tolerance() }
+        Context {
+            laser_mode: self.settings.laser_mode(),
+            arc_tolerance: self.settings.arc_tolerance(),
+        }
     }
 
     fn process_input(&mut self) {
@@ -614,7 +648,12 @@ impl Grbl {
     }
 
     fn start_pending(&mut self, actions: Vec<Action>) {
-        self.pending = Some(Pending { actions: actions.into(), dwell_until: None, reply: true, locked: false });
+        self.pending = Some(Pending {
+            actions: actions.into(),
+            dwell_until: None,
+            reply: true,
+            locked: false,
+        });
         self.continue_pending();
     }
 
@@ -639,7 +678,8 @@ impl Grbl {
             };
             match action {
                 Action::Line(line) => {
-                    if !line.jog && self.settings.soft_limits() && self.outside_travel(line.target) {
+                    if !line.jog && self.settings.soft_limits() && self.outside_travel(line.target)
+                    {
                         self.soft_limit_violation();
                         return false;
                     }
@@ -759,7 +799,8 @@ impl Grbl {
             // mc_line: a zero-length move in M3 laser mode still syncs the laser state.
             if self.settings.laser_mode() && line.spindle == Spindle::Cw {
                 if let Some(p) = self.pending.as_mut() {
-                    p.actions.push_front(Action::SpindleSync(Spindle::Cw, line.s));
+                    p.actions
+                        .push_front(Action::SpindleSync(Spindle::Cw, line.s));
                 }
             }
             return;
@@ -808,7 +849,11 @@ impl Grbl {
                 self.planner.flush(&self.settings);
                 self.gc.position = self.position_now();
                 self.hold_complete = false;
-                self.state = if self.state == State::Door { State::Door } else { State::Idle };
+                self.state = if self.state == State::Door {
+                    State::Door
+                } else {
+                    State::Idle
+                };
                 if self.state == State::Door {
                     self.hold_complete = true;
                 }
@@ -876,7 +921,9 @@ impl Grbl {
         for f in self.config.faults.clone() {
             match f {
                 Fault::ResetAfter(k) if k == n => self.hardware_reset(),
-                Fault::AlarmAfter(k) if k == n && !self.critical => self.critical_alarm(alarm::HARD_LIMIT),
+                Fault::AlarmAfter(k) if k == n && !self.critical => {
+                    self.critical_alarm(alarm::HARD_LIMIT)
+                }
                 Fault::DoorAfter(k) if k == n => self.safety_door(),
                 Fault::DisconnectAfter(k) if k == n => {
                     self.disconnect = true;
@@ -902,7 +949,10 @@ impl Grbl {
             State::Check => StateWord::Check,
             State::Sleep => StateWord::Sleep,
         };
-        let busy = matches!(self.state, State::Cycle | State::Hold | State::Jog | State::Door);
+        let busy = matches!(
+            self.state,
+            State::Cycle | State::Hold | State::Jog | State::Door
+        );
         let feed = if busy { v * 60.0 } else { 0.0 };
         let speed = self.realtime_spindle_speed(v);
         let show_wco = if self.wco_counter > 0 {
@@ -969,7 +1019,9 @@ impl Grbl {
                 }
             }
             match self.spindle.0 {
-                Spindle::Cw if !matches!(self.state, State::Hold | State::Door) => self.effective_s(self.spindle.1),
+                Spindle::Cw if !matches!(self.state, State::Hold | State::Door) => {
+                    self.effective_s(self.spindle.1)
+                }
                 _ => 0.0,
             }
         } else if self.spindle.0 != Spindle::Off {
@@ -1152,7 +1204,10 @@ impl Grbl {
 
     fn startup_line_command(&mut self, line: &str) {
         if line.len() == 2 {
-            let r = format!("$N0={}\r\n$N1={}\r\n", self.startup_lines[0], self.startup_lines[1]);
+            let r = format!(
+                "$N0={}\r\n$N1={}\r\n",
+                self.startup_lines[0], self.startup_lines[1]
+            );
             self.send(&r);
             return self.reply(0);
         }
@@ -1219,8 +1274,14 @@ impl Grbl {
             };
             s.push_str(&format!("[{name}:{}]\r\n", report::axis_values(*c)));
         }
-        s.push_str(&format!("[G92:{}]\r\n", report::axis_values(self.gc.coord_offset)));
-        s.push_str(&format!("[TLO:{}]\r\n", report::format_float(self.gc.tool_length_offset, 3)));
+        s.push_str(&format!(
+            "[G92:{}]\r\n",
+            report::axis_values(self.gc.coord_offset)
+        ));
+        s.push_str(&format!(
+            "[TLO:{}]\r\n",
+            report::format_float(self.gc.tool_length_offset, 3)
+        ));
         s.push_str("[PRB:0.000,0.000,0.000:0]\r\n");
         s
     }

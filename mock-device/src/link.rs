@@ -38,7 +38,9 @@ impl PtyLink {
     /// Opens a pty pair; with `symlink`, (re)points that path at the slave device.
     pub fn open(symlink: Option<&Path>) -> io::Result<Self> {
         let (master, slave) = TTYPort::pair().map_err(io::Error::other)?;
-        let path = slave.name().ok_or_else(|| io::Error::other("pty slave has no name"))?;
+        let path = slave
+            .name()
+            .ok_or_else(|| io::Error::other("pty slave has no name"))?;
         if let Some(link) = symlink {
             match std::fs::remove_file(link) {
                 Ok(()) => {}
@@ -47,7 +49,12 @@ impl PtyLink {
             }
             std::os::unix::fs::symlink(&path, link)?;
         }
-        Ok(PtyLink { master, slave, path, symlink: symlink.map(Path::to_path_buf) })
+        Ok(PtyLink {
+            master,
+            slave,
+            path,
+            symlink: symlink.map(Path::to_path_buf),
+        })
     }
 
     /// The slave device path a host opens.
@@ -65,7 +72,10 @@ impl Drop for PtyLink {
 }
 
 fn timed_out(e: &io::Error) -> bool {
-    matches!(e.kind(), io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted)
+    matches!(
+        e.kind(),
+        io::ErrorKind::TimedOut | io::ErrorKind::WouldBlock | io::ErrorKind::Interrupted
+    )
 }
 
 impl Link for PtyLink {
@@ -79,7 +89,9 @@ impl Link for PtyLink {
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.master.set_timeout(Duration::from_secs(1)).map_err(io::Error::other)?;
+        self.master
+            .set_timeout(Duration::from_secs(1))
+            .map_err(io::Error::other)?;
         match self.master.write_all(bytes) {
             Ok(()) => Ok(()),
             // Nobody reads and the pty queue is full: the bytes are lost, as on a dead wire.
@@ -136,7 +148,12 @@ impl TcpLink {
         let listener = TcpListener::bind(addr)?;
         listener.set_nonblocking(true)?;
         let addr = listener.local_addr()?;
-        Ok(TcpLink { listener, addr, client: None, backlog: Vec::new() })
+        Ok(TcpLink {
+            listener,
+            addr,
+            client: None,
+            backlog: Vec::new(),
+        })
     }
 
     /// The bound address.
@@ -199,7 +216,8 @@ impl Link for TcpLink {
             }
             None => {
                 let room = TCP_BACKLOG.saturating_sub(self.backlog.len());
-                self.backlog.extend_from_slice(&bytes[..bytes.len().min(room)]);
+                self.backlog
+                    .extend_from_slice(&bytes[..bytes.len().min(room)]);
             }
         }
         Ok(())
@@ -238,7 +256,10 @@ struct PipeState {
 
 impl Pipe {
     fn push(&self, bytes: &[u8]) -> io::Result<()> {
-        let mut s = self.state.lock().map_err(|_| io::Error::other("poisoned"))?;
+        let mut s = self
+            .state
+            .lock()
+            .map_err(|_| io::Error::other("poisoned"))?;
         if s.closed {
             return Err(io::ErrorKind::BrokenPipe.into());
         }
@@ -250,7 +271,10 @@ impl Pipe {
     /// Waits up to `timeout`; `None` on timeout, `Some(0)` when closed and empty.
     fn pop(&self, buf: &mut [u8], timeout: Duration) -> io::Result<Option<usize>> {
         let end = Instant::now() + timeout;
-        let mut s = self.state.lock().map_err(|_| io::Error::other("poisoned"))?;
+        let mut s = self
+            .state
+            .lock()
+            .map_err(|_| io::Error::other("poisoned"))?;
         loop {
             if !s.data.is_empty() {
                 let n = buf.len().min(s.data.len());
@@ -266,7 +290,11 @@ impl Pipe {
             if now >= end {
                 return Ok(None);
             }
-            s = self.ready.wait_timeout(s, end - now).map_err(|_| io::Error::other("poisoned"))?.0;
+            s = self
+                .ready
+                .wait_timeout(s, end - now)
+                .map_err(|_| io::Error::other("poisoned"))?
+                .0;
         }
     }
 
@@ -305,7 +333,11 @@ impl MockStream {
 
     /// A second handle on the same stream (for a reader and a writer thread).
     pub fn try_clone(&self) -> MockStream {
-        MockStream { to_device: self.to_device.clone(), to_host: self.to_host.clone(), timeout: self.timeout }
+        MockStream {
+            to_device: self.to_device.clone(),
+            to_host: self.to_host.clone(),
+            timeout: self.timeout,
+        }
     }
 }
 
@@ -370,7 +402,9 @@ impl ChannelLink {
     /// A link with one open connection, returned as its host stream.
     pub fn new() -> (ChannelLink, Connector, MockStream) {
         let pipes = Arc::new(Mutex::new(Pipes::default()));
-        let connector = Connector { pipes: pipes.clone() };
+        let connector = Connector {
+            pipes: pipes.clone(),
+        };
         let stream = connector.connect();
         (ChannelLink { pipes }, connector, stream)
     }

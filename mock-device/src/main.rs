@@ -112,8 +112,11 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<(), String> {
     let mut settings = Settings::k40();
     if let Some(path) = &cli.settings {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("settings file {}: {e}", path.display()))?;
-        settings.load_str(&text).map_err(|e| format!("settings file {}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("settings file {}: {e}", path.display()))?;
+        settings
+            .load_str(&text)
+            .map_err(|e| format!("settings file {}: {e}", path.display()))?;
     }
     if cli.homing {
         settings.set_raw(22, 1.0)?;
@@ -121,7 +124,11 @@ fn run(cli: Cli) -> Result<(), String> {
     let s_max = settings.rpm_max();
     let plate = (settings.max_travel(0), settings.max_travel(1));
     let config = SessionConfig {
-        grbl: GrblConfig { settings, rx_buffer: cli.rx_buffer as usize, faults: cli.faults.clone() },
+        grbl: GrblConfig {
+            settings,
+            rx_buffer: cli.rx_buffer as usize,
+            faults: cli.faults.clone(),
+        },
         speed: cli.speed,
         baud: cli.baud,
         transcript: cli.transcript.clone(),
@@ -151,12 +158,17 @@ fn run(cli: Cli) -> Result<(), String> {
             cut_j_per_mm_per_mm: cli.cut_j_per_mm_per_mm,
             px_per_mm: cli.px_per_mm,
         };
-        write_png(path, &report.burns, plate, &material).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_png(path, &report.burns, plate, &material)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(())
 }
 
-fn serve<L: Link + 'static>(config: SessionConfig, link: L, exit_on_eof: bool) -> Result<SessionReport, String> {
+fn serve<L: Link + 'static>(
+    config: SessionConfig,
+    link: L,
+    exit_on_eof: bool,
+) -> Result<SessionReport, String> {
     let mut session = Session::new(config, link).map_err(|e| e.to_string())?;
     announce(&session.link().describe());
     session.on_link_change(announce);
@@ -182,7 +194,9 @@ fn serve<L: Link + 'static>(config: SessionConfig, link: L, exit_on_eof: bool) -
         watcher.store(true, Ordering::Relaxed);
     });
     session.run(&stop).map_err(|e| format!("link: {e}"))?;
-    session.finish(Duration::from_secs(2)).map_err(|e| format!("link: {e}"))
+    session
+        .finish(Duration::from_secs(2))
+        .map_err(|e| format!("link: {e}"))
 }
 
 fn announce(line: &str) {

@@ -21,11 +21,18 @@ impl Mock {
         let mut session = Session::new(config, link)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
-        let thread = std::thread::Builder::new().name("mock-grbl".into()).spawn(move || {
-            session.run(&flag)?;
-            session.finish(Duration::ZERO)
-        })?;
-        Ok(MockHandle { stream, connector, stop, thread: Some(thread) })
+        let thread = std::thread::Builder::new()
+            .name("mock-grbl".into())
+            .spawn(move || {
+                session.run(&flag)?;
+                session.finish(Duration::ZERO)
+            })?;
+        Ok(MockHandle {
+            stream,
+            connector,
+            stop,
+            thread: Some(thread),
+        })
     }
 }
 
@@ -61,7 +68,9 @@ impl MockHandle {
     fn shutdown(&mut self) -> io::Result<SessionReport> {
         self.stop.store(true, Ordering::Relaxed);
         let report = match self.thread.take() {
-            Some(t) => t.join().map_err(|_| io::Error::other("mock thread panicked"))?,
+            Some(t) => t
+                .join()
+                .map_err(|_| io::Error::other("mock thread panicked"))?,
             None => Ok(SessionReport::default()),
         };
         self.connector.close();

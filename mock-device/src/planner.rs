@@ -28,7 +28,11 @@ pub struct Overrides {
 
 impl Default for Overrides {
     fn default() -> Self {
-        Overrides { feed: 100, rapid: 100, spindle: 100 }
+        Overrides {
+            feed: 100,
+            rapid: 100,
+            spindle: 100,
+        }
     }
 }
 
@@ -133,7 +137,9 @@ impl Profile {
         (s, v)
     }
     fn exit_speed(&self) -> f64 {
-        self.phases.last().map_or(0.0, |p| (p.v0 + p.acc * p.dur).max(0.0))
+        self.phases
+            .last()
+            .map_or(0.0, |p| (p.v0 + p.acc * p.dur).max(0.0))
     }
 }
 
@@ -313,7 +319,11 @@ impl Planner {
         for a in 0..3 {
             let spm = settings.steps_per_mm(a);
             let t = target[a] * spm;
-            steps[a] = if t.is_finite() { t.round().clamp(-1e15, 1e15) as i64 } else { self.position_steps[a] };
+            steps[a] = if t.is_finite() {
+                t.round().clamp(-1e15, 1e15) as i64
+            } else {
+                self.position_steps[a]
+            };
             let ds = steps[a] - self.position_steps[a];
             any |= ds != 0;
             delta[a] = ds as f64 / spm;
@@ -323,8 +333,22 @@ impl Planner {
         }
         let mm = (delta[0] * delta[0] + delta[1] * delta[1] + delta[2] * delta[2]).sqrt();
         let unit = [delta[0] / mm, delta[1] / mm, delta[2] / mm];
-        let accel = limit_by_axis([settings.acceleration(0), settings.acceleration(1), settings.acceleration(2)], unit);
-        let rapid_rate = limit_by_axis([settings.max_rate(0), settings.max_rate(1), settings.max_rate(2)], unit) / 60.0;
+        let accel = limit_by_axis(
+            [
+                settings.acceleration(0),
+                settings.acceleration(1),
+                settings.acceleration(2),
+            ],
+            unit,
+        );
+        let rapid_rate = limit_by_axis(
+            [
+                settings.max_rate(0),
+                settings.max_rate(1),
+                settings.max_rate(2),
+            ],
+            unit,
+        ) / 60.0;
         let programmed_rate = if rapid {
             rapid_rate
         } else if inverse_time {
@@ -348,15 +372,29 @@ impl Planner {
             } else {
                 let n = (junction[0].powi(2) + junction[1].powi(2) + junction[2].powi(2)).sqrt();
                 let ju = [junction[0] / n, junction[1] / n, junction[2] / n];
-                let ja =
-                    limit_by_axis([settings.acceleration(0), settings.acceleration(1), settings.acceleration(2)], ju);
+                let ja = limit_by_axis(
+                    [
+                        settings.acceleration(0),
+                        settings.acceleration(1),
+                        settings.acceleration(2),
+                    ],
+                    ju,
+                );
                 let sin_half = (0.5 * (1.0 - cos)).sqrt();
                 (ja * settings.junction_deviation() * sin_half / (1.0 - sin_half)).max(0.0)
             }
         };
         let spm = |a: usize| settings.steps_per_mm(a);
-        let from = self.blocks.back().map(|b| b.to).unwrap_or(self.position_mm(settings));
-        let to = [steps[0] as f64 / spm(0), steps[1] as f64 / spm(1), steps[2] as f64 / spm(2)];
+        let from = self
+            .blocks
+            .back()
+            .map(|b| b.to)
+            .unwrap_or(self.position_mm(settings));
+        let to = [
+            steps[0] as f64 / spm(0),
+            steps[1] as f64 / spm(1),
+            steps[2] as f64 / spm(2),
+        ];
         self.blocks.push_back(Block {
             from,
             to,
@@ -370,7 +408,11 @@ impl Planner {
             max_junction_sqr,
             spindle,
             s,
-            feed: if rapid { rapid_rate * 60.0 } else { programmed_rate * 60.0 },
+            feed: if rapid {
+                rapid_rate * 60.0
+            } else {
+                programmed_rate * 60.0
+            },
             piece_t0: None,
         });
         self.position_steps = steps;
@@ -478,7 +520,12 @@ impl Planner {
             } else {
                 (trapezoid(v_now, v_now, 0.0, a, d0), true)
             };
-            self.profile = Some(Profile { t0: now, s0: s_now, phases, ends_block });
+            self.profile = Some(Profile {
+                t0: now,
+                s0: s_now,
+                phases,
+                ends_block,
+            });
             return;
         }
         let nominal: Vec<f64> = self.blocks.iter().map(|b| nominal_speed(b, ov)).collect();
@@ -488,7 +535,9 @@ impl Planner {
         let mut next_entry = 0.0;
         for i in (1..n).rev() {
             let b = &self.blocks[i];
-            let max_entry = b.max_junction_sqr.min(nominal[i].min(nominal[i - 1]).powi(2));
+            let max_entry = b
+                .max_junction_sqr
+                .min(nominal[i].min(nominal[i - 1]).powi(2));
             entry[i] = max_entry.min(next_entry + 2.0 * b.acceleration * dist(i, b));
             next_entry = entry[i];
         }
@@ -560,7 +609,11 @@ fn along(b: &Block, s: f64) -> [f64; 3] {
     if s >= b.millimeters {
         return b.to;
     }
-    [b.from[0] + b.unit[0] * s, b.from[1] + b.unit[1] * s, b.from[2] + b.unit[2] * s]
+    [
+        b.from[0] + b.unit[0] * s,
+        b.from[1] + b.unit[1] * s,
+        b.from[2] + b.unit[2] * s,
+    ]
 }
 
 #[cfg(test)]
@@ -583,18 +636,40 @@ mod tests {
         let s = Settings::k40();
         let mut p = Planner::default();
         // 100 mm in X at 6000 mm/min = 100 mm/s with 3000 mm/s²: ramps of 1/30 s over 5/3 mm.
-        assert!(p.buffer_line([100.0, 0.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s));
+        assert!(p.buffer_line(
+            [100.0, 0.0, 0.0],
+            false,
+            6000.0,
+            false,
+            false,
+            Spindle::Off,
+            0.0,
+            &s
+        ));
         p.start(0.0, Overrides::default());
         let pieces = run_all(&mut p);
         let expected = 2.0 * (100.0 / 3000.0) + (100.0 - 2.0 * 100.0f64.powi(2) / 6000.0) / 100.0;
-        assert!((pieces[0].t1 - expected).abs() < 1e-9, "{} vs {expected}", pieces[0].t1);
+        assert!(
+            (pieces[0].t1 - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            pieces[0].t1
+        );
     }
 
     #[test]
     fn short_move_is_a_triangle() {
         let s = Settings::k40();
         let mut p = Planner::default();
-        p.buffer_line([1.0, 0.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s);
+        p.buffer_line(
+            [1.0, 0.0, 0.0],
+            false,
+            6000.0,
+            false,
+            false,
+            Spindle::Off,
+            0.0,
+            &s,
+        );
         p.start(0.0, Overrides::default());
         let pieces = run_all(&mut p);
         // Peak sqrt(a d) = sqrt(3000) mm/s; time 2 sqrt(d/a).
@@ -607,7 +682,16 @@ mod tests {
         let s = Settings::k40();
         let mut p = Planner::default();
         for x in 1..=10 {
-            p.buffer_line([10.0 * x as f64, 0.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s);
+            p.buffer_line(
+                [10.0 * x as f64, 0.0, 0.0],
+                false,
+                6000.0,
+                false,
+                false,
+                Spindle::Off,
+                0.0,
+                &s,
+            );
         }
         p.start(0.0, Overrides::default());
         let pieces = run_all(&mut p);
@@ -620,8 +704,26 @@ mod tests {
     fn right_angle_junction_speed_follows_junction_deviation() {
         let s = Settings::k40();
         let mut p = Planner::default();
-        p.buffer_line([50.0, 0.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s);
-        p.buffer_line([50.0, 50.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s);
+        p.buffer_line(
+            [50.0, 0.0, 0.0],
+            false,
+            6000.0,
+            false,
+            false,
+            Spindle::Off,
+            0.0,
+            &s,
+        );
+        p.buffer_line(
+            [50.0, 50.0, 0.0],
+            false,
+            6000.0,
+            false,
+            false,
+            Spindle::Off,
+            0.0,
+            &s,
+        );
         // 90°: cos = 0, sin(θ/2) = sqrt(0.5); junction unit (-1,1)/√2 → a = 3000√2.
         let sin_half = 0.5f64.sqrt();
         let ja = 3000.0 * 2.0f64.sqrt();
@@ -636,7 +738,11 @@ mod tests {
             (vn - v0) / a + (vn - v1) / a + (50.0 - d_acc - d_dec) / vn
         };
         let expected = leg(0.0, vj) + leg(vj, 0.0);
-        assert!((pieces[1].t1 - expected).abs() < 1e-9, "{} vs {expected}", pieces[1].t1);
+        assert!(
+            (pieces[1].t1 - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            pieces[1].t1
+        );
     }
 
     #[test]
@@ -644,13 +750,24 @@ mod tests {
         let s = Settings::k40();
         let ov = Overrides::default();
         let mut p = Planner::default();
-        p.buffer_line([100.0, 0.0, 0.0], false, 6000.0, false, false, Spindle::Off, 0.0, &s);
+        p.buffer_line(
+            [100.0, 0.0, 0.0],
+            false,
+            6000.0,
+            false,
+            false,
+            Spindle::Off,
+            0.0,
+            &s,
+        );
         p.start(0.0, ov);
         p.hold(0.5, ov);
         let t = p.next_event().unwrap();
         // From 100 mm/s at 3000 mm/s²: 1/30 s.
         assert!((t - (0.5 + 1.0 / 30.0)).abs() < 1e-9);
-        let Some(Event::HoldStopped(Some(piece))) = p.advance(t, ov) else { panic!() };
+        let Some(Event::HoldStopped(Some(piece))) = p.advance(t, ov) else {
+            panic!()
+        };
         assert!(!p.is_moving());
         assert_eq!(p.len(), 1);
         // At 0.5 s: 5/3 mm of ramp plus (0.5 - 1/30) s at 100 mm/s = 48.33 mm; stopping takes 5/3 mm.

@@ -102,12 +102,20 @@ pub fn rasterize(burns: &[BurnRecord], size_mm: (f64, f64), m: &Material) -> (u3
             }
         }
     }
-    let pixels = energy.iter().map(|&e| (255.0 * (1.0 - darkness(e, m))).round() as u8).collect();
+    let pixels = energy
+        .iter()
+        .map(|&e| (255.0 * (1.0 - darkness(e, m))).round() as u8)
+        .collect();
     (w as u32, h as u32, pixels)
 }
 
 /// Writes the render as an 8-bit grayscale PNG.
-pub fn write_png(path: &Path, burns: &[BurnRecord], size_mm: (f64, f64), m: &Material) -> io::Result<()> {
+pub fn write_png(
+    path: &Path,
+    burns: &[BurnRecord],
+    size_mm: (f64, f64),
+    m: &Material,
+) -> io::Result<()> {
     let (w, h, pixels) = rasterize(burns, size_mm, m);
     let file = BufWriter::new(File::create(path)?);
     let mut enc = png::Encoder::new(file, w, h);
@@ -143,7 +151,10 @@ mod tests {
         assert!(darkness(e, &m) > 0.25 && darkness(e, &m) < 0.5);
         assert_eq!(darkness(0.01, &m), 0.0);
         // Full power at 10 mm/s: 4 J/mm > 3.6 J/mm for 3 mm.
-        assert_eq!(darkness(energy_per_mm(&rec(1000.0, 600.0, "M3"), &m), &m), 1.0);
+        assert_eq!(
+            darkness(energy_per_mm(&rec(1000.0, 600.0, "M3"), &m), &m),
+            1.0
+        );
     }
 
     #[test]

@@ -6,7 +6,8 @@ pub const BANNER: &str = "\r\nGrbl 1.1h ['$' for help]\r\n";
 /// `$I` version line (empty build-info string unless `$I=` stored one).
 pub const VERSION: &str = "1.1h.20190830";
 /// Reply to `$`.
-pub const HELP: &str = "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]\r\n";
+pub const HELP: &str =
+    "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]\r\n";
 
 /// Feedback message texts (`report_feedback_message`).
 pub mod msg {
@@ -74,7 +75,12 @@ pub fn format_float(n: f64, decimals: usize) -> String {
 
 /// `x,y,z` with 3 decimals (`report_util_axis_values`, mm).
 pub fn axis_values(v: [f64; 3]) -> String {
-    format!("{},{},{}", format_float(v[0], 3), format_float(v[1], 3), format_float(v[2], 3))
+    format!(
+        "{},{},{}",
+        format_float(v[0], 3),
+        format_float(v[1], 3),
+        format_float(v[2], 3)
+    )
 }
 
 /// The machine state word of a status report.
@@ -151,13 +157,21 @@ pub fn status_report(f: &StatusFields) -> String {
     if f.mask & 1 != 0 {
         s.push_str(&format!("|MPos:{}", axis_values(f.mpos)));
     } else {
-        let w = [f.mpos[0] - f.wco[0], f.mpos[1] - f.wco[1], f.mpos[2] - f.wco[2]];
+        let w = [
+            f.mpos[0] - f.wco[0],
+            f.mpos[1] - f.wco[1],
+            f.mpos[2] - f.wco[2],
+        ];
         s.push_str(&format!("|WPos:{}", axis_values(w)));
     }
     if f.mask & 2 != 0 {
         s.push_str(&format!("|Bf:{},{}", f.buffer.0, f.buffer.1));
     }
-    s.push_str(&format!("|FS:{},{}", format_float(f.feed, 0), format_float(f.speed, 0)));
+    s.push_str(&format!(
+        "|FS:{},{}",
+        format_float(f.feed, 0),
+        format_float(f.speed, 0)
+    ));
     if f.show_wco {
         s.push_str(&format!("|WCO:{}", axis_values(f.wco)));
     }

@@ -25,7 +25,10 @@ pub struct RxBuffer {
 impl RxBuffer {
     /// An empty ring of `capacity` usable bytes (128 on a stock AVR build).
     pub fn new(capacity: usize) -> Self {
-        RxBuffer { bytes: VecDeque::with_capacity(capacity), capacity }
+        RxBuffer {
+            bytes: VecDeque::with_capacity(capacity),
+            capacity,
+        }
     }
     /// Stores `b`; returns false when it was dropped because the ring is full.
     pub fn push(&mut self, b: u8) -> bool {
@@ -89,7 +92,11 @@ impl LineAssembler {
     /// Feeds one non-realtime byte; returns the line when `b` ends one.
     pub fn push(&mut self, b: u8) -> Option<Line> {
         if b == b'\n' || b == b'\r' {
-            let line = if self.overflow { Line::Overflow } else { Line::Text(std::mem::take(&mut self.buf)) };
+            let line = if self.overflow {
+                Line::Overflow
+            } else {
+                Line::Text(std::mem::take(&mut self.buf))
+            };
             self.clear();
             return Some(line);
         }
@@ -130,8 +137,14 @@ mod tests {
 
     #[test]
     fn filters_like_the_protocol_loop() {
-        assert_eq!(lines(b"g1 x1.5 (comment) y2 ; tail\n"), vec![Line::Text("G1X1.5Y2".into())]);
-        assert_eq!(lines(b"G21\r\n"), vec![Line::Text("G21".into()), Line::Text(String::new())]);
+        assert_eq!(
+            lines(b"g1 x1.5 (comment) y2 ; tail\n"),
+            vec![Line::Text("G1X1.5Y2".into())]
+        );
+        assert_eq!(
+            lines(b"G21\r\n"),
+            vec![Line::Text("G21".into()), Line::Text(String::new())]
+        );
         assert_eq!(lines(b"/G0\n"), vec![Line::Text("G0".into())]);
     }
 
@@ -144,7 +157,12 @@ mod tests {
         long.extend_from_slice(b"\nG0\n");
         assert_eq!(lines(&long), vec![Line::Overflow, Line::Text("G0".into())]);
         // Spaces do not count.
-        let spaced: Vec<u8> = "X ".repeat(79).into_bytes().into_iter().chain(*b"\n").collect();
+        let spaced: Vec<u8> = "X "
+            .repeat(79)
+            .into_bytes()
+            .into_iter()
+            .chain(*b"\n")
+            .collect();
         assert_eq!(lines(&spaced), vec![Line::Text("X".repeat(79))]);
     }
 

@@ -50,7 +50,9 @@ impl FromStr for Speed {
                 }
             }
         }
-        Err(format!("speed {s:?}: expected realtime, NX (e.g. 10x) or max"))
+        Err(format!(
+            "speed {s:?}: expected realtime, NX (e.g. 10x) or max"
+        ))
     }
 }
 
@@ -99,7 +101,10 @@ struct Pacer {
 impl Pacer {
     fn new(baud: u32) -> Self {
         let bytes_per_second = (baud.max(10) as f64) / 10.0;
-        Pacer { per_byte: Duration::from_secs_f64(1.0 / bytes_per_second), next_free: Instant::now() }
+        Pacer {
+            per_byte: Duration::from_secs_f64(1.0 / bytes_per_second),
+            next_free: Instant::now(),
+        }
     }
     /// How many bytes may go now out of `waiting`.
     fn allow(&mut self, waiting: usize) -> usize {
@@ -144,8 +149,16 @@ type LinkChangeHook = Box<dyn FnMut(&str) + Send>;
 impl<L: Link> Session<L> {
     /// Powers the machine up behind `link`; creates the transcript and burn-log files.
     pub fn new(config: SessionConfig, link: L) -> io::Result<Self> {
-        let transcript = config.transcript.as_deref().map(Transcript::create).transpose()?;
-        let burn_log = config.burn_log.as_deref().map(|p| File::create(p).map(BufWriter::new)).transpose()?;
+        let transcript = config
+            .transcript
+            .as_deref()
+            .map(Transcript::create)
+            .transpose()?;
+        let burn_log = config
+            .burn_log
+            .as_deref()
+            .map(|p| File::create(p).map(BufWriter::new))
+            .transpose()?;
         let find = |f: fn(&Fault) -> Option<u64>| config.grbl.faults.iter().find_map(f);
         let drop_every = find(|f| match f {
             Fault::DropByte(n) => Some(*n),
@@ -278,7 +291,11 @@ impl<L: Link> Session<L> {
         if self.staged_out.is_empty() {
             return Ok(());
         }
-        let k = if self.paced { self.pace_out.allow(self.staged_out.len()) } else { self.staged_out.len() };
+        let k = if self.paced {
+            self.pace_out.allow(self.staged_out.len())
+        } else {
+            self.staged_out.len()
+        };
         if k == 0 {
             return Ok(());
         }
@@ -320,7 +337,10 @@ impl<L: Link> Session<L> {
             self.link.write_all(&rest)?;
         }
         self.link.drain(drain);
-        Ok(SessionReport { summary: self.grbl.summary(), burns: std::mem::take(&mut self.burns) })
+        Ok(SessionReport {
+            summary: self.grbl.summary(),
+            burns: std::mem::take(&mut self.burns),
+        })
     }
 }
 

@@ -96,7 +96,9 @@ impl Default for Settings {
 impl Settings {
     /// Stock GRBL 1.1h defaults (`defaults.h`, DEFAULTS_GENERIC).
     pub fn grbl_defaults() -> Self {
-        Settings { values: TABLE.iter().map(|&(n, _, v)| (n, v)).collect() }
+        Settings {
+            values: TABLE.iter().map(|&(n, _, v)| (n, v)).collect(),
+        }
     }
 
     /// GRBL defaults with the K40-class values on top (`$32=1 $30=1000 $31=0 $130=300 $131=200
@@ -127,7 +129,11 @@ impl Settings {
             return Err(status::INVALID_STATEMENT);
         }
         let n = param.trunc() as u16;
-        let kind = TABLE.iter().find(|(k, _, _)| *k == n).map(|&(_, kind, _)| kind).ok_or(status::INVALID_STATEMENT)?;
+        let kind = TABLE
+            .iter()
+            .find(|(k, _, _)| *k == n)
+            .map(|&(_, kind, _)| kind)
+            .ok_or(status::INVALID_STATEMENT)?;
         let stored = match kind {
             Kind::Int => (value.trunc().min(u64::MAX as f64) as u64 & 0xFF) as f64,
             Kind::Float(_) => value,
@@ -167,9 +173,16 @@ impl Settings {
                 continue;
             }
             let err = |why: String| format!("line {}: {why}: {raw:?}", i + 1);
-            let body = line.strip_prefix('$').ok_or_else(|| err("expected $N=value".into()))?;
-            let (n, v) = body.split_once('=').ok_or_else(|| err("expected $N=value".into()))?;
-            let n: u16 = n.trim().parse().map_err(|_| err("bad setting number".into()))?;
+            let body = line
+                .strip_prefix('$')
+                .ok_or_else(|| err("expected $N=value".into()))?;
+            let (n, v) = body
+                .split_once('=')
+                .ok_or_else(|| err("expected $N=value".into()))?;
+            let n: u16 = n
+                .trim()
+                .parse()
+                .map_err(|_| err("bad setting number".into()))?;
             let v: f64 = v.trim().parse().map_err(|_| err("bad value".into()))?;
             self.set_raw(n, v).map_err(err)?;
         }
@@ -291,7 +304,8 @@ mod tests {
     #[test]
     fn load_reads_a_dollar_dollar_dump() {
         let mut s = Settings::grbl_defaults();
-        s.load_str("$32=1\r\n$20=0 ; soft\n\nok\n$120=1500.000\n").unwrap();
+        s.load_str("$32=1\r\n$20=0 ; soft\n\nok\n$120=1500.000\n")
+            .unwrap();
         assert!(s.laser_mode());
         assert_eq!(s.acceleration(0), 1500.0);
         let e = s.load_str("$999=1\n").unwrap_err();

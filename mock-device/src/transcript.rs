@@ -41,7 +41,10 @@ pub fn escape(bytes: &[u8]) -> String {
 impl Transcript {
     /// Creates (truncates) the file.
     pub fn create(path: &Path) -> io::Result<Self> {
-        Ok(Transcript { out: BufWriter::new(File::create(path)?), start: Instant::now() })
+        Ok(Transcript {
+            out: BufWriter::new(File::create(path)?),
+            start: Instant::now(),
+        })
     }
 
     /// Logs one chunk; flushed at once so a killed session keeps its transcript.
@@ -53,7 +56,13 @@ impl Transcript {
             Direction::ToDevice => '>',
             Direction::ToHost => '<',
         };
-        writeln!(self.out, "{:.6} {:.6} {arrow} {}", self.start.elapsed().as_secs_f64(), sim_seconds, escape(bytes))?;
+        writeln!(
+            self.out,
+            "{:.6} {:.6} {arrow} {}",
+            self.start.elapsed().as_secs_f64(),
+            sim_seconds,
+            escape(bytes)
+        )?;
         self.out.flush()
     }
 }
@@ -62,6 +71,9 @@ impl Transcript {
 mod tests {
     #[test]
     fn escapes_control_and_realtime_bytes() {
-        assert_eq!(super::escape(b"ok\r\n?\x18\x85\\"), "ok\\r\\n?\\x18\\x85\\\\");
+        assert_eq!(
+            super::escape(b"ok\r\n?\x18\x85\\"),
+            "ok\\r\\n?\\x18\\x85\\\\"
+        );
     }
 }

@@ -10,7 +10,10 @@ const BANNER: &str = "\r\nGrbl 1.1h ['$' for help]\r\n";
 
 fn spawn(faults: Vec<Fault>, speed: Speed) -> (mock_device::MockHandle, MockStream) {
     let mock = Mock::spawn(SessionConfig {
-        grbl: GrblConfig { faults, ..GrblConfig::default() },
+        grbl: GrblConfig {
+            faults,
+            ..GrblConfig::default()
+        },
         speed,
         ..SessionConfig::default()
     })
@@ -42,7 +45,11 @@ fn read_text(s: &mut MockStream, n: usize) -> String {
 
 /// A polyline "raster": 40 segments with alternating 5° and 90° turns, burned at 6000 mm/min.
 fn job() -> Vec<String> {
-    let mut v = vec!["G21G90\n".to_string(), "M4S300\n".to_string(), "F6000\n".to_string()];
+    let mut v = vec![
+        "G21G90\n".to_string(),
+        "M4S300\n".to_string(),
+        "F6000\n".to_string(),
+    ];
     let (mut x, mut y) = (0.0f64, 0.0f64);
     for i in 0..40 {
         let angle = if i % 2 == 0 { 0.0f64 } else { 5.0f64 } + 90.0 * ((i / 4) % 4) as f64;
@@ -139,10 +146,17 @@ fn drop_byte_loses_every_nth_received_byte() {
     s.write_all(&b"G21\n".repeat(5)).unwrap();
     let expected = "ok\r\nerror:1\r\nerror:22\r\nerror:22\r\n";
     let got = read_n(&mut s, expected.len() + 1, Duration::from_millis(300)).unwrap();
-    assert_eq!(String::from_utf8(got).unwrap(), expected, "and nothing more");
+    assert_eq!(
+        String::from_utf8(got).unwrap(),
+        expected,
+        "and nothing more"
+    );
     let report = mock.stop().unwrap();
     assert_eq!(report.summary.lines, 4);
-    assert_eq!(report.summary.bytes_dropped, 0, "noise is not an RX overflow");
+    assert_eq!(
+        report.summary.bytes_dropped, 0,
+        "noise is not an RX overflow"
+    );
 }
 
 #[test]
@@ -152,7 +166,10 @@ fn garble_flips_a_bit_in_every_nth_reply_byte() {
     let flipped: Vec<u8> = BANNER.bytes().map(|b| b ^ 1).collect();
     assert_eq!(banner, flipped);
     s.write_all(b"G21\n").unwrap();
-    assert_eq!(read_n(&mut s, 4, Duration::from_secs(5)).unwrap(), b"nj\x0c\x0b");
+    assert_eq!(
+        read_n(&mut s, 4, Duration::from_secs(5)).unwrap(),
+        b"nj\x0c\x0b"
+    );
     mock.stop().unwrap();
 }
 
@@ -165,7 +182,11 @@ fn disconnect_after_lines_drops_the_link_and_a_reconnect_finds_the_same_machine(
     while let Some(chunk) = read_n(&mut s, 1, Duration::from_secs(5)) {
         got.extend(chunk);
     }
-    assert_eq!(String::from_utf8(got).unwrap(), "ok\r\nok\r\n", "then end of stream");
+    assert_eq!(
+        String::from_utf8(got).unwrap(),
+        "ok\r\nok\r\n",
+        "then end of stream"
+    );
     let mut s = mock.reconnect();
     s.set_read_timeout(Duration::from_millis(10));
     s.write_all(b"$#\n").unwrap();
@@ -188,7 +209,10 @@ fn door_after_lines_stops_the_job_until_cycle_start() {
     std::thread::sleep(Duration::from_millis(50));
     s.write_all(b"?").unwrap();
     let status = read_text(&mut s, 30);
-    assert!(status.starts_with("<Idle|MPos:5.000,0.000,0.000"), "{status}");
+    assert!(
+        status.starts_with("<Idle|MPos:5.000,0.000,0.000"),
+        "{status}"
+    );
     mock.stop().unwrap();
 }
 
@@ -219,20 +243,38 @@ fn transcript_and_burn_log_files() {
     let mut s = mock.stream();
     s.set_read_timeout(Duration::from_millis(10));
     read_text(&mut s, BANNER.len());
-    s.write_all(b"G1X5F600M3S1000\nG0X0\nG1Y2.5S500\nM5\n").unwrap();
+    s.write_all(b"G1X5F600M3S1000\nG0X0\nG1Y2.5S500\nM5\n")
+        .unwrap();
     assert_eq!(read_text(&mut s, 16), "ok\r\n".repeat(4));
     let report = mock.stop().unwrap();
     let transcript = std::fs::read_to_string(dir.join("t.txt")).unwrap();
     let lines: Vec<&str> = transcript.lines().collect();
-    assert!(lines[0].ends_with(" < \\r\\nGrbl 1.1h ['$' for help]\\r\\n"), "{}", lines[0]);
-    assert!(lines[1].ends_with(" > G1X5F600M3S1000\\nG0X0\\nG1Y2.5S500\\nM5\\n"), "{}", lines[1]);
+    assert!(
+        lines[0].ends_with(" < \\r\\nGrbl 1.1h ['$' for help]\\r\\n"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        lines[1].ends_with(" > G1X5F600M3S1000\\nG0X0\\nG1Y2.5S500\\nM5\\n"),
+        "{}",
+        lines[1]
+    );
     let log = std::fs::read_to_string(dir.join("b.jsonl")).unwrap();
-    let records: Vec<mock_device::BurnRecord> = log.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let records: Vec<mock_device::BurnRecord> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     // The G0 in between burns nothing; the M3 moves are on record with their power.
     assert_eq!(records, report.burns);
     assert_eq!(records.len(), 2);
-    assert_eq!((records[0].from, records[0].to), ([0.0; 3], [5.0, 0.0, 0.0]));
-    assert_eq!((records[1].from, records[1].to), ([0.0; 3], [0.0, 2.5, 0.0]));
+    assert_eq!(
+        (records[0].from, records[0].to),
+        ([0.0; 3], [5.0, 0.0, 0.0])
+    );
+    assert_eq!(
+        (records[1].from, records[1].to),
+        ([0.0; 3], [0.0, 2.5, 0.0])
+    );
     assert_eq!((records[0].s, records[1].s), (1000.0, 500.0));
     assert_eq!(records[0].mode, "M3");
 }

@@ -18,7 +18,8 @@ struct MockProc {
 
 impl MockProc {
     fn start(name: &str, args: &[&str]) -> MockProc {
-        let dir = std::env::temp_dir().join(format!("mock-grbl-test-{name}-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("mock-grbl-test-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         let mut child = Command::new(env!("CARGO_BIN_EXE_mock-grbl"))
@@ -33,12 +34,20 @@ impl MockProc {
         let mut stdout = BufReader::new(child.stdout.take().unwrap());
         let mut first_line = String::new();
         stdout.read_line(&mut first_line).unwrap();
-        MockProc { child, _stdout: stdout, first_line: first_line.trim_end().to_string(), dir }
+        MockProc {
+            child,
+            _stdout: stdout,
+            first_line: first_line.trim_end().to_string(),
+            dir,
+        }
     }
 
     fn open(&self) -> Box<dyn SerialPort> {
         let path = self.first_line.strip_prefix("pty ").expect("pty line");
-        serialport::new(path, 115_200).timeout(Duration::from_millis(20)).open().unwrap()
+        serialport::new(path, 115_200)
+            .timeout(Duration::from_millis(20))
+            .open()
+            .unwrap()
     }
 
     /// Ends the session the way a script does (stdin EOF) and waits for the files.
@@ -78,7 +87,12 @@ fn read_until(port: &mut dyn SerialPort, limit: Duration, done: impl Fn(&str) ->
 fn exchange(port: &mut dyn SerialPort, send: &[u8], expect: &str) {
     port.write_all(send).unwrap();
     let got = read_until(port, Duration::from_secs(5), |s| s.len() >= expect.len());
-    assert_eq!(got, expect, "after sending {:?}", String::from_utf8_lossy(send));
+    assert_eq!(
+        got,
+        expect,
+        "after sending {:?}",
+        String::from_utf8_lossy(send)
+    );
 }
 
 /// Reads for a moment and asserts that nothing at all arrives.
@@ -90,18 +104,34 @@ fn assert_silent(port: &mut dyn SerialPort, ms: u64) {
 #[test]
 fn banner_replies_and_errors_byte_exact() {
     let mock = MockProc::start("basic", &["--speed", "max"]);
-    assert!(mock.first_line.starts_with("pty /dev/pts/"), "{}", mock.first_line);
+    assert!(
+        mock.first_line.starts_with("pty /dev/pts/"),
+        "{}",
+        mock.first_line
+    );
     let mut port = mock.open();
-    let banner = read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("help]\r\n"));
+    let banner = read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
     assert_eq!(banner, BANNER);
     exchange(&mut *port, b"G21\r\n", "ok\r\nok\r\n");
-    exchange(&mut *port, b"$I\n", "[VER:1.1h.20190830:]\r\n[OPT:V,15,128]\r\nok\r\n");
-    exchange(&mut *port, b"G5\nG0 G1 X1\nG1 X1\nX1e-3\n", "error:20\r\nerror:24\r\nerror:22\r\nerror:20\r\n");
+    exchange(
+        &mut *port,
+        b"$I\n",
+        "[VER:1.1h.20190830:]\r\n[OPT:V,15,128]\r\nok\r\n",
+    );
+    exchange(
+        &mut *port,
+        b"G5\nG0 G1 X1\nG1 X1\nX1e-3\n",
+        "error:20\r\nerror:24\r\nerror:22\r\nerror:20\r\n",
+    );
     let long = format!("G1X{}\n", "9".repeat(79));
     exchange(&mut *port, long.as_bytes(), "error:11\r\n");
     exchange(&mut *port, b"$32=0\n", "ok\r\n");
     port.write_all(b"$$\n").unwrap();
-    let settings = read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("ok\r\n"));
+    let settings = read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("ok\r\n")
+    });
     assert!(settings.starts_with("$0=10\r\n$1=25\r\n"), "{settings}");
     assert!(settings.contains("$32=0\r\n$100=250.000\r\n"), "{settings}");
     assert!(settings.ends_with("$132=200.000\r\nok\r\n"), "{settings}");
@@ -113,9 +143,14 @@ fn banner_replies_and_errors_byte_exact() {
 fn blast_without_flow_control_drops_bytes_like_the_firmware() {
     // Slow moves in realtime: the first block lasts seconds, longer than the whole blast takes
     // at 115200 baud, so exactly 15 blocks + 1 waiting line + 128 buffered bytes are taken.
-    let mock = MockProc::start("blast", &["--speed", "realtime", "--summary", "summary.json"]);
+    let mock = MockProc::start(
+        "blast",
+        &["--speed", "realtime", "--summary", "summary.json"],
+    );
     let mut port = mock.open();
-    read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("help]\r\n"));
+    read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
     // The first move is 100 mm at 100 mm/min (a minute); the others 1 mm each.
     let lines: Vec<String> = (100..229).map(|i| format!("G1X{i:03}.000F100\n")).collect();
     assert!(lines.iter().all(|l| l.len() == 15));
@@ -127,7 +162,11 @@ fn blast_without_flow_control_drops_bytes_like_the_firmware() {
     port.write_all(b"?").unwrap();
     let status = read_until(&mut *port, Duration::from_secs(2), |s| s.ends_with(">\r\n"));
     assert!(status.starts_with("<Run|MPos:"), "{status}");
-    exchange(&mut *port, b"\x18", &format!("ALARM:3\r\nok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
+    exchange(
+        &mut *port,
+        b"\x18",
+        &format!("ALARM:3\r\nok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"),
+    );
     drop(port);
     let dir = mock.finish();
     let summary: serde_json::Value =
@@ -141,15 +180,29 @@ fn blast_without_flow_control_drops_bytes_like_the_firmware() {
 fn critical_alarm_silences_even_status_until_ctrl_x() {
     let mock = MockProc::start("critical", &["--speed", "max", "--homing"]);
     let mut port = mock.open();
-    let boot = read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("unlock]\r\n"));
+    let boot = read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("unlock]\r\n")
+    });
     assert_eq!(boot, format!("{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
     exchange(&mut *port, b"G0X-5\n", "error:9\r\n");
     exchange(&mut *port, b"$H\n$20=1\n", "ok\r\nok\r\n");
-    exchange(&mut *port, b"G0X10\n", "ALARM:2\r\n[MSG:Reset to continue]\r\n");
+    exchange(
+        &mut *port,
+        b"G0X10\n",
+        "ALARM:2\r\n[MSG:Reset to continue]\r\n",
+    );
     port.write_all(b"?$X\n?").unwrap();
     assert_silent(&mut *port, 300);
-    exchange(&mut *port, b"\x18", &format!("ok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
-    exchange(&mut *port, b"?", "<Alarm|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
+    exchange(
+        &mut *port,
+        b"\x18",
+        &format!("ok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"),
+    );
+    exchange(
+        &mut *port,
+        b"?",
+        "<Alarm|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n",
+    );
     exchange(&mut *port, b"$X\n", "[MSG:Caution: Unlocked]\r\nok\r\n");
 }
 
@@ -157,12 +210,30 @@ fn critical_alarm_silences_even_status_until_ctrl_x() {
 fn check_mode_transcript() {
     let mock = MockProc::start("check", &["--speed", "max", "--burn-log", "burn.jsonl"]);
     let mut port = mock.open();
-    read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("help]\r\n"));
+    read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
     exchange(&mut *port, b"$C\n", "[MSG:Enabled]\r\nok\r\n");
-    exchange(&mut *port, b"G1 X10 F500 M4 S800\nG2 X10\nG1 Y5\n", "ok\r\nerror:35\r\nok\r\n");
-    exchange(&mut *port, b"?", "<Check|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
-    exchange(&mut *port, b"$C\n", &format!("[MSG:Disabled]\r\nok\r\n{BANNER}"));
-    exchange(&mut *port, b"$G\n", "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]\r\nok\r\n");
+    exchange(
+        &mut *port,
+        b"G1 X10 F500 M4 S800\nG2 X10\nG1 Y5\n",
+        "ok\r\nerror:35\r\nok\r\n",
+    );
+    exchange(
+        &mut *port,
+        b"?",
+        "<Check|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n",
+    );
+    exchange(
+        &mut *port,
+        b"$C\n",
+        &format!("[MSG:Disabled]\r\nok\r\n{BANNER}"),
+    );
+    exchange(
+        &mut *port,
+        b"$G\n",
+        "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]\r\nok\r\n",
+    );
     drop(port);
     let dir = mock.finish();
     assert_eq!(std::fs::read_to_string(dir.join("burn.jsonl")).unwrap(), "");
@@ -203,10 +274,21 @@ fn stream_char_counting(port: &mut dyn SerialPort, program: &[String]) -> Vec<St
 fn timing_and_burn_log_of_a_streamed_job() {
     let mock = MockProc::start(
         "timing",
-        &["--speed", "max", "--summary", "summary.json", "--burn-log", "burn.jsonl", "--png", "plate.png"],
+        &[
+            "--speed",
+            "max",
+            "--summary",
+            "summary.json",
+            "--burn-log",
+            "burn.jsonl",
+            "--png",
+            "plate.png",
+        ],
     );
     let mut port = mock.open();
-    read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("help]\r\n"));
+    read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
     // A 40 mm square burned at 3000 mm/min (50 mm/s): four right-angle corners.
     let mut program = vec!["G21 G90\n".to_string(), "M4 S600\n".to_string()];
     let corners = [(40.0, 0.0), (40.0, 40.0), (0.0, 40.0), (0.0, 0.0)];
@@ -228,16 +310,24 @@ fn timing_and_burn_log_of_a_streamed_job() {
     let s = 0.5f64.sqrt();
     let vj = (3000.0 * 2f64.sqrt() * 0.010 * s / (1.0 - s)).sqrt();
     let side = |v0: f64, v1: f64| {
-        (vn - v0) / a + (vn - v1) / a + (d - (vn * vn - v0 * v0) / (2.0 * a) - (vn * vn - v1 * v1) / (2.0 * a)) / vn
+        (vn - v0) / a
+            + (vn - v1) / a
+            + (d - (vn * vn - v0 * v0) / (2.0 * a) - (vn * vn - v1 * v1) / (2.0 * a)) / vn
     };
     let expected = side(0.0, vj) + 2.0 * side(vj, vj) + side(vj, 0.0);
     let got = summary["motion_seconds"].as_f64().unwrap();
-    assert!((got - expected).abs() / expected < 0.01, "{got} vs {expected}");
+    assert!(
+        (got - expected).abs() / expected < 0.01,
+        "{got} vs {expected}"
+    );
     assert_eq!(summary["planner_starved"], 0);
     assert_eq!(summary["oks"], program.len() as u64);
     // The burn log is the four G1 moves, in order.
     let log = std::fs::read_to_string(dir.join("burn.jsonl")).unwrap();
-    let records: Vec<serde_json::Value> = log.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let records: Vec<serde_json::Value> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
     assert_eq!(records.len(), 4);
     let mut from = (0.0, 0.0);
     for (r, (x, y)) in records.iter().zip(corners) {
@@ -255,11 +345,22 @@ fn timing_and_burn_log_of_a_streamed_job() {
 #[test]
 fn link_symlink_points_at_the_pty() {
     let link = std::env::temp_dir().join(format!("ttyGRBL-test-{}", std::process::id()));
-    let mock = MockProc::start("link", &["--speed", "max", "--link", link.to_str().unwrap()]);
+    let mock = MockProc::start(
+        "link",
+        &["--speed", "max", "--link", link.to_str().unwrap()],
+    );
     let target = std::fs::read_link(&link).unwrap();
-    assert_eq!(Some(target.to_str().unwrap()), mock.first_line.strip_prefix("pty "));
-    let mut port = serialport::new(link.to_str().unwrap(), 115_200).timeout(Duration::from_millis(20)).open().unwrap();
-    let banner = read_until(&mut *port, Duration::from_secs(5), |s| s.ends_with("help]\r\n"));
+    assert_eq!(
+        Some(target.to_str().unwrap()),
+        mock.first_line.strip_prefix("pty ")
+    );
+    let mut port = serialport::new(link.to_str().unwrap(), 115_200)
+        .timeout(Duration::from_millis(20))
+        .open()
+        .unwrap();
+    let banner = read_until(&mut *port, Duration::from_secs(5), |s| {
+        s.ends_with("help]\r\n")
+    });
     assert_eq!(banner, BANNER);
     drop(port);
     mock.finish();
@@ -269,8 +370,15 @@ fn link_symlink_points_at_the_pty() {
 #[test]
 fn tcp_link_speaks_the_same_protocol() {
     let mock = MockProc::start("tcp", &["--tcp", "127.0.0.1:0", "--speed", "max"]);
-    let addr = mock.first_line.strip_prefix("tcp ").expect("tcp line").to_string();
-    assert!(addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"), "{addr}");
+    let addr = mock
+        .first_line
+        .strip_prefix("tcp ")
+        .expect("tcp line")
+        .to_string();
+    assert!(
+        addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"),
+        "{addr}"
+    );
     let mut s = std::net::TcpStream::connect(&addr).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
     s.write_all(b"G4P0\n").unwrap();
@@ -287,8 +395,13 @@ fn tcp_link_speaks_the_same_protocol() {
 
 #[test]
 fn bad_command_lines_exit_non_zero_with_a_message() {
-    let run =
-        |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_mock-grbl")).args(args).stdin(Stdio::null()).output().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_mock-grbl"))
+            .args(args)
+            .stdin(Stdio::null())
+            .output()
+            .unwrap()
+    };
     let out = run(&["--settings", "/nonexistent/grbl.txt"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/grbl.txt"));

@@ -88,7 +88,11 @@ fn machine(homing: bool, soft: bool, rx: usize) -> Grbl {
     if soft {
         settings.set_raw(20, 1.0).unwrap();
     }
-    Grbl::new(GrblConfig { settings, rx_buffer: rx, faults: vec![] })
+    Grbl::new(GrblConfig {
+        settings,
+        rx_buffer: rx,
+        faults: vec![],
+    })
 }
 
 fn check_run(mut g: Grbl, chunks: Vec<(Vec<u8>, f64)>) -> Result<(), TestCaseError> {

@@ -11,7 +11,10 @@ fn grbl() -> Grbl {
 fn homing_grbl() -> Grbl {
     let mut settings = Settings::k40();
     settings.set_raw(22, 1.0).unwrap();
-    Grbl::new(GrblConfig { settings, ..GrblConfig::default() })
+    Grbl::new(GrblConfig {
+        settings,
+        ..GrblConfig::default()
+    })
 }
 
 fn out(g: &mut Grbl) -> String {
@@ -40,10 +43,16 @@ fn boots_with_the_banner() {
 #[test]
 fn homing_boot_is_locked_and_gcode_gets_error_9() {
     let mut g = homing_grbl();
-    assert_eq!(out(&mut g), format!("{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
+    assert_eq!(
+        out(&mut g),
+        format!("{BANNER}[MSG:'$H'|'$X' to unlock]\r\n")
+    );
     assert_eq!(send(&mut g, "G0X1\n"), "error:9\r\n");
     assert_eq!(send(&mut g, "$H\n"), "ok\r\n");
-    assert_eq!(send(&mut g, "?"), "<Idle|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Idle|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n"
+    );
 }
 
 #[test]
@@ -69,8 +78,14 @@ fn line_overflow_is_error_11_and_not_executed() {
 fn dollar_commands() {
     let mut g = grbl();
     out(&mut g);
-    assert_eq!(send(&mut g, "$I\n"), "[VER:1.1h.20190830:]\r\n[OPT:V,15,128]\r\nok\r\n");
-    assert_eq!(send(&mut g, "$G\n"), "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]\r\nok\r\n");
+    assert_eq!(
+        send(&mut g, "$I\n"),
+        "[VER:1.1h.20190830:]\r\n[OPT:V,15,128]\r\nok\r\n"
+    );
+    assert_eq!(
+        send(&mut g, "$G\n"),
+        "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]\r\nok\r\n"
+    );
     assert_eq!(
         send(&mut g, "$\n"),
         "[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]\r\nok\r\n"
@@ -83,7 +98,9 @@ fn dollar_commands() {
     assert_eq!(send(&mut g, "$20=1\n"), "error:10\r\n");
     let params = send(&mut g, "G10L2P2X5\n$#\n");
     assert!(params.starts_with("ok\r\n[G54:0.000,0.000,0.000]\r\n[G55:5.000,0.000,0.000]\r\n"));
-    assert!(params.ends_with("[G92:0.000,0.000,0.000]\r\n[TLO:0.000]\r\n[PRB:0.000,0.000,0.000:0]\r\nok\r\n"));
+    assert!(params.ends_with(
+        "[G92:0.000,0.000,0.000]\r\n[TLO:0.000]\r\n[PRB:0.000,0.000,0.000:0]\r\nok\r\n"
+    ));
 }
 
 #[test]
@@ -92,12 +109,17 @@ fn planner_full_withholds_ok_until_a_block_ends() {
     out(&mut g);
     let mut oks = 0;
     for i in 1..=17 {
-        oks += send(&mut g, &format!("G1X{}F6000\n", i * 10)).matches("ok").count();
+        oks += send(&mut g, &format!("G1X{}F6000\n", i * 10))
+            .matches("ok")
+            .count();
     }
     // 15 blocks fit; the 16th line waits in the parser, the 17th in the RX buffer.
     assert_eq!(oks, 15);
     assert!(g.is_blocked());
-    assert_eq!(send(&mut g, "?"), "<Run|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Run|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n"
+    );
     let first_end = g.next_event().unwrap();
     g.advance_to(first_end);
     assert_eq!(out(&mut g), "ok\r\n");
@@ -132,14 +154,23 @@ fn soft_limit_alarm_silences_everything_until_reset() {
     let mut g = homing_grbl();
     out(&mut g);
     assert_eq!(send(&mut g, "$H\n$20=1\n"), "ok\r\nok\r\n");
-    assert_eq!(send(&mut g, "G0X10\n"), "ALARM:2\r\n[MSG:Reset to continue]\r\n");
+    assert_eq!(
+        send(&mut g, "G0X10\n"),
+        "ALARM:2\r\n[MSG:Reset to continue]\r\n"
+    );
     assert_eq!(send(&mut g, "?"), "");
     assert_eq!(send(&mut g, "$X\n"), "");
     assert_eq!(send(&mut g, "?"), "");
-    assert_eq!(send(&mut g, "\x18"), format!("ok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
+    assert_eq!(
+        send(&mut g, "\x18"),
+        format!("ok\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n")
+    );
     assert_eq!(g.state(), State::Alarm);
     // The bytes sent during the lock were flushed: no reply to the `$X` above.
-    assert_eq!(send(&mut g, "?"), "<Alarm|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Alarm|MPos:-1.000,-1.000,-1.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n"
+    );
     assert_eq!(g.summary().alarms, 1);
 }
 
@@ -166,8 +197,14 @@ fn check_mode_parses_without_moving_and_resets_on_exit() {
     assert_eq!(send(&mut g, "G1X10F100M4S500\nG4P5\n"), "ok\r\nok\r\n");
     assert_eq!(g.next_event(), None, "no motion, no dwell");
     assert_eq!(send(&mut g, "M2\n"), "[MSG:Pgm End]\r\nok\r\n");
-    assert_eq!(send(&mut g, "?"), "<Check|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
-    assert_eq!(send(&mut g, "$C\n"), format!("[MSG:Disabled]\r\nok\r\n{BANNER}"));
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Check|MPos:0.000,0.000,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n"
+    );
+    assert_eq!(
+        send(&mut g, "$C\n"),
+        format!("[MSG:Disabled]\r\nok\r\n{BANNER}")
+    );
     assert_eq!(g.state(), State::Idle);
     assert!(g.take_burns().is_empty());
     assert_eq!(g.summary().motion_seconds, 0.0);
@@ -196,7 +233,10 @@ fn reset_during_motion_is_alarm_3_and_keeps_position() {
     out(&mut g);
     send(&mut g, "G1X100F6000\n");
     g.advance_to(0.5);
-    assert_eq!(send(&mut g, "\x18"), format!("ALARM:3\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n"));
+    assert_eq!(
+        send(&mut g, "\x18"),
+        format!("ALARM:3\r\n{BANNER}[MSG:'$H'|'$X' to unlock]\r\n")
+    );
     assert_eq!(g.state(), State::Alarm);
     assert!((g.position()[0] - 48.3333).abs() < 1e-3);
     // Reset from a completed hold: no alarm.
@@ -222,14 +262,30 @@ fn m0_pauses_until_cycle_start() {
 
 #[test]
 fn faults_counted_in_lines() {
-    let mut g = Grbl::new(GrblConfig { faults: vec![Fault::AlarmAfter(2)], ..GrblConfig::default() });
+    let mut g = Grbl::new(GrblConfig {
+        faults: vec![Fault::AlarmAfter(2)],
+        ..GrblConfig::default()
+    });
     out(&mut g);
-    assert_eq!(send(&mut g, "G21\nG90\nG0X1\n"), "ok\r\nok\r\nALARM:1\r\n[MSG:Reset to continue]\r\n");
-    let mut g = Grbl::new(GrblConfig { faults: vec![Fault::ResetAfter(1)], ..GrblConfig::default() });
+    assert_eq!(
+        send(&mut g, "G21\nG90\nG0X1\n"),
+        "ok\r\nok\r\nALARM:1\r\n[MSG:Reset to continue]\r\n"
+    );
+    let mut g = Grbl::new(GrblConfig {
+        faults: vec![Fault::ResetAfter(1)],
+        ..GrblConfig::default()
+    });
     out(&mut g);
     assert_eq!(send(&mut g, "G0X5\n"), format!("ok\r\n{BANNER}"));
-    assert_eq!(g.position(), [0.0; 3], "a hardware reset loses the position");
-    let mut g = Grbl::new(GrblConfig { faults: vec![Fault::StallOk(500)], ..GrblConfig::default() });
+    assert_eq!(
+        g.position(),
+        [0.0; 3],
+        "a hardware reset loses the position"
+    );
+    let mut g = Grbl::new(GrblConfig {
+        faults: vec![Fault::StallOk(500)],
+        ..GrblConfig::default()
+    });
     out(&mut g);
     assert_eq!(send(&mut g, "G21\n"), "");
     assert_eq!(g.next_event(), Some(0.5));
@@ -242,10 +298,22 @@ fn status_report_fields_follow_the_counters() {
     let mut g = grbl();
     out(&mut g);
     send(&mut g, "$10=3\n");
-    assert_eq!(send(&mut g, "?"), "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
-    assert_eq!(send(&mut g, "?"), "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|Ov:100,100,100>\r\n");
-    assert_eq!(send(&mut g, "?"), "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0>\r\n");
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|WCO:0.000,0.000,0.000>\r\n"
+    );
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|Ov:100,100,100>\r\n"
+    );
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0>\r\n"
+    );
     send(&mut g, "M4S300\n");
     g.on_bytes(&[0x91]);
-    assert_eq!(send(&mut g, "?"), "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|Ov:110,100,100|A:C>\r\n");
+    assert_eq!(
+        send(&mut g, "?"),
+        "<Idle|MPos:0.000,0.000,0.000|Bf:15,128|FS:0,0|Ov:110,100,100|A:C>\r\n"
+    );
 }

@@ -4,8 +4,8 @@
 //! a per-face normals array, all plain `Vec`s, so every algorithm is a loop over arrays with no
 //! per-triangle heap objects. Lengths are millimetres once a mesh has been loaded (see [`units`]).
 
-pub mod bvh;
 pub mod demo;
+pub mod bvh;
 pub mod inspect;
 pub mod load;
 pub mod obj;

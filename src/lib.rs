@@ -15,5 +15,7 @@ pub mod output;
 pub mod pattern;
 pub mod plan;
 pub mod profile;
+pub mod preview;
+pub mod view;
 
 pub use error::{Error, ErrorKind, Result};

@@ -16,6 +16,7 @@ pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
 pub mod peripherals;
+pub mod pattern;
 pub mod profile;
 pub mod quad;
 pub mod repair;
@@ -54,6 +55,8 @@ pub enum Command {
     Peripherals(peripherals::Args),
     /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
     Send(send::Args),
+    /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
+    Pattern(pattern::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -88,6 +91,7 @@ impl Command {
             Command::Simplify(a) => a.json,
             Command::Peripherals(a) => a.json(),
             Command::Send(a) => a.json,
+            Command::Pattern(a) => a.json,
         }
     }
 
@@ -103,6 +107,7 @@ impl Command {
             Command::Simplify(a) => simplify::run(a),
             Command::Peripherals(a) => peripherals::run(a),
             Command::Send(a) => send::run(a),
+            Command::Pattern(a) => pattern::run(a),
         }
     }
 }

@@ -14,8 +14,8 @@ pub mod mesh;
 pub mod output;
 pub mod pattern;
 pub mod plan;
-pub mod profile;
 pub mod preview;
+pub mod profile;
 pub mod view;
 
 pub use error::{Error, ErrorKind, Result};

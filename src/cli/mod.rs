@@ -15,13 +15,13 @@ pub mod demo_scan;
 pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
-pub mod peripherals;
 pub mod pattern;
+pub mod peripherals;
 pub mod profile;
 pub mod quad;
 pub mod repair;
-pub mod simplify;
 pub mod send;
+pub mod simplify;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]

@@ -13,6 +13,7 @@ pub mod gcode;
 pub mod mesh;
 pub mod output;
 pub mod pattern;
+pub mod pipeline;
 pub mod plan;
 pub mod preview;
 pub mod profile;

@@ -20,6 +20,7 @@ pub mod peripherals;
 pub mod profile;
 pub mod quad;
 pub mod repair;
+pub mod run;
 pub mod send;
 pub mod simplify;
 
@@ -35,6 +36,8 @@ pub struct Cli {
 /// Every subcommand; each lives in its own file under `src/cli/`.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Scan to lamp in one command: every stage, its files, a summary, then the job to the laser.
+    Run(Box<run::Args>),
     /// Read a mesh (STL or OBJ) and report its size, topology and degenerate triangles.
     Inspect(inspect::Args),
     /// Delete and merge degenerate triangles (paper §II-B), duplicates and floaters; write the result.
@@ -81,6 +84,7 @@ impl Command {
     /// Whether `--json` was given to this subcommand.
     fn wants_json(&self) -> bool {
         match self {
+            Command::Run(a) => a.json,
             Command::Inspect(a) => a.json,
             Command::Repair(a) => a.json,
             Command::DemoScan(a) => a.json,
@@ -97,6 +101,7 @@ impl Command {
 
     fn execute(self) -> Result<Outcome, Error> {
         match self {
+            Command::Run(a) => run::run(*a),
             Command::Inspect(a) => inspect::run(a),
             Command::Repair(a) => repair::run(a),
             Command::DemoScan(a) => demo_scan::run(a),

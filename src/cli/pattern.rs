@@ -33,15 +33,9 @@ pub enum HiddenArg {
     Keep,
 }
 
-/// Arguments of `edgelit pattern`.
-#[derive(Debug, clap::Args)]
-pub struct Args {
-    /// A quad OBJ (from `edgelit quad`), a scan (STL, or an OBJ of triangles: repair and quad
-    /// run first), or a pattern SVG (re-written and previewed as it is).
-    pub input: PathBuf,
-    /// The pattern SVG to write.
-    #[arg(short, long, value_name = "OUT.svg")]
-    pub output: PathBuf,
+/// The view, hidden-line, outline and plate options, shared by `pattern`, `gcode` and `run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PatternArgs {
     /// View: auto, front, back, left, right, top, bottom, or AZ,EL in degrees.
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     pub view: String,
@@ -87,6 +81,19 @@ pub struct Args {
     /// Mirror in X (engrave on the back face).
     #[arg(long)]
     pub mirror: bool,
+}
+
+/// Arguments of `edgelit pattern`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A quad OBJ (from `edgelit quad`), a scan (STL, or an OBJ of triangles: repair and quad
+    /// run first), or a pattern SVG (re-written and previewed as it is).
+    pub input: PathBuf,
+    /// The pattern SVG to write.
+    #[arg(short, long, value_name = "OUT.svg")]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub pattern: PatternArgs,
     /// Also write the lit-lamp preview PNG here.
     #[arg(long, value_name = "PREVIEW.png")]
     pub png: Option<PathBuf>,
@@ -109,7 +116,7 @@ pub fn parse_size(name: &str, text: &str) -> Result<[f64; 2]> {
 }
 
 /// The library options from the command line.
-pub fn options(args: &Args) -> Result<PatternOptions> {
+pub fn options(args: &PatternArgs) -> Result<PatternOptions> {
     let up = match parse_axis(&args.axis)? {
         AxisChoice::Auto => None,
         AxisChoice::Given(a) => Some(a),
@@ -158,7 +165,7 @@ pub fn run(args: Args) -> Result<Outcome> {
             args.output.display()
         )));
     }
-    let options = options(&args)?;
+    let options = options(&args.pattern)?;
     let load = args.mesh.load_options()?;
     let is_svg = args.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if is_svg {

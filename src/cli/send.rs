@@ -146,6 +146,28 @@ fn operator_controls(done: Arc<AtomicBool>) -> (crossbeam_channel::Receiver<Cont
     (rx, raw)
 }
 
+/// Streams `text` with the operator's controls live (Ctrl-C once = stop, twice = reset; on a
+/// terminal p/r/s keys), restoring the terminal and the default SIGINT action afterwards. Shared by
+/// `send` and `run`.
+pub(crate) fn run_with_operator_controls(
+    text: &str,
+    profile: &Profile,
+    link: Link,
+    mut opts: JobOptions,
+) -> Result<crate::device::job::JobReport> {
+    let done = Arc::new(AtomicBool::new(false));
+    let (control, raw) = operator_controls(done.clone());
+    opts.control = Some(control);
+    let result = run_job(text, profile, link, &opts);
+    done.store(true, Ordering::Relaxed);
+    drop(raw);
+    // SAFETY: back to the default SIGINT action.
+    unsafe {
+        libc::signal(libc::SIGINT, libc::SIG_DFL);
+    }
+    result
+}
+
 /// Runs `send`.
 pub fn run(args: Args) -> Result<Outcome> {
     let profile = Profile::load(args.profile.as_deref().unwrap_or(DEFAULT_PROFILE), args.profile_dir.as_deref())?;
@@ -156,8 +178,6 @@ pub fn run(args: Args) -> Result<Outcome> {
     let journal =
         args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
-    let done = Arc::new(AtomicBool::new(false));
-    let (control, raw) = operator_controls(done.clone());
     let opts = JobOptions {
         mode: match args.mode {
             ModeArg::Count => Mode::CharacterCounting,
@@ -168,19 +188,12 @@ pub fn run(args: Args) -> Result<Outcome> {
         job_label: args.job.display().to_string(),
         resume,
         progress: ProgressStyle::auto(),
-        control: Some(control),
         // A board whose DTR resets it prints its banner after the bootloader (1-2 s); without
         // that reset no banner is coming, so a short wait before asking with '?' is enough.
         welcome_timeout: Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 }),
         ..JobOptions::default()
     };
-    let result = run_job(&text, &profile, link, &opts).map_err(|e| e.context(args.job.display()));
-    done.store(true, Ordering::Relaxed);
-    drop(raw);
-    // SAFETY: back to the default SIGINT action.
-    unsafe {
-        libc::signal(libc::SIGINT, libc::SIG_DFL);
-    }
+    let result = run_with_operator_controls(&text, &profile, link, opts).map_err(|e| e.context(args.job.display()));
     let report = result?;
     let mut json = serde_json::to_value(&report).expect("report serialises");
     if let Some(m) = &report.mock {

@@ -21,6 +21,7 @@ use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
 use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport};
 use crate::mesh::repair::{repair, RepairOptions, RepairReport};
+use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
 use crate::mesh::{Mesh, QuadMesh};
 use crate::pattern::{bounds_of, Pattern, Polyline};
 use glam::{DVec2, DVec3};
@@ -327,6 +328,9 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
 pub struct MeshStageOptions {
     /// Degenerate-triangle repair (defaults: 2°, 0.01 mm).
     pub repair: RepairOptions,
+    /// Simplification before the quad conversion (default: the paper's edge-length merging to
+    /// [`DEFAULT_FACES`] faces); `None` keeps the repaired scan as it is.
+    pub simplify: Option<SimplifyOptions>,
     /// Quad conversion: default wrap, [`DEFAULT_QUADS`] quads.
     pub quad: QuadOptions,
 }
@@ -334,10 +338,14 @@ pub struct MeshStageOptions {
 /// Quads the scan-to-pattern path aims for (the issue: 2,500).
 pub const DEFAULT_QUADS: u32 = 2_500;
 
+/// Faces a scan is simplified to before the quad conversion (the paper's production run: ~20,000).
+pub const DEFAULT_FACES: usize = 20_000;
+
 impl Default for MeshStageOptions {
     fn default() -> Self {
         Self {
             repair: RepairOptions::default(),
+            simplify: Some(SimplifyOptions::new(Method::Merge, Goal::TargetFaces(DEFAULT_FACES))),
             quad: QuadOptions { grid: GridChoice::TargetQuads(DEFAULT_QUADS), ..QuadOptions::default() },
         }
     }
@@ -346,28 +354,56 @@ impl Default for MeshStageOptions {
 /// The inputs of [`make_pattern`] made from a scan, with the stages' reports.
 #[derive(Debug, Clone)]
 pub struct MeshStages {
-    /// The repaired triangle mesh (the surface hidden lines are tested against).
+    /// The repaired and simplified triangle mesh: the surface the quads were projected onto and
+    /// hidden lines are tested against.
     pub triangles: Mesh,
     /// The quad wireframe.
     pub quads: QuadMesh,
     /// What repair did.
     pub repair: RepairReport,
+    /// What simplification did (`None` when it was skipped or the scan was already small enough).
+    pub simplify: Option<SimplifyReport>,
     /// What the quad conversion did.
     pub quad: QuadReport,
+    /// Wall time of each stage, seconds: `repair`, `simplify`, `quad`.
+    pub seconds: Vec<(&'static str, f64)>,
 }
 
-/// The mesh stages a scan goes through before [`make_pattern`]: repair, then the quad
-/// conversion to about [`DEFAULT_QUADS`] quads.
-///
-/// **Simplification is not here yet**: the `[simplify]` stage (`mesh::simplify`, "simplify to
-/// 20,000 faces") is being finished separately; when it lands on main it goes between the repair
-/// and the quad conversion below, and nothing else changes. Until then the quads are projected
-/// from, and hidden lines tested against, the full-resolution repaired scan.
+/// The mesh stages a scan goes through before [`make_pattern`]: repair, simplification to about
+/// [`DEFAULT_FACES`] faces (skipped when the repaired scan is no larger), then the quad conversion
+/// to about [`DEFAULT_QUADS`] quads. Errors name the stage.
 pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
+    let t = Instant::now();
     let repair_report = repair(&mut scan, &options.repair);
-    // (simplify to 20,000 faces goes here)
-    let quad = quadrangulate(&scan, &options.quad)?;
-    Ok(MeshStages { triangles: scan, quads: quad.mesh, repair: repair_report, quad: quad.report })
+    let mut seconds = vec![("repair", t.elapsed().as_secs_f64())];
+    let t = Instant::now();
+    let (mesh, simplify_report) = match options.simplify {
+        Some(opts) if needs_simplify(&scan, &opts) => {
+            let (m, r) = simplify(&scan, &opts).context("simplify")?;
+            (m, Some(r))
+        }
+        _ => (scan, None),
+    };
+    seconds.push(("simplify", t.elapsed().as_secs_f64()));
+    let t = Instant::now();
+    let quad = quadrangulate(&mesh, &options.quad).context("quad")?;
+    seconds.push(("quad", t.elapsed().as_secs_f64()));
+    Ok(MeshStages {
+        triangles: mesh,
+        quads: quad.mesh,
+        repair: repair_report,
+        simplify: simplify_report,
+        quad: quad.report,
+        seconds,
+    })
+}
+
+/// Whether `opts` would reduce `mesh` at all (a target at or above its size is a no-op).
+fn needs_simplify(mesh: &Mesh, opts: &SimplifyOptions) -> bool {
+    match opts.goal {
+        Goal::TargetFaces(n) => mesh.faces.len() > n,
+        Goal::EdgeThreshold(_) => true,
+    }
 }
 
 /// What an input file became.

@@ -1,0 +1,170 @@
+//! The operator's whole job up to the machine: scan → repair → simplify → quad → pattern → plan →
+//! G-code, each stage's result written into one run folder, with a report of every stage and its
+//! share of the time. Streaming (the last step of `edgelit run`) is [`crate::device::job`]'s.
+//!
+//! Output files are written atomically as each stage finishes; `job.gcode` and `report.json` are
+//! removed first, so a run that fails part-way never leaves a job from an earlier run looking like
+//! the result of this one.
+
+use crate::error::{Context, Result};
+use crate::gcode::{build_job, Job, JobOptions, JobSettings};
+use crate::mesh::load::save_mesh;
+use crate::mesh::obj::write_obj;
+use crate::mesh::Mesh;
+use crate::output::write_atomic;
+use crate::pattern::{save_svg, Pattern};
+use crate::view::{make_pattern, mesh_stages, MeshStageOptions, MeshStages, PatternOptions, PatternReport};
+use serde_json::{json, Value};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What the pipeline is told, each stage's options in one place.
+#[derive(Debug, Clone)]
+pub struct PipelineOptions {
+    /// Repair, simplification and quad conversion.
+    pub mesh: MeshStageOptions,
+    /// View, hidden lines, outline, plate.
+    pub pattern: PatternOptions,
+    /// Machine and material.
+    pub settings: JobSettings,
+    /// Stroke-order improvement budget (ms).
+    pub plan_budget_ms: u64,
+}
+
+/// The files of one run, inside its folder.
+#[derive(Debug, Clone)]
+pub struct RunFiles {
+    /// The folder.
+    pub dir: PathBuf,
+    /// The repaired and simplified mesh the quads came from.
+    pub repaired: PathBuf,
+    /// The quad wireframe.
+    pub quads: PathBuf,
+    /// The plate pattern.
+    pub pattern: PathBuf,
+    /// The lit-lamp preview.
+    pub preview: PathBuf,
+    /// The G-code program.
+    pub job: PathBuf,
+    /// Every stage's report.
+    pub report: PathBuf,
+    /// The streaming journal.
+    pub journal: PathBuf,
+    /// The simulated plate as burned (embedded mock only).
+    pub burn: PathBuf,
+}
+
+impl RunFiles {
+    /// The standard file names inside `dir`.
+    pub fn in_dir(dir: &Path) -> Self {
+        Self {
+            dir: dir.to_path_buf(),
+            repaired: dir.join("repaired.stl"),
+            quads: dir.join("quads.obj"),
+            pattern: dir.join("pattern.svg"),
+            preview: dir.join("preview.png"),
+            job: dir.join("job.gcode"),
+            report: dir.join("report.json"),
+            journal: dir.join("journal.json"),
+            burn: dir.join("burn.png"),
+        }
+    }
+}
+
+/// What the pipeline produced.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// The mesh stages' output and reports.
+    pub stages: MeshStages,
+    /// The plate pattern and its report.
+    pub pattern: (Pattern, PatternReport),
+    /// The program and its report.
+    pub job: Job,
+    /// The report of every stage (`report.json` before streaming), with `timings` in seconds.
+    pub report: Value,
+}
+
+/// Runs every stage from `scan` (already loaded, in mm) to `job.gcode`, writing the files of
+/// [`RunFiles`] as it goes. Errors carry the stage's name (`quad: ...`).
+pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOptions) -> Result<Prepared> {
+    std::fs::create_dir_all(&files.dir)
+        .map_err(|e| crate::Error::input(format!("{}: cannot create the output folder: {e}", files.dir.display())))?;
+    for stale in [&files.job, &files.report, &files.journal, &files.burn] {
+        let _ = std::fs::remove_file(stale);
+    }
+    let mut timings = serde_json::Map::new();
+    let timed = |timings: &mut serde_json::Map<String, Value>, name: &str, t: Instant| {
+        timings.insert(name.to_string(), json!(t.elapsed().as_secs_f64()));
+    };
+
+    let t = Instant::now();
+    let stages = mesh_stages(scan, &options.mesh)?;
+    timed(&mut timings, "mesh_stages", t);
+    for (name, secs) in &stages.seconds {
+        timings.insert(name.to_string(), json!(secs));
+    }
+    let t = Instant::now();
+    save_mesh(&files.repaired, &stages.triangles).context("repaired.stl")?;
+    write_atomic(&files.quads, |w| write_obj(w, &stages.quads.points, &stages.quads.quads)).context("quads.obj")?;
+    timed(&mut timings, "write_meshes", t);
+
+    let t = Instant::now();
+    let (pattern, pattern_report) = make_pattern(&stages.quads, &stages.triangles, &options.pattern).context("pattern")?;
+    timed(&mut timings, "pattern", t);
+    let t = Instant::now();
+    save_svg(&files.pattern, &pattern, options.pattern.plate_mm).context("pattern.svg")?;
+    crate::preview::save_lamp_png(
+        &files.preview,
+        &pattern,
+        options.pattern.plate_mm,
+        pattern_report.tab_mm,
+        &crate::preview::LampOptions { mirrored: options.pattern.mirror, ..Default::default() },
+    )
+    .context("preview.png")?;
+    timed(&mut timings, "write_pattern", t);
+
+    let t = Instant::now();
+    let job_options = JobOptions {
+        source: source.to_string(),
+        plan: crate::plan::PlanOptions { budget_ms: options.plan_budget_ms, ..Default::default() },
+        plate_height_mm: Some(options.pattern.plate_mm[1]),
+    };
+    let job = build_job(&pattern, &options.settings, &job_options).context("gcode")?;
+    timed(&mut timings, "plan_gcode", t);
+    let t = Instant::now();
+    write_atomic(&files.job, |w| {
+        for l in &job.lines {
+            w.write_all(l.as_bytes())?;
+            w.write_all(b"\n")?;
+        }
+        Ok(())
+    })
+    .context("job.gcode")?;
+    timed(&mut timings, "write_job", t);
+
+    let report = json!({
+        "source": source,
+        "files": {
+            "repaired": files.repaired.display().to_string(),
+            "quads": files.quads.display().to_string(),
+            "pattern": files.pattern.display().to_string(),
+            "preview": files.preview.display().to_string(),
+            "job": files.job.display().to_string(),
+        },
+        "repair": stages.repair,
+        "simplify": stages.simplify,
+        "quad": stages.quad,
+        "pattern": pattern_report,
+        "gcode": job.report,
+        "timings": Value::Object(timings),
+    });
+    write_report(&files.report, &report)?;
+    Ok(Prepared { stages, pattern: (pattern, pattern_report), job, report })
+}
+
+/// Writes `report.json` (pretty, atomically).
+pub fn write_report(path: &Path, report: &Value) -> Result<()> {
+    let text = serde_json::to_string_pretty(report).expect("report serialises");
+    write_atomic(path, |w| w.write_all(text.as_bytes())).context("report.json")
+}

@@ -48,12 +48,26 @@ pub fn hausdorff(a: &Mesh, b: &Mesh, options: &HausdorffOptions) -> HausdorffRep
     };
     let lo = alo.min(blo).as_dvec3();
     let hi = ahi.max(bhi).as_dvec3();
-    let (grid_a, grid_b) = rayon::join(|| TriangleGrid::build(a, lo, hi), || TriangleGrid::build(b, lo, hi));
+    // Each grid is queried by the other mesh's vertices and samples: a big mesh queried by a few
+    // points (the scan, by the simplified mesh) gets coarser cells, which are far cheaper to fill
+    // and cost those few queries little.
+    let queries_a = b.points.len() + options.samples;
+    let queries_b = a.points.len() + options.samples;
+    let (grid_a, grid_b) = rayon::join(
+        || TriangleGrid::build_with(a, lo, hi, cell_area_factor(a.faces.len(), queries_a)),
+        || TriangleGrid::build_with(b, lo, hi, cell_area_factor(b.faces.len(), queries_b)),
+    );
     let (a_to_b, b_to_a) = rayon::join(
         || directed_distance(a, &grid_b, options.samples, options.seed),
         || directed_distance(b, &grid_a, options.samples, options.seed ^ 0x9e37_79b9_7f4a_7c15),
     );
     HausdorffReport { hausdorff_mm: a_to_b.max(b_to_a), a_to_b_mm: a_to_b, b_to_a_mm: b_to_a }
+}
+
+/// The area of a grid cell in triangles of the mesh: 2 (cells about two triangles big) unless the
+/// mesh has many more triangles than queries, then up to 16.
+fn cell_area_factor(faces: usize, queries: usize) -> f64 {
+    (faces as f64 / queries.max(1) as f64).clamp(2.0, 16.0)
 }
 
 /// The largest distance from the vertices of `from` plus `samples` area-uniform points on it to
@@ -196,14 +210,20 @@ impl<'m> TriangleGrid<'m> {
     /// Builds the grid of `mesh` over the box `lo..hi` (which must hold every point that will be
     /// queried and every triangle).
     pub fn build(mesh: &'m Mesh, lo: DVec3, hi: DVec3) -> Self {
+        Self::build_with(mesh, lo, hi, 2.0)
+    }
+
+    /// [`TriangleGrid::build`] with cells of about `triangles_per_cell` triangles of the surface
+    /// (still at most [`CELLS_PER_TRIANGLE`] cells per triangle in the box, 1024 along an axis).
+    pub fn build_with(mesh: &'m Mesh, lo: DVec3, hi: DVec3, triangles_per_cell: f64) -> Self {
         let faces = mesh.faces.len().max(1) as f64;
         let pad = ((hi - lo).max_element() * 1e-6).max(1e-9);
         let origin = lo - DVec3::splat(pad);
         let ext = (hi - lo) + DVec3::splat(2.0 * pad);
-        // Cells about the size of two triangles of the surface, but never more cells in the box
+        // Cells about the size of `triangles_per_cell` triangles of the surface, but never more cells in the box
         // than CELLS_PER_TRIANGLE per triangle, nor more than 1024 along an axis.
         let area = mesh.surface_area().max(1e-30);
-        let surface_cell = (2.0 * area / faces).sqrt();
+        let surface_cell = (triangles_per_cell.max(1e-3) * area / faces).sqrt();
         let volume_cell = (ext.x * ext.y * ext.z / (CELLS_PER_TRIANGLE * faces)).cbrt();
         let cell = surface_cell.max(volume_cell).max(ext.max_element() / 1024.0);
         let dims = [0, 1, 2].map(|k| ((ext[k] / cell).ceil() as usize).max(1));
@@ -385,6 +405,25 @@ mod tests {
         assert!((report.a_to_b_mm - brute_directed(&pa, &b)).abs() < 1e-9, "{report:?}");
         assert!((report.b_to_a_mm - brute_directed(&pb, &a)).abs() < 1e-9, "{report:?}");
         assert!(report.hausdorff_mm > 0.3);
+    }
+
+    #[test]
+    fn coarse_cells_give_the_same_exact_distance() {
+        // The cell size only changes how many triangles a query looks at, never the answer.
+        let a = sheet(40, 0.8, 0.0);
+        let b = sheet(5, 0.3, 0.37);
+        let (alo, ahi) = a.bounds().expect("faces");
+        let (blo, bhi) = b.bounds().expect("faces");
+        let (lo, hi) = (alo.min(blo).as_dvec3(), ahi.max(bhi).as_dvec3());
+        let mut pb: Vec<DVec3> = b.points.iter().map(|p| p.as_dvec3()).collect();
+        pb.extend(sample_surface(&b, 3000, 11));
+        let brute = brute_directed(&pb, &a);
+        for factor in [2.0, 16.0, 200.0] {
+            let grid = TriangleGrid::build_with(&a, lo, hi, factor);
+            assert!((directed_distance(&b, &grid, 3000, 11) - brute).abs() < 1e-9, "factor {factor}");
+        }
+        assert_eq!(cell_area_factor(2_000_000, 114_000), 16.0);
+        assert_eq!(cell_area_factor(20_000, 1_100_000), 2.0);
     }
 
     #[test]

@@ -110,7 +110,8 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     timed(&mut timings, "write_meshes", t);
 
     let t = Instant::now();
-    let (pattern, pattern_report) = make_pattern(&stages.quads, &stages.triangles, &options.pattern).context("pattern")?;
+    let (pattern, pattern_report) =
+        make_pattern(&stages.quads, &stages.triangles, &options.pattern).context("pattern")?;
     timed(&mut timings, "pattern", t);
     let t = Instant::now();
     save_svg(&files.pattern, &pattern, options.pattern.plate_mm).context("pattern.svg")?;

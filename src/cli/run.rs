@@ -154,7 +154,8 @@ pub fn run(args: Args) -> Result<Outcome> {
         files.preview.display(),
         files.dir.display(),
     );
-    let confirmed = args.yes || (std::io::stdin().is_terminal() && std::io::stderr().is_terminal() && ask(&human, &target)?);
+    let confirmed =
+        args.yes || (std::io::stdin().is_terminal() && std::io::stderr().is_terminal() && ask(&human, &target)?);
     if !confirmed {
         human.push_str(&format!(
             "\nnot streamed: {}; job.gcode is ready (edgelit send {} --port ...)",
@@ -201,7 +202,16 @@ pub fn run(args: Args) -> Result<Outcome> {
         stream.lines_acked,
         stream.lines_total,
         stream.seconds,
-        stream.reason.as_ref().map(|r| format!("\nreason: {r}\nresume: edgelit send {} --port {} --resume {}", files.job.display(), args.port.as_deref().unwrap_or("mock"), files.journal.display())).unwrap_or_default()
+        stream
+            .reason
+            .as_ref()
+            .map(|r| format!(
+                "\nreason: {r}\nresume: edgelit send {} --port {} --resume {}",
+                files.job.display(),
+                args.port.as_deref().unwrap_or("mock"),
+                files.journal.display()
+            ))
+            .unwrap_or_default()
     ));
     if stream.mock.is_some() {
         human.push_str(&format!("\nsimulated plate: {}", files.burn.display()));

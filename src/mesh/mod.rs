@@ -87,19 +87,26 @@ impl Mesh {
 
     /// Axis-aligned bounds `(min, max)` of the referenced points; `None` for a mesh without faces.
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
+        use rayon::prelude::*;
         if self.faces.is_empty() {
             return None;
         }
-        let mut lo = Vec3::splat(f32::INFINITY);
-        let mut hi = Vec3::splat(f32::NEG_INFINITY);
-        for f in &self.faces {
-            for &v in f {
-                let p = self.points[v as usize];
-                lo = lo.min(p);
-                hi = hi.max(p);
-            }
-        }
-        Some((lo, hi))
+        let empty = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        let grow = |(lo, hi): (Vec3, Vec3), p: Vec3| (lo.min(p), hi.max(p));
+        let bounds = self
+            .faces
+            .par_iter()
+            .with_min_len(1 << 14)
+            .fold(
+                || empty,
+                |acc, f| {
+                    let acc = grow(acc, self.points[f[0] as usize]);
+                    let acc = grow(acc, self.points[f[1] as usize]);
+                    grow(acc, self.points[f[2] as usize])
+                },
+            )
+            .reduce(|| empty, |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        Some(bounds)
     }
 
     /// Multiplies every coordinate by `factor` (unit conversion); normals are unchanged.

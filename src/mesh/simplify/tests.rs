@@ -3,75 +3,24 @@
 use super::*;
 use crate::mesh::topology::analyze;
 use glam::Vec3;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashSet;
 
 /// An icosphere of radius `r`: the icosahedron subdivided `level` times, projected onto the
 /// sphere (20·4^level faces, closed, genus 0). `noise` pushes vertex `i` radially by a
 /// deterministic pseudo-random fraction in ±noise.
 pub(crate) fn icosphere(level: u32, r: f32, noise: f32) -> Mesh {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut points: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut faces: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..level {
-        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
-        let mut midpoint = |a: u32, b: u32, points: &mut Vec<Vec3>| {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                points.push(((points[a as usize] + points[b as usize]) * 0.5).normalize());
-                points.len() as u32 - 1
-            })
-        };
-        let mut next = Vec::with_capacity(faces.len() * 4);
-        for [a, b, c] in faces {
-            let ab = midpoint(a, b, &mut points);
-            let bc = midpoint(b, c, &mut points);
-            let ca = midpoint(c, a, &mut points);
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
-    for (i, p) in points.iter_mut().enumerate() {
-        let h = (i as u32).wrapping_mul(2_654_435_761) >> 8;
-        let jitter = (h as f32 / (1u32 << 24) as f32) * 2.0 - 1.0;
-        *p *= r * (1.0 + noise * jitter);
-    }
-    Mesh::new(points, faces)
+    let sphere = crate::mesh::shapes::icosphere(level, 1.0);
+    let points = sphere
+        .points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let h = (i as u32).wrapping_mul(2_654_435_761) >> 8;
+            let jitter = (h as f32 / (1u32 << 24) as f32) * 2.0 - 1.0;
+            *p * (r * (1.0 + noise * jitter))
+        })
+        .collect();
+    Mesh::new(points, sphere.faces)
 }
 
 /// A strip of quads between the rows y = 0 and y = 10 with columns at `xs` (all vertices on the

@@ -124,9 +124,16 @@ impl Mesh {
     }
 }
 
-/// Unit normal of triangle `abc` from its winding, or zero when its area is zero.
+/// Unit normal of triangle `abc` from its winding, or zero when its area is zero. Computed in
+/// f32 (a unit direction needs no more), falling back to f64 for triangles so small or thin that
+/// the f32 cross product underflows.
 #[inline]
 pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+    let n = (b - a).cross(c - a);
+    let len2 = n.length_squared();
+    if len2 > 1e-30 && len2.is_finite() {
+        return n / len2.sqrt();
+    }
     let n = (b.as_dvec3() - a.as_dvec3()).cross(c.as_dvec3() - a.as_dvec3());
     let len = n.length();
     if len > 0.0 {

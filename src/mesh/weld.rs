@@ -122,8 +122,9 @@ pub fn weld_exact(soup: &[[Vec3; 3]]) -> Mesh {
     }
     let (mut global, mut faces) = chunks.remove(0);
     for (table, local_faces) in chunks {
+        use rayon::prelude::*;
         let remap: Vec<u32> = table.points.iter().map(|&p| global.id_of(p)).collect();
-        faces.extend(local_faces.iter().map(|f| f.map(|v| remap[v as usize])));
+        faces.par_extend(local_faces.par_iter().map(|f| f.map(|v| remap[v as usize])));
     }
     Mesh::new(global.points, faces)
 }

@@ -3,82 +3,18 @@
 
 use assert_cmd::Command;
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// An icosphere of radius `r` mm as OBJ text (20·4^level faces, closed).
-fn icosphere_obj(level: u32, r: f64) -> String {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut points: Vec<[f64; 3]> = [
-        [-1.0, t, 0.0],
-        [1.0, t, 0.0],
-        [-1.0, -t, 0.0],
-        [1.0, -t, 0.0],
-        [0.0, -1.0, t],
-        [0.0, 1.0, t],
-        [0.0, -1.0, -t],
-        [0.0, 1.0, -t],
-        [t, 0.0, -1.0],
-        [t, 0.0, 1.0],
-        [-t, 0.0, -1.0],
-        [-t, 0.0, 1.0],
-    ]
-    .to_vec();
-    let norm = |p: [f64; 3]| {
-        let l = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-        [p[0] / l, p[1] / l, p[2] / l]
-    };
-    for p in &mut points {
-        *p = norm(*p);
+/// An icosphere of radius `r` mm as OBJ text (20·4^level faces, closed), with a gentle
+/// deterministic bump so the sphere is not perfectly regular.
+fn icosphere_obj(level: u32, r: f32) -> String {
+    let mut sphere = edgelit::mesh::shapes::icosphere(level, r);
+    for (i, p) in sphere.points.iter_mut().enumerate() {
+        *p *= 1.0 + 0.03 * ((i as f32) * 1.7).sin();
     }
-    let mut faces: Vec<[usize; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..level {
-        let mut mid: HashMap<(usize, usize), usize> = HashMap::new();
-        let mut next = Vec::new();
-        for [a, b, c] in faces {
-            let mut m = |x: usize, y: usize| {
-                *mid.entry((x.min(y), x.max(y))).or_insert_with(|| {
-                    let (p, q) = (points[x], points[y]);
-                    points.push(norm([(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0, (p[2] + q[2]) / 2.0]));
-                    points.len() - 1
-                })
-            };
-            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
-            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-        }
-        faces = next;
-    }
-    let mut s = String::new();
-    for (i, p) in points.iter().enumerate() {
-        // A gentle deterministic bump so the sphere is not perfectly regular.
-        let k = 1.0 + 0.03 * ((i as f64) * 1.7).sin();
-        writeln!(s, "v {} {} {}", p[0] * r * k, p[1] * r * k, p[2] * r * k).unwrap();
-    }
-    for f in &faces {
-        writeln!(s, "f {} {} {}", f[0] + 1, f[1] + 1, f[2] + 1).unwrap();
-    }
-    s
+    let mut out = Vec::new();
+    edgelit::mesh::obj::write_obj(&mut out, &sphere.points, &sphere.faces).unwrap();
+    String::from_utf8(out).unwrap()
 }
 
 fn edgelit() -> Command {

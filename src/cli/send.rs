@@ -97,7 +97,9 @@ impl Drop for RawTerminal {
 }
 
 /// Starts the Ctrl-C and key watchers; they end when `done` is set.
-fn operator_controls(done: Arc<AtomicBool>) -> (crossbeam_channel::Receiver<Control>, Option<RawTerminal>) {
+fn operator_controls(
+    done: Arc<AtomicBool>,
+) -> (crossbeam_channel::Sender<Control>, crossbeam_channel::Receiver<Control>, Option<RawTerminal>) {
     let (tx, rx) = crossbeam_channel::unbounded();
     SIGINTS.store(0, Ordering::SeqCst);
     // SAFETY: the handler only increments an atomic, which is async-signal-safe.
@@ -122,6 +124,7 @@ fn operator_controls(done: Arc<AtomicBool>) -> (crossbeam_channel::Receiver<Cont
         }
     });
     let raw = if std::io::stdin().is_terminal() { RawTerminal::enable() } else { None };
+    let keys_tx = tx.clone();
     if raw.is_some() {
         eprintln!("keys: p pause, r resume, s stop");
         std::thread::spawn(move || {
@@ -137,13 +140,13 @@ fn operator_controls(done: Arc<AtomicBool>) -> (crossbeam_channel::Receiver<Cont
                         _ => None,
                     };
                     if let Some(c) = c {
-                        let _ = tx.send(c);
+                        let _ = keys_tx.send(c);
                     }
                 }
             }
         });
     }
-    (rx, raw)
+    (tx, rx, raw)
 }
 
 /// Streams `text` with the operator's controls live (Ctrl-C once = stop, twice = reset; on a
@@ -156,9 +159,26 @@ pub(crate) fn run_with_operator_controls(
     mut opts: JobOptions,
 ) -> Result<crate::device::job::JobReport> {
     let done = Arc::new(AtomicBool::new(false));
-    let (control, raw) = operator_controls(done.clone());
+    let (control_tx, control, raw) = operator_controls(done.clone());
     opts.control = Some(control);
-    let result = run_job(text, profile, link, &opts);
+    // Interlocks and relays first: a machine whose lid is open or chiller warm never starts.
+    let interlocks = match &profile.peripherals {
+        Some(cfg) => match crate::device::interlock::Interlocks::start(cfg, control_tx) {
+            Ok(i) => Some(i),
+            Err(e) => {
+                done.store(true, Ordering::Relaxed);
+                return Err(e);
+            }
+        },
+        None => None,
+    };
+    let mut result = run_job(text, profile, link, &opts);
+    if let Some(i) = interlocks {
+        let finished = i.finish(result.as_mut().ok());
+        if let (Err(e), Ok(_)) = (&finished, &result) {
+            result = Err(e.clone());
+        }
+    }
     done.store(true, Ordering::Relaxed);
     drop(raw);
     // SAFETY: back to the default SIGINT action.

@@ -2,6 +2,7 @@
 //! driver; see DESIGN.md) and the auxiliary peripherals over Modbus ([`modbus`]).
 
 pub mod grbl;
+pub mod interlock;
 pub mod job;
 pub mod link;
 pub mod modbus;

@@ -43,9 +43,14 @@ pub struct MockProc {
 impl MockProc {
     /// Starts `mock-grbl --speed max` plus `args`.
     pub fn start(args: &[&str]) -> MockProc {
+        Self::start_at("max", args)
+    }
+
+    /// Starts `mock-grbl --speed SPEED` plus `args`.
+    pub fn start_at(speed: &str, args: &[&str]) -> MockProc {
         let dir = tempfile::tempdir().unwrap();
         let mut child = Command::new(mock_grbl())
-            .args(["--speed", "max", "--summary", "summary.json", "--burn-log", "burns.jsonl", "--exit-on-stdin-eof"])
+            .args(["--speed", speed, "--summary", "summary.json", "--burn-log", "burns.jsonl", "--exit-on-stdin-eof"])
             .args(args)
             .current_dir(dir.path())
             .stdin(Stdio::piped())

@@ -72,6 +72,16 @@ impl RunFiles {
     }
 }
 
+impl RunFiles {
+    /// Removes the files of an earlier run that would otherwise pass for this run's result
+    /// (`job.gcode`, `report.json`, `journal.json`, `burn.png`); missing ones are fine.
+    pub fn remove_stale(&self) {
+        for stale in [&self.job, &self.report, &self.journal, &self.burn] {
+            let _ = std::fs::remove_file(stale);
+        }
+    }
+}
+
 /// What the pipeline produced.
 #[derive(Debug, Clone)]
 pub struct Prepared {
@@ -90,9 +100,7 @@ pub struct Prepared {
 pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOptions) -> Result<Prepared> {
     std::fs::create_dir_all(&files.dir)
         .map_err(|e| crate::Error::input(format!("{}: cannot create the output folder: {e}", files.dir.display())))?;
-    for stale in [&files.job, &files.report, &files.journal, &files.burn] {
-        let _ = std::fs::remove_file(stale);
-    }
+    files.remove_stale();
     let mut timings = serde_json::Map::new();
     let timed = |timings: &mut serde_json::Map<String, Value>, name: &str, t: Instant| {
         timings.insert(name.to_string(), json!(t.elapsed().as_secs_f64()));

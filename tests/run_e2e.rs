@@ -98,8 +98,9 @@ fn a_bad_scan_fails_in_its_stage_and_leaves_no_job() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("load:") && err.contains("cut.stl") && err.contains("truncated"), "{err}");
     assert_eq!(json["exit_code"], 2);
-    // The load failed before anything was written, and the stale job was not touched either, but
-    // a failure in a later stage removes it: check that path with a mesh that quads cannot use.
+    assert!(!out.join("job.gcode").exists(), "a run that failed at load leaves no job.gcode");
+    // A failure in a later stage, after files were written: a mesh that quads cannot use.
+    std::fs::write(out.join("job.gcode"), "G21 G90\n").unwrap();
     let flat = dir.path().join("flat.stl");
     let soup: Vec<[glam::Vec3; 3]> = edgelit::mesh::shapes::grid(60, 60, 2.0).to_soup();
     let mut b = Vec::new();

@@ -4,6 +4,7 @@
 
 use super::mesh_args::MeshInputArgs;
 use super::pattern::PatternArgs;
+use super::send::{welcome_timeout, ModeArg};
 use super::Outcome;
 use crate::device::job::{JobOptions, JobOutcome, ProgressStyle};
 use crate::device::link::{Link, LinkSpec, SerialParams};
@@ -58,8 +59,8 @@ pub struct Args {
     #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
     pub plan_budget_ms: u64,
     /// Flow control: character counting (default) or send-response.
-    #[arg(long, default_value = "count")]
-    pub mode: String,
+    #[arg(long, value_enum, default_value_t = ModeArg::Count)]
+    pub mode: ModeArg,
     #[command(flatten)]
     pub pattern: PatternArgs,
     #[command(flatten)]
@@ -72,11 +73,6 @@ pub struct Args {
 /// Runs `run`.
 pub fn run(args: Args) -> Result<Outcome> {
     let start = std::time::Instant::now();
-    let mode = match args.mode.as_str() {
-        "count" => crate::device::grbl::streamer::Mode::CharacterCounting,
-        "ack" => crate::device::grbl::streamer::Mode::SendResponse,
-        other => return Err(Error::input(format!("--mode {other:?}: expected count or ack"))),
-    };
     if args.faces < crate::mesh::simplify::MIN_TARGET_FACES {
         return Err(Error::input(format!(
             "--faces must be at least {}, got {}",
@@ -91,23 +87,30 @@ pub fn run(args: Args) -> Result<Outcome> {
     let pattern_options = super::pattern::options(&args.pattern)?;
     pattern_options.validate()?;
 
+    // The run folder first: whatever fails from here on, no job of an earlier run in it may pass
+    // for the result of this one.
+    let name = match &args.scan {
+        Some(path) => path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into()),
+        None => "demo".to_string(),
+    };
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("edgelit-out").join(&name));
+    let files = RunFiles::in_dir(&dir);
+    files.remove_stale();
+
     // The scan: a file, or the built-in demo bust.
     let t = std::time::Instant::now();
-    let (scan, source, name) = match &args.scan {
+    let (scan, source) = match &args.scan {
         Some(path) => {
             let loaded = load_mesh(path, &args.mesh.load_options()?).context("load")?;
-            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "scan".into());
-            (loaded.mesh, path.display().to_string(), name)
+            (loaded.mesh, path.display().to_string())
         }
         None => {
             let (mesh, _) = demo_scan(&DemoOptions::default());
             // As a scanner delivers it: an STL soup, welded again.
-            (crate::mesh::weld::weld_exact(&mesh.to_soup()), "built-in demo scan".to_string(), "demo".to_string())
+            (crate::mesh::weld::weld_exact(&mesh.to_soup()), "built-in demo scan".to_string())
         }
     };
     let load_seconds = t.elapsed().as_secs_f64();
-    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("edgelit-out").join(&name));
-    let files = RunFiles::in_dir(&dir);
 
     let mut mesh = MeshStageOptions::default();
     if let Some(s) = mesh.simplify.as_mut() {
@@ -170,11 +173,11 @@ pub fn run(args: Args) -> Result<Outcome> {
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let job_options = JobOptions {
-        mode,
+        mode: args.mode.streamer_mode(),
         journal: Some(files.journal.clone()),
         job_label: files.job.display().to_string(),
         progress: ProgressStyle::auto(),
-        welcome_timeout: std::time::Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 }),
+        welcome_timeout: welcome_timeout(&profile),
         ..JobOptions::default()
     };
     let text = prepared.job.text();

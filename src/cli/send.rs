@@ -25,6 +25,23 @@ pub enum ModeArg {
     Ack,
 }
 
+impl ModeArg {
+    /// The streamer's mode for this flag.
+    pub fn streamer_mode(self) -> Mode {
+        match self {
+            ModeArg::Count => Mode::CharacterCounting,
+            ModeArg::Ack => Mode::SendResponse,
+        }
+    }
+}
+
+/// How long to wait for the welcome line after opening the port: a board whose DTR resets it
+/// prints its banner after the bootloader (1-2 s); without that reset no banner is coming, so a
+/// short wait before asking with '?' is enough.
+pub fn welcome_timeout(profile: &Profile) -> Duration {
+    Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 })
+}
+
 /// Arguments of `edgelit send`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -199,18 +216,13 @@ pub fn run(args: Args) -> Result<Outcome> {
         args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let opts = JobOptions {
-        mode: match args.mode {
-            ModeArg::Count => Mode::CharacterCounting,
-            ModeArg::Ack => Mode::SendResponse,
-        },
+        mode: args.mode.streamer_mode(),
         check: args.check,
         journal: Some(journal),
         job_label: args.job.display().to_string(),
         resume,
         progress: ProgressStyle::auto(),
-        // A board whose DTR resets it prints its banner after the bootloader (1-2 s); without
-        // that reset no banner is coming, so a short wait before asking with '?' is enough.
-        welcome_timeout: Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 }),
+        welcome_timeout: welcome_timeout(&profile),
         ..JobOptions::default()
     };
     let result = run_with_operator_controls(&text, &profile, link, opts).map_err(|e| e.context(args.job.display()));

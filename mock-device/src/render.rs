@@ -54,10 +54,30 @@ pub fn energy_per_mm(b: &BurnRecord, m: &Material) -> f64 {
     }
 }
 
+/// The energy per mm of path that cuts through the plate, J/mm: `cut_j_per_mm_per_mm ×
+/// thickness_mm` (never below the mark threshold).
+///
+/// Physical basis: a through-cut removes the kerf's cross-section (kerf width × thickness) along
+/// the whole path, and vaporising or depolymerising a volume of material takes a fixed energy
+/// per mm³ (for PMMA about 2-3 J/mm³ absorbed, more delivered once reflection, conduction and the
+/// plume are paid for). At a given kerf the energy needed per mm of path therefore grows in
+/// proportion to the thickness; `cut_j_per_mm_per_mm` is that constant of proportion (the
+/// default 1.2 J/mm per mm is 6 J per mm³ of a 0.2 mm kerf). Energy delivered more slowly than it
+/// conducts away is not modelled: a low-power slow pass counts as fully as a fast hot one.
+pub fn cut_through_j_per_mm(m: &Material) -> f64 {
+    (m.cut_j_per_mm_per_mm * m.thickness_mm).max(m.mark_j_per_mm.max(1e-12) * 1.0001)
+}
+
+/// Whether a path burned with `e` J/mm (summed over its passes) goes through the plate: `e` at or
+/// above [`cut_through_j_per_mm`]. The same threshold at which [`darkness`] reaches 1.
+pub fn cuts_through(e: f64, m: &Material) -> bool {
+    e >= cut_through_j_per_mm(m)
+}
+
 /// Darkness 0 (untouched) ..= 1 (cut through) for an energy per mm.
 pub fn darkness(e: f64, m: &Material) -> f64 {
     let mark = m.mark_j_per_mm.max(1e-12);
-    let cut = (m.cut_j_per_mm_per_mm * m.thickness_mm).max(mark * 1.0001);
+    let cut = cut_through_j_per_mm(m);
     if e < mark {
         0.0
     } else if e >= cut {
@@ -144,6 +164,11 @@ mod tests {
         assert_eq!(darkness(0.01, &m), 0.0);
         // Full power at 10 mm/s: 4 J/mm > 3.6 J/mm for 3 mm.
         assert_eq!(darkness(energy_per_mm(&rec(1000.0, 600.0, "M3"), &m), &m), 1.0);
+        // The through-cut threshold is 1.2 J/mm per mm of the 3 mm plate, and darkness is 1 there.
+        assert!((cut_through_j_per_mm(&m) - 3.6).abs() < 1e-12);
+        assert!(cuts_through(3.6, &m) && !cuts_through(3.599, &m));
+        assert_eq!(darkness(3.6, &m), 1.0);
+        assert!(darkness(3.599, &m) < 1.0);
     }
 
     #[test]

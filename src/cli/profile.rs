@@ -1,10 +1,13 @@
-//! `edgelit profile list|show|check|set`: the machine and material profiles in `firmware-profiles/`.
+//! `edgelit profile list|show|check|set|read`: the machine and material profiles in `firmware-profiles/`,
+//! and (`read`) how a connected machine differs from one.
 //!
 //! Wherever a profile is named, a path to a `.toml` file works too. Names are looked up in
 //! `--profile-dir`, then the built-in `firmware-profiles/` folder, then the copies built into the
 //! binary (see [`crate::profile::sources`]).
 
 use super::Outcome;
+use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::device::settings::{compare, profile_updates, read_settings, Comparison};
 use crate::error::Result;
 use crate::profile::{edit, list_profiles, sources};
 use serde_json::json;
@@ -30,6 +33,8 @@ pub enum Action {
     Check(NamedArgs),
     /// Edit values in place (comments and layout kept), validating before writing.
     Set(SetArgs),
+    /// Read `$$` and `$I` from a machine (or the mock) and report every difference from the profile.
+    Read(ReadArgs),
 }
 
 /// Options every `profile` subcommand takes.
@@ -71,6 +76,22 @@ pub struct SetArgs {
     pub common: Common,
 }
 
+/// Arguments of `profile read`.
+#[derive(Debug, clap::Args)]
+pub struct ReadArgs {
+    /// The controller: a serial device path, tcp://HOST:PORT, or mock (the in-process simulated engraver).
+    #[arg(long, value_name = "PATH|tcp://HOST:PORT|mock")]
+    pub port: String,
+    /// The profile to compare with: a name or a path to a .toml file.
+    #[arg(long, value_name = "NAME|PATH", default_value = crate::profile::DEFAULT_PROFILE)]
+    pub profile: String,
+    /// Write the machine's values into the profile's file (comments and layout kept, validated first).
+    #[arg(long)]
+    pub update: bool,
+    #[command(flatten)]
+    pub common: Common,
+}
+
 impl Args {
     /// Whether `--json` was given.
     pub fn json(&self) -> bool {
@@ -78,6 +99,7 @@ impl Args {
             Action::List(a) => a.common.json,
             Action::Show(a) | Action::Check(a) => a.common.json,
             Action::Set(a) => a.common.json,
+            Action::Read(a) => a.common.json,
         }
     }
 }
@@ -89,6 +111,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         Action::Show(a) => show(a),
         Action::Check(a) => check(a),
         Action::Set(a) => set(a),
+        Action::Read(a) => read(a),
     }
 }
 
@@ -188,6 +211,108 @@ fn set(args: SetArgs) -> Result<Outcome> {
     }
     let json = json!({ "path": resolved.label(), "name": resolved.name, "changes": changes });
     Ok(Outcome::ok(json, human))
+}
+
+fn read(args: ReadArgs) -> Result<Outcome> {
+    let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
+    let profile = resolved.parse()?;
+    let spec = LinkSpec::parse(&args.port)?;
+    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
+    let machine = read_settings(link, &profile, super::send::welcome_timeout(&profile))?;
+    let comparisons = compare(&profile, &machine);
+    let differences: Vec<&Comparison> = comparisons.iter().filter(|c| c.differs).collect();
+
+    let mut human = format!(
+        "{} ({}) vs {}: {}, version {}, state {}\n",
+        profile.name,
+        resolved.label(),
+        args.port,
+        machine.firmware.map_or("firmware not recognised".to_string(), |f| enum_text(&f)),
+        machine.version.as_deref().or(machine.banner.as_deref()).unwrap_or("unknown"),
+        machine.state,
+    );
+    let _ = writeln!(human, "  {:<8} {:<24} {:>12} {:>12}  status", "setting", "key", "profile", "machine");
+    for c in &comparisons {
+        let status = match (&c.machine, c.differs) {
+            (None, _) => "NOT REPORTED",
+            (Some(_), true) => "DIFFERENT",
+            (Some(_), false) => "ok",
+        };
+        let machine_text = c.machine.as_ref().map_or("-".to_string(), |m| m.to_string());
+        let _ = writeln!(
+            human,
+            "  {:<8} {:<24} {:>12} {:>12}  {status}",
+            c.setting,
+            c.key,
+            c.profile.to_string(),
+            machine_text
+        );
+    }
+    let _ = write!(human, "{} difference{}", differences.len(), if differences.len() == 1 { "" } else { "s" });
+
+    let mut updated = false;
+    let mut changes = Vec::new();
+    if args.update {
+        let assignments = profile_updates(&profile, &comparisons);
+        if assignments.is_empty() {
+            let _ = write!(human, "; --update: nothing to write, {} unchanged", resolved.label());
+        } else {
+            let refused = |e: crate::error::Error| {
+                let values: Vec<String> = assignments.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                crate::error::Error::input(format!(
+                    "--update refused: the machine's values ({}) do not make a valid profile: {}",
+                    values.join(", "),
+                    e.message
+                ))
+            };
+            changes = edit::set_in_file(&resolved, &assignments).map_err(|e| {
+                if resolved.path.is_some() {
+                    refused(e)
+                } else {
+                    e
+                }
+            })?;
+            updated = true;
+            let _ = write!(human, "\nupdated {}:", resolved.label());
+            for c in &changes {
+                let _ = write!(human, "\n  {} = {} (was {})", c.key, c.new, c.old.as_deref().unwrap_or("unset"));
+            }
+        }
+    }
+
+    let settings: serde_json::Map<String, serde_json::Value> =
+        machine.settings.iter().map(|(n, v)| (format!("${n}"), json!(v))).collect();
+    let json = json!({
+        "port": args.port,
+        "link": spec_text(&spec),
+        "profile": profile.name,
+        "profile_path": resolved.label(),
+        "firmware": machine.firmware,
+        "version": machine.version,
+        "banner": machine.banner,
+        "build_info": machine.build_info,
+        "build_options": machine.build_options,
+        "state": machine.state,
+        "position": machine.position,
+        "settings": settings,
+        "rx_buffer": { "profile": profile.rx_buffer, "machine": machine.rx_buffer },
+        "planner_blocks": { "profile": profile.planner_blocks, "machine": machine.planner_blocks },
+        "compared": comparisons,
+        "differences": differences,
+        "updated": updated,
+        "updated_path": if updated { Some(resolved.label()) } else { None },
+        "changes": changes,
+    });
+    Ok(Outcome::ok(json, human))
+}
+
+/// How the link was reached: `serial`, `tcp` or `mock`.
+fn spec_text(spec: &LinkSpec) -> &'static str {
+    match spec {
+        LinkSpec::Serial(_) => "serial",
+        LinkSpec::Tcp(_) => "tcp",
+        LinkSpec::Mock => "mock",
+    }
 }
 
 /// The TOML spelling of an enum value (`"grbl-1.1"`, `"front-left"`).

@@ -27,6 +27,7 @@ use super::grbl::protocol::{
 };
 use super::grbl::streamer::{prepare_lines, words, Event, Halt, JobLine, Mode, StreamConfig, Streamer};
 use super::link::{is_timeout, Link};
+use super::settings::{connect, read_build_info, read_setting_list, require_idle, ConnectTiming};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 use crate::plan::estimate::{estimate, MachineLimits, Motion};
@@ -513,13 +514,13 @@ enum Incoming {
     Closed(String),
 }
 
-struct Conn {
+pub(super) struct Conn {
     writer: Box<dyn Write + Send>,
     rx: Receiver<Incoming>,
     stop_reader: Arc<AtomicBool>,
     reader: Option<JoinHandle<()>>,
     last_rx: Instant,
-    lost: Option<String>,
+    pub(super) lost: Option<String>,
     /// The last exchanged lines, for diagnosis.
     recent: VecDeque<String>,
 }
@@ -527,7 +528,7 @@ struct Conn {
 const RECENT_LINES: usize = 40;
 
 impl Conn {
-    fn new(mut reader: Box<dyn Read + Send>, writer: Box<dyn Write + Send>) -> Conn {
+    pub(super) fn new(mut reader: Box<dyn Read + Send>, writer: Box<dyn Write + Send>) -> Conn {
         let (tx, rx) = crossbeam_channel::unbounded();
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
@@ -583,7 +584,7 @@ impl Conn {
     }
 
     /// Writes everything; a failure marks the link lost.
-    fn write(&mut self, bytes: &[u8]) {
+    pub(super) fn write(&mut self, bytes: &[u8]) {
         if bytes.is_empty() || self.lost.is_some() {
             return;
         }
@@ -594,7 +595,7 @@ impl Conn {
     }
 
     /// Waits up to `timeout` for bytes.
-    fn recv(&mut self, timeout: Duration) -> Option<Vec<u8>> {
+    pub(super) fn recv(&mut self, timeout: Duration) -> Option<Vec<u8>> {
         if self.lost.is_some() {
             std::thread::sleep(timeout.min(Duration::from_millis(5)));
             return None;
@@ -617,7 +618,7 @@ impl Conn {
         }
     }
 
-    fn close(mut self) {
+    pub(super) fn close(mut self) {
         self.stop_reader.store(true, Ordering::Relaxed);
         if let Some(h) = self.reader.take() {
             let _ = h.join();
@@ -626,14 +627,19 @@ impl Conn {
 }
 
 /// Request/response over the connection before streaming (pre-flight, check mode switch).
-struct Talk {
+pub(super) struct Talk {
     splitter: LineSplitter,
 }
 
 impl Talk {
+    /// A talk with an empty line buffer.
+    pub(super) fn new() -> Talk {
+        Talk { splitter: LineSplitter::new() }
+    }
+
     /// Reads messages until `done` says stop or `timeout` passes; returns what was read and
     /// whether `done` was satisfied.
-    fn read_until(
+    pub(super) fn read_until(
         &mut self,
         conn: &mut Conn,
         timeout: Duration,
@@ -659,7 +665,12 @@ impl Talk {
     }
 
     /// Sends a command line and collects messages up to its `ok`/`error`.
-    fn command(&mut self, conn: &mut Conn, line: &str, timeout: Duration) -> std::result::Result<Vec<Message>, String> {
+    pub(super) fn command(
+        &mut self,
+        conn: &mut Conn,
+        line: &str,
+        timeout: Duration,
+    ) -> std::result::Result<Vec<Message>, String> {
         conn.write(format!("{line}\n").as_bytes());
         let (msgs, ok) =
             self.read_until(conn, timeout, |m| matches!(m, Message::Ok | Message::Error(_) | Message::Alarm(_)));
@@ -674,7 +685,7 @@ impl Talk {
     }
 
     /// Polls `?` until a status report arrives.
-    fn status(&mut self, conn: &mut Conn, timeout: Duration) -> Option<super::grbl::Status> {
+    pub(super) fn status(&mut self, conn: &mut Conn, timeout: Duration) -> Option<super::grbl::Status> {
         let end = Instant::now() + timeout;
         while Instant::now() < end && conn.lost.is_none() {
             conn.write(b"?");
@@ -752,7 +763,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
     let (reader, writer, mock) = link.into_parts();
     let mut run = Run {
         conn: Conn::new(reader, writer),
-        talk: Talk { splitter: LineSplitter::new() },
+        talk: Talk::new(),
         opts,
         started: Instant::now(),
         report: JobReport {
@@ -842,86 +853,14 @@ fn preflight(
 ) -> std::result::Result<Preflight, String> {
     let opts = run.opts;
     let mut pre = Preflight::default();
-    let mut alarm_lock = false;
-    let (msgs, welcomed) =
-        run.talk.read_until(&mut run.conn, opts.welcome_timeout, |m| matches!(m, Message::Welcome(_)));
-    let lost = |run: &Run<'_>| run.conn.lost.clone().map(|why| format!("{link}: link lost during pre-flight: {why}"));
-    alarm_lock |= msgs.iter().any(|m| matches!(m, Message::Feedback(t) if t.contains("to unlock")));
-    if let Some(e) = lost(run) {
-        return Err(e);
-    }
-    let mut status = None;
-    if !welcomed {
-        // No banner (a board without a bootloader, or a reconnect): ask first, reset only if mute.
-        status = run.talk.status(&mut run.conn, Duration::from_millis(1000));
-        if status.is_none() {
-            run.conn.write(&[0x18]);
-            let (msgs, ok) =
-                run.talk.read_until(&mut run.conn, Duration::from_millis(2000), |m| matches!(m, Message::Welcome(_)));
-            if !ok {
-                return Err(lost(run).unwrap_or(format!(
-                    "{link}: the controller does not answer: no welcome line within {:.1} s, no status report to '?', \
-                     nothing after a soft reset (0x18); check the port, the baud rate ({}) and the power",
-                    opts.welcome_timeout.as_secs_f64(),
-                    profile.baud
-                )));
-            }
-            alarm_lock |= msgs.iter().any(|m| matches!(m, Message::Feedback(t) if t.contains("to unlock")));
-        }
-    }
-    // Messages that follow the banner ([MSG:'$H'|'$X' to unlock], startup lines).
-    let (msgs, _) = run.talk.read_until(&mut run.conn, Duration::from_millis(100), |_| false);
-    alarm_lock |= msgs.iter().any(|m| matches!(m, Message::Feedback(t) if t.contains("to unlock")));
-    let mut status = match status.take() {
-        Some(s) => s,
-        None => run.talk.status(&mut run.conn, Duration::from_secs(2)).ok_or_else(|| {
-            lost(run).unwrap_or(format!("{link}: welcome line seen but no status report to '?' within 2 s"))
-        })?,
-    };
-    let wait_end = Instant::now() + opts.idle_wait;
-    while status.state.is_some_and(|s| {
-        matches!(s, MachineState::Run | MachineState::Jog | MachineState::Hold(1) | MachineState::Home)
-    }) && Instant::now() < wait_end
-    {
-        std::thread::sleep(opts.status_interval);
-        status = run
-            .talk
-            .status(&mut run.conn, Duration::from_secs(2))
-            .ok_or_else(|| lost(run).unwrap_or(format!("{link}: the controller stopped answering status polls")))?;
-    }
-    let state = status.state.expect("parsed status has a state");
+    let timing = ConnectTiming { welcome: opts.welcome_timeout, idle_wait: opts.idle_wait, poll: opts.status_interval };
+    let connected = connect(&mut run.conn, &mut run.talk, timing, profile.baud, link)?;
+    let state = connected.status.state.expect("parsed status has a state");
     run.report.state = state.name();
-    run.report.position = status.machine_position(None);
-    match state {
-        MachineState::Idle => {}
-        MachineState::Alarm => {
-            let why = if alarm_lock { " (locked after power-up or reset: homing is enabled)" } else { "" };
-            return Err(format!(
-                "machine is in Alarm{why}: home it with $H (or unlock with $X if the position is known), then send again"
-            ));
-        }
-        other => {
-            return Err(format!(
-                "machine is in state {}, not Idle: {}",
-                other.name(),
-                match other {
-                    MachineState::Hold(_) => "resume (~) or reset it first",
-                    MachineState::Door(_) => "close the safety door and resume (~) or reset it",
-                    MachineState::Check => "leave check mode ($C) first",
-                    MachineState::Sleep => "reset it (Ctrl-X) first",
-                    _ => "wait until it is idle",
-                }
-            ))
-        }
-    }
-    let settings =
-        run.talk.command(&mut run.conn, "$$", Duration::from_secs(3)).map_err(|e| format!("reading settings: {e}"))?;
-    let get = |n: u32| {
-        settings.iter().find_map(|m| match m {
-            Message::Setting(k, v) if *k == n => Some(*v),
-            _ => None,
-        })
-    };
+    run.report.position = connected.status.machine_position(None);
+    require_idle(state, connected.alarm_lock, "send again")?;
+    let settings = read_setting_list(&mut run.conn, &mut run.talk)?;
+    let get = |n: u32| settings.get(&n).copied();
     match get(32) {
         Some(v) if (v != 0.0) != profile.laser_mode => {
             return Err(format!(
@@ -967,14 +906,7 @@ fn preflight(
             }
         }
     }
-    let info = run
-        .talk
-        .command(&mut run.conn, "$I", Duration::from_secs(3))
-        .map_err(|e| format!("reading build info: {e}"))?;
-    let opt = info.iter().find_map(|m| match m {
-        Message::Options { rx_bytes, .. } => Some(*rx_bytes),
-        _ => None,
-    });
+    let opt = read_build_info(&mut run.conn, &mut run.talk)?.options.map(|(_, _, rx_bytes)| rx_bytes);
     match opt {
         Some(rx) if rx < profile.rx_buffer => {
             return Err(format!(

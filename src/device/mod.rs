@@ -6,3 +6,4 @@ pub mod interlock;
 pub mod job;
 pub mod link;
 pub mod modbus;
+pub mod settings;

@@ -659,6 +659,93 @@ pub fn calibration_program(
     Ok((lines, estimate))
 }
 
+/// How close a burned move's ends must be to a cell's square to count as that cell's, mm: the
+/// mock moves in whole steps (250 steps/mm on the K40: 0.004 mm) and the program has 3 decimals.
+pub const CELL_TOLERANCE_MM: f64 = 0.01;
+
+/// What one cell received when the grid ran on the simulated engraver.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellRun {
+    /// The cell's power, percent.
+    pub power_pct: f64,
+    /// The cell's speed, mm/min.
+    pub speed_mm_min: f64,
+    /// Energy per mm of path of the cell's burned moves, J/mm
+    /// ([`mock_device::render::energy_per_mm`]), averaged over the moves weighted by their length
+    /// (one pass; 0 when nothing burned).
+    pub energy_j_per_mm: f64,
+    /// Energy delivered per mm of the cell's programmed line over all its passes, J/mm: the sum
+    /// of energy × length of its moves over [`Cell::burn_length_mm`]. What cuts (or not).
+    pub deposited_j_per_mm: f64,
+    /// Length of the cell's burned moves, mm (passes included).
+    pub burned_mm: f64,
+    /// Burned moves inside the cell's square.
+    pub moves: usize,
+    /// Whether the mock's material model cuts through: `deposited_j_per_mm` at or above
+    /// [`mock_device::render::cut_through_j_per_mm`].
+    pub cut_through: bool,
+}
+
+/// Every cell's [`CellRun`] and what burned outside all cells (the labels).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GridRun {
+    /// One per cell, in the grid's order (row-major: speed rows, power columns).
+    pub cells: Vec<CellRun>,
+    /// Burned length outside every cell's square (labels, axis labels, title), mm.
+    pub label_burned_mm: f64,
+    /// Burned moves outside every cell's square.
+    pub label_moves: usize,
+}
+
+/// Assigns `burns` (the mock's burn log) to the grid's cells by position: a move belongs to the
+/// cell whose `square_mm` (grown by [`CELL_TOLERANCE_MM`]) holds both its ends; the rest are the
+/// labels' and are not counted in any cell. Each cell's energy is judged with `material`.
+pub fn grid_run(
+    grid: &CalibrationGrid,
+    burns: &[mock_device::BurnRecord],
+    material: &mock_device::render::Material,
+) -> GridRun {
+    use mock_device::render::{cuts_through, energy_per_mm};
+    let t = CELL_TOLERANCE_MM;
+    let inside =
+        |sq: &[f64; 4], p: &[f64; 3]| p[0] >= sq[0] - t && p[0] <= sq[2] + t && p[1] >= sq[1] - t && p[1] <= sq[3] + t;
+    // Per cell: (length, energy × length, moves).
+    let mut acc = vec![(0.0f64, 0.0f64, 0usize); grid.cells.len()];
+    let (mut label_burned_mm, mut label_moves) = (0.0, 0);
+    for b in burns {
+        let length = b.length();
+        match grid.cells.iter().position(|c| inside(&c.square_mm, &b.from) && inside(&c.square_mm, &b.to)) {
+            Some(i) => {
+                acc[i].0 += length;
+                acc[i].1 += energy_per_mm(b, material) * length;
+                acc[i].2 += 1;
+            }
+            None => {
+                label_burned_mm += length;
+                label_moves += 1;
+            }
+        }
+    }
+    let cells = grid
+        .cells
+        .iter()
+        .zip(acc)
+        .map(|(c, (length, energy, moves))| {
+            let deposited = if c.burn_length_mm > 0.0 { energy / c.burn_length_mm } else { 0.0 };
+            CellRun {
+                power_pct: c.power_pct,
+                speed_mm_min: c.speed_mm_min,
+                energy_j_per_mm: if length > 0.0 { energy / length } else { 0.0 },
+                deposited_j_per_mm: deposited,
+                burned_mm: length,
+                moves,
+                cut_through: moves > 0 && cuts_through(deposited, material),
+            }
+        })
+        .collect();
+    GridRun { cells, label_burned_mm, label_moves }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,12 +1,18 @@
-//! `edgelit calibrate`: the power × speed test grid as a G-code program (and optionally an SVG).
+//! `edgelit calibrate`: the power × speed test grid as a G-code program (and optionally an SVG);
+//! with `--port`, the grid is then streamed with the job runner. On `--port mock` (the embedded
+//! simulated engraver) every cell's energy per mm and whether the mock's material model cut through
+//! are reported, and the burned plate is drawn into `burn.png` next to the program.
 
 use super::Outcome;
-use crate::calibrate::{build_grid, calibration_program, parse_range, CalibrationMode, GridOptions};
+use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun};
+use crate::device::job::{default_journal_path, JobOptions, JobOutcome, ProgressStyle};
+use crate::device::link::{Link, LinkSpec, SerialParams};
 use crate::error::{Error, Result};
 use crate::gcode::JobSettings;
 use crate::output::write_atomic;
 use crate::profile::Profile;
-use std::io::Write;
+use std::fmt::Write as _;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 /// Arguments of `edgelit calibrate`.
@@ -39,6 +45,16 @@ pub struct Args {
     /// Also write the grid as an SVG (mm).
     #[arg(long, value_name = "SVG")]
     pub svg: Option<PathBuf>,
+    /// After writing the files, stream the grid to this controller: a serial device path,
+    /// tcp://HOST:PORT, or mock (the in-process simulated engraver: per-cell energy and cut-through).
+    #[arg(long, value_name = "PATH|tcp://HOST:PORT|mock")]
+    pub port: Option<String>,
+    /// Stream to a real port without asking (without a terminal and without --yes, only the files are written).
+    #[arg(long)]
+    pub yes: bool,
+    /// The simulated engraver's laser power at full S, watts (its material model only).
+    #[arg(long, value_name = "W", default_value_t = mock_device::render::Material::default().laser_watts)]
+    pub laser_watts: f64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -47,6 +63,10 @@ pub struct Args {
 /// Runs `calibrate`.
 pub fn run(args: Args) -> Result<Outcome> {
     let profile = Profile::load(&args.profile, args.profile_dir.as_deref())?;
+    let spec = args.port.as_deref().map(LinkSpec::parse).transpose()?;
+    if !(args.laser_watts.is_finite() && args.laser_watts > 0.0) {
+        return Err(Error::input(format!("--laser-watts must be above 0, got {}", args.laser_watts)));
+    }
     let mut opts = GridOptions::around(&profile, &args.material, args.mode)?;
     if let Some(p) = &args.power {
         opts.power_pct = parse_range(p).map_err(|e| e.context("--power"))?;
@@ -74,7 +94,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     if let Some(svg) = &args.svg {
         grid.write_svg(svg)?;
     }
-    let json = serde_json::json!({
+    let mut json = serde_json::json!({
         "cells": grid.cells.len(),
         "power_pct": grid.power_pct,
         "speed_mm_min": grid.speed_mm_min,
@@ -83,7 +103,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         "lines": lines.len(),
         "output": args.output.display().to_string(),
     });
-    let human = format!(
+    let mut human = format!(
         "{}: {} cells ({} powers × {} speeds) for {} / {}, {} lines, about {:.0} s; bounds {:.1},{:.1} to {:.1},{:.1} mm",
         args.output.display(),
         grid.cells.len(),
@@ -98,5 +118,104 @@ pub fn run(args: Args) -> Result<Outcome> {
         grid.bounds_mm[2],
         grid.bounds_mm[3],
     );
-    Ok(Outcome::ok(json, human))
+    let (Some(spec), Some(port)) = (spec, args.port.as_deref()) else {
+        return Ok(Outcome::ok(json, human));
+    };
+
+    // The same rule as `run`: a real laser fires only after a yes (the mock burns nothing).
+    if spec != LinkSpec::Mock {
+        let confirmed = args.yes
+            || (std::io::stdin().is_terminal() && std::io::stderr().is_terminal() && super::run::ask(&human, port)?);
+        if !confirmed {
+            let _ = write!(
+                human,
+                "\nnot streamed: {}; the grid is ready (edgelit send {} --port {port})",
+                if std::io::stdin().is_terminal() { "not confirmed" } else { "no terminal to confirm on (pass --yes)" },
+                args.output.display()
+            );
+            json["streamed"] = false.into();
+            return Ok(Outcome::ok(json, human));
+        }
+    }
+    let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
+    let journal = default_journal_path(&args.output);
+    let job_options = JobOptions {
+        journal: Some(journal),
+        job_label: args.output.display().to_string(),
+        progress: ProgressStyle::auto(),
+        welcome_timeout: super::send::welcome_timeout(&profile),
+        ..JobOptions::default()
+    };
+    let report = super::send::run_with_operator_controls(&text, &profile, link, job_options)
+        .map_err(|e| e.context(args.output.display()))?;
+    let completed = report.outcome == JobOutcome::Completed;
+    let mut run_json = serde_json::to_value(&report).expect("report serialises");
+    let _ = write!(
+        human,
+        "\nstreamed to {port}: {} ({}/{} lines, {:.1} s){}",
+        if completed { "completed" } else { "NOT completed" },
+        report.lines_acked,
+        report.lines_total,
+        report.seconds,
+        report.reason.as_ref().map(|r| format!("\nreason: {r}")).unwrap_or_default()
+    );
+    if let Some(mock) = &report.mock {
+        let material = profile.material(&args.material)?;
+        let model = mock_device::render::Material {
+            laser_watts: args.laser_watts,
+            s_max: profile.s_max,
+            thickness_mm: material.thickness_mm,
+            ..mock_device::render::Material::default()
+        };
+        let result = grid_run(&grid, &mock.burns, &model);
+        let burn_png = args.output.with_file_name("burn.png");
+        let size = (profile.work_area_mm[0], profile.work_area_mm[1]);
+        mock_device::render::write_png(&burn_png, &mock.burns, size, &model)
+            .map_err(|e| Error::other(format!("{}: {e}", burn_png.display())))?;
+        run_json["cells"] = serde_json::to_value(&result.cells).expect("cells serialise");
+        run_json["label_burned_mm"] = result.label_burned_mm.into();
+        run_json["label_moves"] = result.label_moves.into();
+        run_json["motion_seconds"] = mock.summary.motion_seconds.into();
+        run_json["mock"] = serde_json::to_value(&mock.summary).expect("summary serialises");
+        run_json["model"] = serde_json::json!({
+            "laser_watts": model.laser_watts,
+            "s_max": model.s_max,
+            "thickness_mm": model.thickness_mm,
+            "mark_j_per_mm": model.mark_j_per_mm,
+            "cut_j_per_mm_per_mm": model.cut_j_per_mm_per_mm,
+            "cut_through_j_per_mm": mock_device::render::cut_through_j_per_mm(&model),
+        });
+        run_json["burn_png"] = burn_png.display().to_string().into();
+        human.push('\n');
+        human.push_str(&cell_table(&grid.power_pct, &grid.speed_mm_min, &result, &model));
+        let _ = write!(human, "\nsimulated plate: {}", burn_png.display());
+    }
+    json["streamed"] = true.into();
+    json["run"] = run_json;
+    Ok(Outcome { json, human, exit_code: if completed { 0 } else { 3 } })
+}
+
+/// The power × speed table of a mock run: energy per mm in each cell, `*` where it cut through.
+fn cell_table(power: &[f64], speed: &[f64], run: &GridRun, model: &mock_device::render::Material) -> String {
+    let mut t = format!(
+        "energy per mm (J/mm) on the simulated engraver, * = cut through ({} W laser, {} mm plate: {:.2} J/mm cuts)\n",
+        crate::profile::fmt_num(model.laser_watts),
+        crate::profile::fmt_num(model.thickness_mm),
+        mock_device::render::cut_through_j_per_mm(model)
+    );
+    let _ = write!(t, "{:>14}", "mm/min \\ %");
+    for p in power {
+        let _ = write!(t, " {:>9}", crate::calibrate::label_number(*p));
+    }
+    for (r, s) in speed.iter().enumerate() {
+        let _ = write!(t, "\n{:>14}", crate::calibrate::label_number(*s));
+        for c in 0..power.len() {
+            let cell = &run.cells[r * power.len() + c];
+            let mark = if cell.cut_through { "*" } else { " " };
+            let _ = write!(t, " {:>8.2}{mark}", cell.energy_j_per_mm);
+        }
+    }
+    let _ = write!(t, "\nlabels: {:.0} mm in {} moves (not counted in any cell)", run.label_burned_mm, run.label_moves);
+    t
 }

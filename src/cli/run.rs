@@ -223,7 +223,7 @@ pub fn run(args: Args) -> Result<Outcome> {
 }
 
 /// Shows the summary and asks on the terminal whether to stream; true for y/yes.
-fn ask(summary: &str, target: &str) -> Result<bool> {
+pub(crate) fn ask(summary: &str, target: &str) -> Result<bool> {
     let mut err = std::io::stderr().lock();
     let _ = writeln!(err, "{summary}");
     let _ = write!(err, "Stream the job to {target} now? [y/N] ");

@@ -750,6 +750,54 @@ pub fn grid_run(
 mod tests {
     use super::*;
 
+    #[test]
+    fn grid_run_counts_only_burns_inside_a_cell_and_sums_passes() {
+        use mock_device::render::Material;
+        let p = default_profile();
+        let grid = build_grid(&p, crate::profile::DEFAULT_MATERIAL, &options(CalibrationMode::Cut, "20:100:2", "300"))
+            .unwrap();
+        let burn = |from: [f64; 2], to: [f64; 2], s: f64, feed: f64| mock_device::BurnRecord {
+            from: [from[0], from[1], 0.0],
+            to: [to[0], to[1], 0.0],
+            s,
+            feed,
+            mode: "M4".into(),
+            t0: 0.0,
+            t1: 1.0,
+        };
+        let line = |c: &Cell| {
+            let y = (c.square_mm[1] + c.square_mm[3]) / 2.0;
+            ([c.square_mm[0], y], [c.square_mm[2], y])
+        };
+        let (a0, a1) = line(&grid.cells[0]);
+        let (b0, b1) = line(&grid.cells[1]);
+        let mid = [(b0[0] + b1[0]) / 2.0, b0[1]];
+        let label = &grid.labels[0].strokes[0];
+        let burns = vec![
+            // Cell 0: 20 % of 40 W at 5 mm/s = 1.6 J/mm, once.
+            burn(a0, a1, 200.0, 300.0),
+            // Cell 1: 100 % at 5 mm/s = 8 J/mm, its line in two moves, then a second pass.
+            burn(b0, mid, 1000.0, 300.0),
+            burn(mid, b1, 1000.0, 300.0),
+            burn(b1, b0, 1000.0, 300.0),
+            // A label stroke and a move from cell 0 into cell 1: no cell's.
+            burn(label[0], label[1], 150.0, 1800.0),
+            burn(a1, b0, 1000.0, 300.0),
+        ];
+        let m = Material::default();
+        let run = grid_run(&grid, &burns, &m);
+        let c = grid.cells[0].burn_length_mm;
+        assert_eq!(run.cells[0].moves, 1);
+        assert!((run.cells[0].energy_j_per_mm - 1.6).abs() < 1e-12);
+        assert!(!run.cells[0].cut_through, "1.6 J/mm < 3.6 J/mm for 3 mm");
+        assert_eq!(run.cells[1].moves, 3);
+        assert!((run.cells[1].burned_mm - 2.0 * c).abs() < 1e-9);
+        assert!((run.cells[1].energy_j_per_mm - 8.0).abs() < 1e-12);
+        assert!((run.cells[1].deposited_j_per_mm - 16.0).abs() < 1e-9, "two passes deposit twice");
+        assert!(run.cells[1].cut_through);
+        assert_eq!(run.label_moves, 2);
+    }
+
     fn default_profile() -> Profile {
         Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap()
     }

@@ -437,3 +437,77 @@ pub fn profile_updates(profile: &Profile, comparisons: &[Comparison]) -> Vec<(St
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn machine_from(profile: &Profile) -> MachineSettings {
+        MachineSettings {
+            banner: Some("1.1h".into()),
+            version: Some("1.1h.20190830".into()),
+            build_info: Some(String::new()),
+            build_options: Some("V".into()),
+            planner_blocks: Some(profile.planner_blocks),
+            rx_buffer: Some(profile.rx_buffer),
+            firmware: Some(Firmware::Grbl11),
+            settings: profile.expected_settings().into_iter().collect(),
+            state: "Idle".into(),
+            position: None,
+            mock: None,
+        }
+    }
+
+    #[test]
+    fn firmware_is_recognised_from_the_banner_and_build_info() {
+        assert_eq!(detect_firmware(Some("1.1h"), Some("1.1h.20190830"), Some(""), None), Some(Firmware::Grbl11));
+        assert_eq!(detect_firmware(Some("1.1f"), None, None, None), Some(Firmware::Grbl11));
+        assert_eq!(detect_firmware(None, Some("1.1f.20230125"), None, Some("grblHAL")), Some(Firmware::GrblHal));
+        assert_eq!(detect_firmware(Some("3.7"), Some("3.7 FluidNC v3.7.8"), None, None), Some(Firmware::FluidNc));
+        assert_eq!(detect_firmware(Some("0.9j"), None, None, None), None);
+        assert_eq!(detect_firmware(None, None, None, None), None);
+    }
+
+    #[test]
+    fn compare_lists_changed_and_missing_settings() {
+        let p = Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap();
+        let mut m = machine_from(&p);
+        assert!(compare(&p, &m).iter().all(|c| !c.differs));
+        m.settings.insert(30, 255.0);
+        m.settings.insert(11, 0.0100004); // within the 3-decimal noise of `$$`: the same
+        m.settings.remove(&131);
+        m.rx_buffer = Some(256);
+        m.firmware = Some(Firmware::GrblHal);
+        let d: Vec<(String, String, Option<Reading>)> =
+            compare(&p, &m).into_iter().filter(|c| c.differs).map(|c| (c.setting, c.key, c.machine)).collect();
+        assert_eq!(
+            d,
+            vec![
+                ("$30".into(), "s_max".into(), Some(Reading::Number(255.0))),
+                ("$131".into(), "work_area_mm[1]".into(), None),
+                ("$I".into(), "rx_buffer".into(), Some(Reading::Number(256.0))),
+                ("$I".into(), "firmware".into(), Some(Reading::Text("grblhal".into()))),
+            ]
+        );
+    }
+
+    #[test]
+    fn profile_updates_make_the_profile_equal_the_machine() {
+        let resolved = crate::profile::sources::resolve("grbl-1.1-diode", None).unwrap();
+        let diode = resolved.parse().unwrap();
+        let k40 = Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap();
+        let mut machine = machine_from(&k40);
+        machine.settings.insert(32, 0.0);
+        machine.settings.insert(11, 0.02);
+        let updates = profile_updates(&diode, &compare(&diode, &machine));
+        let keys: Vec<&str> = updates.iter().map(|(k, _)| k.as_str()).collect();
+        assert_eq!(keys, ["junction_deviation_mm", "laser_mode", "work_area_mm", "max_rate_mm_min", "accel_mm_s2"]);
+        // The diode's materials are slower than the K40's rates, so the edited file stays valid.
+        let (text, _) =
+            crate::profile::edit::set_values(&resolved.text, &updates, "diode", Some("grbl-1.1-diode")).unwrap();
+        let updated = Profile::parse(&text, "diode", Some("grbl-1.1-diode")).unwrap();
+        assert!(compare(&updated, &machine).iter().all(|c| !c.differs), "{text}");
+        assert!(text.contains("work_area_mm = [300, 200]") && text.contains("junction_deviation_mm = 0.02 "));
+        assert!(!updated.laser_mode);
+    }
+}

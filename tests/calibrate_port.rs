@@ -75,15 +75,14 @@ fn cut_grid_on_the_mock_reports_the_model_energy_and_cut_through_per_cell() {
         ]
     );
     // Monotone: more power never un-cuts, more speed never cuts what a slower pass did not.
-    for r in 0..speeds.len() {
-        for c in 1..powers.len() {
-            assert!(pattern[r][c] >= pattern[r][c - 1]);
-        }
+    for row in &pattern {
+        assert!(row.windows(2).all(|w| w[0] <= w[1]), "more power never un-cuts: {row:?}");
     }
-    for c in 0..powers.len() {
-        for r in 1..speeds.len() {
-            assert!(pattern[r][c] <= pattern[r - 1][c]);
-        }
+    for pair in pattern.windows(2) {
+        assert!(
+            pair[1].iter().zip(&pair[0]).all(|(faster, slower)| faster <= slower),
+            "faster never cuts more: {pattern:?}"
+        );
     }
     // Labels are burned but not counted in any cell: cells + labels = every burned mm of the program.
     let text = std::fs::read_to_string(dir.path().join("grid.gcode")).unwrap();

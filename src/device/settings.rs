@@ -459,6 +459,22 @@ mod tests {
     }
 
     #[test]
+    fn reading_the_embedded_mock_sends_two_lines_and_moves_nothing() {
+        use crate::device::link::{LinkSpec, SerialParams};
+        let p = Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap();
+        let link = Link::open(&LinkSpec::Mock, SerialParams { baud: p.baud, dtr_on_open: false }, None).unwrap();
+        let read = read_settings(link, &p, Duration::from_millis(600)).unwrap();
+        assert_eq!(read.banner.as_deref(), Some("1.1h"));
+        assert_eq!((read.rx_buffer, read.planner_blocks), (Some(128), Some(15)));
+        assert_eq!(read.settings.get(&30), Some(&1000.0));
+        let mock = read.mock.as_ref().unwrap();
+        assert_eq!(mock.summary.lines, 2, "$$ and $I, nothing else");
+        assert!(mock.burns.is_empty());
+        assert_eq!(mock.summary.motion_seconds, 0.0);
+        assert!(compare(&p, &read).iter().all(|c| !c.differs));
+    }
+
+    #[test]
     fn firmware_is_recognised_from_the_banner_and_build_info() {
         assert_eq!(detect_firmware(Some("1.1h"), Some("1.1h.20190830"), Some(""), None), Some(Firmware::Grbl11));
         assert_eq!(detect_firmware(Some("1.1f"), None, None, None), Some(Firmware::Grbl11));

@@ -106,6 +106,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         "goal_met": report.goal_met,
         "no_op": report.no_op,
         "collapses": report.collapses,
+        "block_rounds": report.block_rounds,
         "refused_by": report.refused_by,
         "components_in": report.components_in,
         "components_out": report.components_out,

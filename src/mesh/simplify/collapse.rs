@@ -11,7 +11,7 @@
 
 use super::quadric::Quadric;
 use crate::mesh::repair::{classify, DegenerateOptions, Verdict};
-use crate::mesh::topology::{face_components, is_proper, EdgeTable};
+use crate::mesh::topology::{is_proper, UnionFind};
 use crate::mesh::{face_normal, Mesh};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -23,9 +23,27 @@ const DEAD: u32 = u32::MAX;
 const ALIVE: u32 = 1;
 /// Vertex state bit: on an open border (an edge used by one face).
 const BOUNDARY: u32 = 2;
+/// Vertex state bit: frozen for this engine (a block's seam vertex, see [`super::blocks`]): no
+/// collapse may move or remove it.
+const FROZEN: u32 = 4;
 /// Vertex state increment: the bits above the flags count how often the vertex survived a
 /// collapse (its stamp); one word holds both so a queue entry is validated with one load per end.
-const STAMP: u32 = 4;
+const STAMP: u32 = 8;
+
+/// [`Parts::flags`] bit: the vertex is on an open border.
+pub(super) const VERTEX_BOUNDARY: u8 = 1;
+/// [`Parts::flags`] bit: the vertex is frozen (see [`FROZEN`]).
+pub(super) const VERTEX_FROZEN: u8 = 2;
+
+/// A mesh in the engine's terms, carried between engines (blocks and the final engine): points
+/// relative to an origin, proper faces only, the accumulated quadric and flags of every point.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Parts {
+    pub pos: Vec<DVec3>,
+    pub faces: Vec<[u32; 3]>,
+    pub quadrics: Vec<Quadric>,
+    pub flags: Vec<u8>,
+}
 
 /// Spreads the low 10 bits of `x` to every third bit.
 fn spread_bits(x: u32) -> u32 {
@@ -59,38 +77,145 @@ fn spatially_ordered(mesh: &Mesh) -> Mesh {
     for (rank, &k) in keyed.iter().enumerate() {
         new_id[(k & 0xffff_ffff) as usize] = rank as u32;
     }
-    let points = keyed.iter().map(|&k| mesh.points[(k & 0xffff_ffff) as usize]).collect();
+    let points = keyed.par_iter().map(|&k| mesh.points[(k & 0xffff_ffff) as usize]).collect();
     drop(keyed);
-    // Faces by their smallest new point id: a counting sort (stable, so deterministic).
-    let renamed: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
-    let mut offsets = vec![0u32; mesh.points.len() + 1];
-    for f in &renamed {
-        offsets[f[0].min(f[1]).min(f[2]) as usize + 1] += 1;
-    }
-    for i in 0..mesh.points.len() {
-        offsets[i + 1] += offsets[i];
-    }
-    let mut faces = vec![[0u32; 3]; renamed.len()];
-    for f in &renamed {
-        let slot = &mut offsets[f[0].min(f[1]).min(f[2]) as usize];
-        faces[*slot as usize] = *f;
-        *slot += 1;
-    }
+    // Faces by their smallest new point id, ties by the others (deterministic).
+    let mut faces: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
+    faces.par_sort_unstable_by_key(|f| {
+        let lo = f[0].min(f[1]).min(f[2]);
+        (lo, *f)
+    });
     Mesh { points, faces, normals: Vec::new() }
 }
 
-/// Edge-connected pieces of proper faces (as [`crate::mesh::topology::analyze`] counts them).
-fn count_components(mesh: &Mesh, table: &EdgeTable) -> usize {
-    let (labels, count) = face_components(mesh, table);
-    let mut seen = vec![false; count];
-    let mut components = 0;
-    for (f, &l) in mesh.faces.iter().zip(&labels) {
-        if is_proper(f) && !seen[l as usize] {
-            seen[l as usize] = true;
-            components += 1;
+/// CSR vertex → faces: the faces of `v` are `refs[start[v]..start[v + 1]]`, in face order.
+pub(super) fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; n + 1];
+    for f in faces {
+        for &v in f {
+            start[v as usize + 1] += 1;
         }
     }
-    components
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut refs = vec![0u32; start[n] as usize];
+    let mut fill = start.clone();
+    for (fi, f) in faces.iter().enumerate() {
+        for &v in f {
+            refs[fill[v as usize] as usize] = fi as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (start, refs)
+}
+
+/// The engine's input made from `mesh`: points in spatial order relative to the centre of the
+/// bounds, proper faces, each point's quadric (its faces' area-weighted planes plus, on an open
+/// border, a plane through each border edge perpendicular to its face, weighted by
+/// `boundary_weight · length²`) and border flag; with the origin and the number of
+/// edge-connected pieces (as [`crate::mesh::topology::analyze`] counts them).
+///
+/// Everything comes from the vertex → face lists, in parallel over the points: an edge `v`–`w`
+/// is on the border when exactly one face of `v` holds `w`.
+pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize) {
+    let ordered = spatially_ordered(mesh);
+    let n = ordered.points.len();
+    let (lo, hi) = ordered.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    let origin = ((lo + hi) * 0.5).as_dvec3();
+    let pos: Vec<DVec3> = ordered.points.par_iter().map(|p| p.as_dvec3() - origin).collect();
+    let faces: Vec<[u32; 3]> = ordered.faces.into_iter().filter(is_proper).collect();
+    let (start, refs) = vertex_faces(n, &faces);
+    let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
+    // Each face's plane once (unit normal, offset, area), then each point sums its fan's.
+    let planes: Vec<(DVec3, f64, f64)> = faces
+        .par_iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|w| pos[w as usize]);
+            let cross = (b - a).cross(c - a);
+            let twice_area = cross.length();
+            if twice_area > 0.0 {
+                let nrm = cross / twice_area;
+                (nrm, -nrm.dot(a), 0.5 * twice_area)
+            } else {
+                (DVec3::ZERO, 0.0, 0.0)
+            }
+        })
+        .collect();
+    let (quadrics, flags): (Vec<Quadric>, Vec<u8>) = (0..n)
+        .into_par_iter()
+        .map(|v| {
+            let mut q = Quadric::default();
+            let mut flag = 0u8;
+            let fan = fan(v);
+            // The other two corners of every face of the fan: a neighbour listed once is the far
+            // end of a border edge.
+            let mut others = [(0u32, 0u32); 64];
+            let mut k = 0;
+            for &fi in fan {
+                let (nrm, d, w) = planes[fi as usize];
+                if w > 0.0 {
+                    q.add(&Quadric::from_plane(nrm, d, w));
+                }
+                for w in faces[fi as usize] {
+                    if w as usize != v && k < others.len() {
+                        others[k] = (w, fi);
+                        k += 1;
+                    }
+                }
+            }
+            let others = &mut others[..k];
+            others.sort_unstable();
+            let mut i = 0;
+            while i < others.len() {
+                let (w, fi) = others[i];
+                let mut j = i + 1;
+                while j < others.len() && others[j].0 == w {
+                    j += 1;
+                }
+                if j - i == 1 {
+                    flag |= VERTEX_BOUNDARY;
+                    if boundary_weight > 0.0 {
+                        let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
+                        let fnrm = (p1 - p0).cross(p2 - p0);
+                        let e = pos[w as usize] - pos[v];
+                        let side = e.cross(fnrm);
+                        let l = side.length();
+                        if l > 0.0 {
+                            let nrm = side / l;
+                            q.add(&Quadric::from_plane(nrm, -nrm.dot(pos[v]), boundary_weight * e.length_squared()));
+                        }
+                    }
+                }
+                i = j;
+            }
+            (q, flag)
+        })
+        .unzip();
+    drop(planes);
+    // Edge-connected pieces: faces sharing an edge `v`–`w` (v < w) found in v's list.
+    let pairs: Vec<Vec<(u32, u32)>> = (0..n)
+        .into_par_iter()
+        .fold(Vec::new, |mut acc, v| {
+            let fan = fan(v);
+            for (i, &fi) in fan.iter().enumerate() {
+                for w in faces[fi as usize].into_iter().filter(|&w| w as usize > v) {
+                    if let Some(&gj) = fan[i + 1..].iter().find(|&&g| faces[g as usize].contains(&w)) {
+                        acc.push((fi, gj));
+                    }
+                }
+            }
+            acc
+        })
+        .collect();
+    let mut uf = UnionFind::new(faces.len());
+    let mut components = faces.len();
+    for &(f, g) in pairs.iter().flatten() {
+        if uf.union(f, g) {
+            components -= 1;
+        }
+    }
+    (Parts { pos, faces, quadrics, flags }, origin, components)
 }
 
 /// Collapses the guards refused, by reason.
@@ -117,6 +242,16 @@ impl RefusalCounts {
     pub fn total(&self) -> usize {
         self.link + self.nonmanifold + self.duplicate + self.flip + self.degenerate + self.boundary
     }
+
+    /// Adds `other`'s counts to these.
+    pub fn add(&mut self, other: &RefusalCounts) {
+        self.link += other.link;
+        self.nonmanifold += other.nonmanifold;
+        self.duplicate += other.duplicate;
+        self.flip += other.flip;
+        self.degenerate += other.degenerate;
+        self.boundary += other.boundary;
+    }
 }
 
 /// Why a collapse was refused.
@@ -128,6 +263,9 @@ pub(super) enum Refusal {
     Flip,
     Degenerate,
     Boundary,
+    /// An end point is frozen for this engine (not a refusal of the collapse itself: the final
+    /// engine, where nothing is frozen, judges it; never counted).
+    Frozen,
 }
 
 /// Guard settings.
@@ -180,8 +318,9 @@ pub(super) struct BucketQueue {
 }
 
 impl BucketQueue {
+    /// An empty queue; the buckets are allocated on the first push (block engines never queue).
     fn new() -> Self {
-        Self { buckets: (0..BUCKETS).map(|_| Vec::new()).collect(), cursor: BUCKETS }
+        Self { buckets: Vec::new(), cursor: BUCKETS }
     }
 
     #[inline]
@@ -198,6 +337,9 @@ impl BucketQueue {
     #[inline]
     fn push(&mut self, cost: f64, e: Entry) {
         let b = Self::bucket_of(cost);
+        if self.buckets.is_empty() {
+            self.buckets = (0..BUCKETS).map(|_| Vec::new()).collect();
+        }
         self.cursor = self.cursor.min(b);
         self.buckets[b].push(e);
     }
@@ -205,7 +347,7 @@ impl BucketQueue {
     /// The next entry and a lower bound of its cost, cheapest bucket first.
     #[inline]
     fn pop(&mut self) -> Option<(f64, Entry)> {
-        while self.cursor < BUCKETS {
+        while self.cursor < self.buckets.len() {
             if let Some(e) = self.buckets[self.cursor].pop() {
                 return Some((Self::lower_bound(self.cursor), e));
             }
@@ -216,10 +358,10 @@ impl BucketQueue {
 
     /// The lower cost bound of the cheapest non-empty bucket (infinity when empty).
     fn peek_bound(&mut self) -> f64 {
-        while self.cursor < BUCKETS && self.buckets[self.cursor].is_empty() {
+        while self.cursor < self.buckets.len() && self.buckets[self.cursor].is_empty() {
             self.cursor += 1;
         }
-        if self.cursor < BUCKETS {
+        if self.cursor < self.buckets.len() {
             Self::lower_bound(self.cursor)
         } else {
             f64::INFINITY
@@ -227,7 +369,8 @@ impl BucketQueue {
     }
 
     fn clear(&mut self) {
-        for b in &mut self.buckets[self.cursor.min(BUCKETS)..] {
+        let from = self.cursor.min(self.buckets.len());
+        for b in &mut self.buckets[from..] {
             b.clear();
         }
         self.cursor = BUCKETS;
@@ -253,8 +396,6 @@ pub(super) struct Engine {
     /// Square of 1.01 × sin(min angle), for [`Engine::clearly_good`].
     min_sine2: f64,
     placement: Placement,
-    /// The distinct edges of the input (each once), for the first seeding of the queue.
-    pub initial_edges: Vec<(u32, u32)>,
     /// Edge-connected pieces of the input.
     pub components_in: usize,
     /// Per-vertex scratch marks, valid where `mark[v] == generation`.
@@ -273,89 +414,30 @@ pub(super) struct Engine {
 }
 
 impl Engine {
-    /// Builds the engine for `mesh` (faces with repeated ids are dropped). `boundary_weight`
-    /// scales the border-preserving planes added to the quadrics (0: none).
-    pub fn new(mesh: &Mesh, guards: Guards, placement: Placement, boundary_weight: f64) -> Self {
-        let ordered = spatially_ordered(mesh);
-        let mesh = &ordered;
-        let n = mesh.points.len();
-        let (origin, pos) = {
-            let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
-            let origin = ((lo + hi) * 0.5).as_dvec3();
-            (origin, mesh.points.par_iter().map(|p| p.as_dvec3() - origin).collect::<Vec<_>>())
-        };
-        let faces: Vec<[u32; 3]> = mesh.faces.iter().map(|f| if is_proper(f) { *f } else { [DEAD; 3] }).collect();
-        let live_faces = faces.iter().filter(|f| f[0] != DEAD).count();
-        // CSR vertex → faces.
-        let mut start = vec![0u32; n + 1];
-        for f in faces.iter().filter(|f| f[0] != DEAD) {
-            for &v in f {
-                start[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            start[i + 1] += start[i];
-        }
-        let mut refs = vec![0u32; start[n] as usize];
-        let mut fill = start.clone();
-        for (fi, f) in faces.iter().enumerate().filter(|(_, f)| f[0] != DEAD) {
-            for &v in f {
-                refs[fill[v as usize] as usize] = fi as u32;
-                fill[v as usize] += 1;
-            }
-        }
+    /// An engine over `parts` (points relative to `origin`, proper faces, quadrics and flags as
+    /// [`prepare`] makes them or [`Engine::survivors`] hands them on). `components_in` is left 0.
+    pub fn from_parts(parts: Parts, origin: DVec3, guards: Guards, placement: Placement) -> Self {
+        let Parts { pos, faces, quadrics, flags } = parts;
+        let n = pos.len();
+        let live_faces = faces.len();
+        let (start, refs) = vertex_faces(n, &faces);
         let len: Vec<u32> = (0..n).map(|v| start[v + 1] - start[v]).collect();
+        let mut start = start;
         start.truncate(n);
-        let mut state: Vec<u32> = len.iter().map(|&l| if l > 0 { ALIVE } else { 0 }).collect();
-
-        // Face quadrics, summed per vertex in parallel over the adjacency (area-weighted planes).
-        let face_quadric = |f: &[u32; 3]| {
-            let [a, b, c] = f.map(|v| pos[v as usize]);
-            let cross = (b - a).cross(c - a);
-            let twice_area = cross.length();
-            if twice_area > 0.0 {
-                let nrm = cross / twice_area;
-                Quadric::from_plane(nrm, -nrm.dot(a), 0.5 * twice_area)
-            } else {
-                Quadric::default()
-            }
-        };
-        let mut quadrics: Vec<Quadric> = (0..n)
-            .into_par_iter()
-            .map(|v| {
-                let mut q = Quadric::default();
-                for &fi in &refs[start[v] as usize..(start[v] + len[v]) as usize] {
-                    q.add(&face_quadric(&faces[fi as usize]));
+        let state: Vec<u32> = len
+            .iter()
+            .zip(&flags)
+            .map(|(&l, &f)| {
+                let mut s = if l > 0 { ALIVE } else { 0 };
+                if f & VERTEX_BOUNDARY != 0 {
+                    s |= BOUNDARY;
                 }
-                q
+                if f & VERTEX_FROZEN != 0 {
+                    s |= FROZEN;
+                }
+                s
             })
             .collect();
-        // Border planes: through each border edge, perpendicular to its face.
-        let table = EdgeTable::build(mesh);
-        let mut initial_edges = Vec::with_capacity(table.entries.len() / 2 + 16);
-        table.for_each_edge(|a, b, uses| {
-            initial_edges.push((a, b));
-            if uses.len() == 1 {
-                state[a as usize] |= BOUNDARY;
-                state[b as usize] |= BOUNDARY;
-                if boundary_weight > 0.0 {
-                    let f = faces[uses[0].1 as usize];
-                    let [p0, p1, p2] = f.map(|v| pos[v as usize]);
-                    let fnrm = (p1 - p0).cross(p2 - p0);
-                    let e = pos[b as usize] - pos[a as usize];
-                    let side = e.cross(fnrm);
-                    let l = side.length();
-                    if l > 0.0 {
-                        let nrm = side / l;
-                        let q =
-                            Quadric::from_plane(nrm, -nrm.dot(pos[a as usize]), boundary_weight * e.length_squared());
-                        quadrics[a as usize].add(&q);
-                        quadrics[b as usize].add(&q);
-                    }
-                }
-            }
-        });
-        let components_in = count_components(mesh, &table);
         let live_refs = refs.len();
         Engine {
             pos,
@@ -374,8 +456,7 @@ impl Engine {
                 s * s
             },
             placement,
-            initial_edges,
-            components_in,
+            components_in: 0,
             mark: vec![0; n],
             count: vec![0; n],
             generation: 0,
@@ -387,6 +468,25 @@ impl Engine {
             collapses: 0,
             queue: BucketQueue::new(),
         }
+    }
+
+    /// The mesh as it is now, in the engine's terms: every point still alive or frozen (a frozen
+    /// point may have lost all its faces here and still have faces elsewhere), renumbered in id
+    /// order, with the live faces; the second value maps old ids to new (`u32::MAX`: gone).
+    pub fn survivors(&self) -> (Parts, Vec<u32>) {
+        let n = self.pos.len();
+        let mut map = vec![DEAD; n];
+        let mut parts = Parts::default();
+        for (v, (slot, &s)) in map.iter_mut().zip(&self.state).enumerate() {
+            if s & (ALIVE | FROZEN) != 0 {
+                *slot = parts.pos.len() as u32;
+                parts.pos.push(self.pos[v]);
+                parts.quadrics.push(self.quadrics[v]);
+                parts.flags.push(if s & BOUNDARY != 0 { VERTEX_BOUNDARY } else { 0 });
+            }
+        }
+        parts.faces = self.faces.iter().filter(|f| f[0] != DEAD).map(|f| f.map(|v| map[v as usize])).collect();
+        (parts, map)
     }
 
     #[inline]
@@ -503,6 +603,9 @@ impl Engine {
     /// vertex stays where it is when its partner is interior; two border vertices merge along
     /// their edge; with `keep_boundary` no border vertex moves or disappears.
     pub fn place(&self, u: u32, v: u32) -> Result<(Plan, f64), Refusal> {
+        if (self.state[u as usize] | self.state[v as usize]) & FROZEN != 0 {
+            return Err(Refusal::Frozen);
+        }
         let (bu, bv) = (self.is_boundary(u), self.is_boundary(v));
         let (pu, pv) = (self.pos[u as usize], self.pos[v as usize]);
         let q = self.quadrics[u as usize].sum(&self.quadrics[v as usize]);
@@ -607,8 +710,9 @@ impl Engine {
             }
             self.scratch_pairs.push((x.min(y), x.max(y)));
         }
-        self.scratch_pairs.sort_unstable();
-        if self.scratch_pairs.windows(2).any(|w| w[0] == w[1]) {
+        // A dozen pairs: comparing all of them beats sorting.
+        let pairs = &self.scratch_pairs;
+        if (1..pairs.len()).any(|i| pairs[..i].contains(&pairs[i])) {
             return Err(Refusal::Duplicate);
         }
         // Geometry of every face that changes.
@@ -670,6 +774,7 @@ impl Engine {
             Refusal::Flip => c.flip += 1,
             Refusal::Degenerate => c.degenerate += 1,
             Refusal::Boundary => c.boundary += 1,
+            Refusal::Frozen => {}
         }
     }
 

@@ -29,8 +29,16 @@
 //!   error at its placed point, stopped at the target face count (each collapse removes one or two
 //!   faces, so it lands on the target or one below).
 //!
-//! Deterministic: the same input and options give the same output.
+//! A large input (over [`BlockOptions::min_faces`] faces) first runs block rounds
+//! ([`blocks`]): the mesh is cut into cache-sized spatial blocks whose seam points are frozen,
+//! every block runs the same sweep levels up to the round's cap on its own engine, all blocks at
+//! once, and the pieces are stitched back with their quadrics; the next round cuts elsewhere.
+//! One engine over the whole (by then small) mesh does the rest as described above.
+//!
+//! Deterministic: the same input and options give the same output (blocks are independent and
+//! stitched in order, whatever the thread count).
 
+mod blocks;
 mod collapse;
 pub mod hausdorff;
 mod quadric;
@@ -42,7 +50,8 @@ use crate::error::{Error, Result};
 use crate::mesh::repair::{count_degenerate, repair, DegenerateOptions, RepairOptions};
 use crate::mesh::topology::analyze;
 use crate::mesh::Mesh;
-use collapse::{Engine, Guards, Placement};
+use blocks::{block_rounds, BlockSettings};
+use collapse::{prepare, Engine, Guards, Placement};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -93,6 +102,26 @@ pub struct SimplifyOptions {
     /// Weight of the border-preserving planes in the quadrics, relative to face planes of the same
     /// size (a border edge of length l adds a plane of weight `boundary_weight · l²`).
     pub boundary_weight: f64,
+    /// When and how the bulk runs in parallel blocks (see [`BlockOptions`]).
+    pub blocks: BlockOptions,
+}
+
+/// The block rounds of a large input (see the `blocks` module): a speed setting that changes
+/// the order of the collapses only within the sweep's approximation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BlockOptions {
+    /// Inputs with more faces than this run block rounds first.
+    pub min_faces: usize,
+    /// Points per block (about 2 MB of engine each: a core's L2 cache).
+    pub vertices: usize,
+    /// The rounds end at this many faces; one engine does the rest.
+    pub stop_faces: usize,
+}
+
+impl Default for BlockOptions {
+    fn default() -> Self {
+        Self { min_faces: 150_000, vertices: 8192, stop_faces: 100_000 }
+    }
 }
 
 impl SimplifyOptions {
@@ -106,6 +135,7 @@ impl SimplifyOptions {
             max_normal_change_deg: 90.0,
             degenerate: DegenerateOptions::default(),
             boundary_weight: 10.0,
+            blocks: BlockOptions::default(),
         }
     }
 }
@@ -169,6 +199,9 @@ pub struct SimplifyReport {
     pub refused_by: RefusalCounts,
     /// Collapses performed.
     pub collapses: usize,
+    /// Rounds of parallel blocks before the single engine (0 for small inputs; see
+    /// [`BlockOptions`]).
+    pub block_rounds: usize,
     /// Whether the goal was met (the target count within tolerance; always true for a threshold).
     pub goal_met: bool,
     /// The target was not below the input's face count, so nothing was done.
@@ -213,8 +246,37 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         Method::Qem => Placement::QuadricOptimal,
     };
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
-    let engine = (!no_op).then(|| Engine::new(mesh, guards, placement, options.boundary_weight));
-    let Some(mut engine) = engine else {
+    let engine = (!no_op).then(|| {
+        let (parts, origin, components_in) = prepare(mesh, options.boundary_weight);
+        let (parts, rounds) = if parts.faces.len() > options.blocks.min_faces {
+            let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
+                Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
+                Goal::TargetFaces(n) => {
+                    let cost = if options.method == Method::Merge { SweepCost::Length } else { SweepCost::Quadric };
+                    let floor = n.saturating_mul(HANDOFF_FACTOR);
+                    (cost, f64::INFINITY, options.blocks.stop_faces.max(2 * floor), floor)
+                }
+            };
+            let settings = BlockSettings {
+                vertices: options.blocks.vertices,
+                stop_faces,
+                floor_faces,
+                final_limit,
+                cost,
+                guards,
+                placement,
+            };
+            block_rounds(parts, origin, &settings, bulk_levels)
+        } else {
+            (parts, Default::default())
+        };
+        let mut engine = Engine::from_parts(parts, origin, guards, placement);
+        engine.components_in = components_in;
+        engine.collapses = rounds.collapses;
+        engine.refused = rounds.refused;
+        (engine, rounds.rounds)
+    });
+    let Some((mut engine, block_rounds)) = engine else {
         let topology_in = analyze(mesh);
         let report = SimplifyReport {
             method: options.method,
@@ -226,6 +288,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
             refused_collapses: 0,
             refused_by: RefusalCounts::default(),
             collapses: 0,
+            block_rounds: 0,
             goal_met: true,
             no_op: true,
             components_in: topology_in.components,
@@ -274,6 +337,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         refused_collapses,
         refused_by: engine.refused,
         collapses: engine.collapses,
+        block_rounds,
         goal_met,
         no_op: false,
         components_in: engine.components_in,
@@ -301,9 +365,7 @@ fn bulk_levels(engine: &mut Engine, cost: SweepCost, final_limit: f64, stop_face
         return;
     }
     let mut sweeper = Sweeper::new(engine, cost);
-    let edges = take_edges(engine);
-    let mut minima = sweeper.evaluate_all(engine, &edges);
-    drop(edges);
+    let mut minima = sweeper.evaluate_all(engine);
     if minima.is_empty() {
         return;
     }
@@ -347,11 +409,7 @@ fn count_referenced(mesh: &Mesh) -> usize {
 
 /// The current edges: the input's on the first call, recomputed afterwards.
 fn take_edges(engine: &mut Engine) -> Vec<(u32, u32)> {
-    if engine.collapses == 0 && !engine.initial_edges.is_empty() {
-        std::mem::take(&mut engine.initial_edges)
-    } else {
-        engine.edges()
-    }
+    engine.edges()
 }
 
 /// Queues every edge shorter than `threshold` (all edges for infinity), keyed by length.

@@ -88,19 +88,27 @@ impl Sweeper {
         self.dirty[v as usize] = false;
     }
 
-    /// Evaluates every edge of `edges` (in parallel) and caches each vertex's cheapest; returns
-    /// the finite per-vertex minima (used to pick the first level).
-    pub fn evaluate_all(&mut self, engine: &Engine, edges: &[(u32, u32)]) -> Vec<f64> {
-        use rayon::prelude::*;
-        let costs: Vec<f64> = edges.par_iter().map(|&(u, v)| self.edge_cost(engine, u, v)).collect();
-        for (&(u, v), &c) in edges.iter().zip(&costs) {
-            for (x, y) in [(u, v), (v, u)] {
-                if c < self.best[x as usize] {
-                    self.best[x as usize] = c;
-                    self.partner[x as usize] = y;
+    /// Evaluates every edge once (from its lower end, through the vertex → face lists) and
+    /// caches each vertex's cheapest; returns the finite per-vertex minima (used to pick the
+    /// first level).
+    pub fn evaluate_all(&mut self, engine: &mut Engine) -> Vec<f64> {
+        let mut nbrs = std::mem::take(&mut self.nbrs);
+        for v in 0..engine.vertex_slots() as u32 {
+            if !engine.is_alive(v) {
+                continue;
+            }
+            engine.neighbours(v, &mut nbrs);
+            for &w in nbrs.iter().filter(|&&w| w > v) {
+                let c = self.edge_cost(engine, v, w);
+                for (x, y) in [(v, w), (w, v)] {
+                    if c < self.best[x as usize] {
+                        self.best[x as usize] = c;
+                        self.partner[x as usize] = y;
+                    }
                 }
             }
         }
+        self.nbrs = nbrs;
         self.dirty.fill(false);
         self.best.iter().copied().filter(|c| c.is_finite()).collect()
     }

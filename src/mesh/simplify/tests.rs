@@ -302,3 +302,102 @@ fn simplification_is_deterministic() {
         assert_eq!(a, b);
     }
 }
+
+/// Options that force block rounds on a small mesh: blocks of `vertices` points, rounds down to
+/// 600 faces.
+fn blocked(method: Method, goal: Goal, vertices: usize) -> SimplifyOptions {
+    SimplifyOptions {
+        blocks: BlockOptions { min_faces: 0, vertices, stop_faces: 600 },
+        ..SimplifyOptions::new(method, goal)
+    }
+}
+
+#[test]
+fn block_rounds_keep_a_closed_sphere_closed_and_hit_their_goals() {
+    let m = icosphere(5, 20.0, 0.03);
+    assert_eq!(m.faces.len(), 20_480);
+    for (method, goal) in [
+        (Method::Merge, Goal::EdgeThreshold(2.0)),
+        (Method::Merge, Goal::TargetFaces(1000)),
+        (Method::Qem, Goal::TargetFaces(1000)),
+        (Method::Qem, Goal::TargetFaces(200)),
+    ] {
+        let (out, report) = simplify(&m, &blocked(method, goal, 400)).expect("simplifies");
+        assert!(report.block_rounds >= 1, "{method:?} {goal:?}: no block round ran");
+        assert_eq!(euler_characteristic(&out), 2, "{method:?} {goal:?}");
+        assert_eq!(analyze(&out).boundary_edges, 0, "{method:?} {goal:?}: opened");
+        assert_clean(&out, 1);
+        match (method, goal) {
+            (Method::Merge, Goal::EdgeThreshold(t)) => assert_eq!(short_edges(&out, t), report.refused_collapses),
+            (_, Goal::TargetFaces(n)) => {
+                let tol = if method == Method::Merge { MERGE_TARGET_TOLERANCE } else { QEM_TARGET_TOLERANCE };
+                let err = (out.faces.len() as f64 - n as f64).abs() / n as f64;
+                assert!(err <= tol, "{method:?} to {n}: {} faces", out.faces.len());
+                if let Some(t) = report.threshold_mm {
+                    assert_eq!(short_edges(&out, t), report.refused_collapses);
+                }
+            }
+            _ => unreachable!(),
+        }
+        // Every collapse removes one point of the closed sphere.
+        assert_eq!(report.collapses, report.vertices_in - report.vertices_out, "{method:?} {goal:?}");
+    }
+}
+
+#[test]
+fn block_rounds_keep_borders_and_pinned_borders() {
+    let m = sheet(100);
+    let on_border =
+        |p: &Vec3| p.x.abs() < 1e-4 || p.y.abs() < 1e-4 || (p.x - 10.0).abs() < 1e-4 || (p.y - 10.0).abs() < 1e-4;
+    let border_in: HashSet<[u32; 3]> =
+        m.points.iter().filter(|p| on_border(p)).map(|p| p.to_array().map(|c| (c + 0.0).to_bits())).collect();
+    for method in [Method::Merge, Method::Qem] {
+        let options = SimplifyOptions { keep_boundary: true, ..blocked(method, Goal::TargetFaces(1500), 300) };
+        let (out, report) = simplify(&m, &options).expect("simplifies");
+        assert!(report.block_rounds >= 1);
+        let border_out: HashSet<[u32; 3]> =
+            out.points.iter().filter(|p| on_border(p)).map(|p| p.to_array().map(|c| (c + 0.0).to_bits())).collect();
+        assert_eq!(border_out, border_in, "{method:?}: a block moved or removed a pinned border vertex");
+        assert_clean(&out, 1);
+        // Unpinned, border points may slide along the border but never leave it.
+        let (out, _) = simplify(&m, &blocked(method, Goal::TargetFaces(1500), 300)).expect("simplifies");
+        for (a, b) in edge_set(&out) {
+            if out.faces.iter().filter(|f| f.contains(&a) && f.contains(&b)).count() == 1 {
+                for p in [out.points[a as usize], out.points[b as usize]] {
+                    let near_corner = [(0.0, 0.0), (10.0, 0.0), (0.0, 10.0), (10.0, 10.0)]
+                        .iter()
+                        .any(|&(x, y)| (p.x - x).abs() + (p.y - y).abs() < 2.0);
+                    assert!(on_border(&p) || near_corner, "{method:?}: {p:?} left the border");
+                }
+            }
+        }
+        assert_clean(&out, 1);
+    }
+}
+
+#[test]
+fn block_rounds_keep_the_quality_of_the_single_engine() {
+    let m = icosphere(5, 20.0, 0.0);
+    let opts = hausdorff::HausdorffOptions { samples: 5000, seed: 1 };
+    for method in [Method::Merge, Method::Qem] {
+        let (single, r1) = run(&m, method, Goal::TargetFaces(800));
+        let (blocks, r2) = simplify(&m, &blocked(method, Goal::TargetFaces(800), 400)).expect("simplifies");
+        assert_eq!((r1.block_rounds, r2.block_rounds > 0), (0, true));
+        let h1 = hausdorff::hausdorff(&m, &single, &opts).hausdorff_mm;
+        let h2 = hausdorff::hausdorff(&m, &blocks, &opts).hausdorff_mm;
+        assert!(h2 <= 1.5 * h1 + 0.05, "{method:?}: blocks {h2} mm against one engine {h1} mm");
+        for p in &blocks.points {
+            assert!((p.length() - 20.0).abs() < 0.6, "{method:?}: {p:?} is {} from the centre", p.length());
+        }
+    }
+}
+
+#[test]
+fn block_rounds_are_deterministic() {
+    let m = icosphere(5, 20.0, 0.05);
+    for method in [Method::Merge, Method::Qem] {
+        let (a, _) = simplify(&m, &blocked(method, Goal::TargetFaces(900), 256)).expect("simplifies");
+        let (b, _) = simplify(&m, &blocked(method, Goal::TargetFaces(900), 256)).expect("simplifies");
+        assert_eq!(a, b, "{method:?}");
+    }
+}

@@ -1,0 +1,296 @@
+//! Block rounds: the bulk of a large reduction, done in cache-sized spatial blocks, in parallel.
+//!
+//! One engine over a 2-million-face scan keeps about 300 MB of adjacency, positions and quadrics,
+//! and every collapse of the sweep then waits on memory. Most of the collapses of a 100× reduction
+//! are small and local, so this phase cuts the mesh into blocks of [`BlockSettings::vertices`]
+//! consecutive points in a Morton order (a compact piece of space each, whose engine fits in a
+//! core's L2 cache) and runs the sweep on every block at once, one engine per block.
+//!
+//! A face with points in two blocks is a seam face: it belongs to no block, and its points are
+//! frozen there (no collapse may move or remove them). A collapse of two unfrozen points touches
+//! only faces all of whose points are in its block, so each block engine sees the whole
+//! neighbourhood of every collapse it does and its guards are exact. The blocks are stitched back
+//! together after each round with the seam faces, and the next round cuts the (smaller) mesh
+//! along other seams: the Morton grid is shifted and the blocks are larger in space, so points
+//! frozen in one round are free in the next. The engine after the rounds sees no frozen point.
+//!
+//! Every block of a round runs the same cost levels up to the same cap (a quantile of the
+//! current edge costs, never above the goal's limit), so the order across the whole mesh is the
+//! sweep's order up to the cap of the round; quadrics travel with their points, so the final
+//! engine continues where the blocks stopped.
+
+use super::collapse::{Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
+use super::sweep::SweepCost;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// What the rounds aim at.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct BlockSettings {
+    /// Points per block (the last block of a round takes the rest).
+    pub vertices: usize,
+    /// The rounds end once the mesh has at most this many faces.
+    pub stop_faces: usize,
+    /// No round takes the mesh below about this many faces (each block stops at its share).
+    pub floor_faces: usize,
+    /// No cost level goes above this (the merge threshold; infinity for a target).
+    pub final_limit: f64,
+    /// The cost of an edge.
+    pub cost: SweepCost,
+    /// The guards of the engines.
+    pub guards: Guards,
+    /// Where merged points go.
+    pub placement: Placement,
+}
+
+/// What the rounds did.
+#[derive(Debug, Clone, Default)]
+pub(super) struct RoundsOutcome {
+    /// Collapses over all blocks and rounds.
+    pub collapses: usize,
+    /// Refusals over all blocks and rounds.
+    pub refused: RefusalCounts,
+    /// Rounds run.
+    pub rounds: usize,
+}
+
+/// The sweep of one block engine: levels up to `limit`, stopping at `stop_faces` faces.
+pub(super) type BulkFn = fn(&mut Engine, SweepCost, f64, usize);
+
+/// Quantile of the sampled edge costs that caps a round's levels.
+const CAP_QUANTILE: f64 = 0.8;
+const CAP_QUANTILE_QUADRIC: f64 = 0.8;
+/// About this many edges are sampled to pick a round's cap.
+const CAP_SAMPLE_EDGES: usize = 60_000;
+/// A round that removes less than this share of the faces ends the rounds.
+const MIN_ROUND_GAIN: f64 = 0.05;
+
+/// Runs block rounds on `parts` until the mesh is down to `settings.stop_faces` or a round gains
+/// little; returns the mesh for the final engine (nothing frozen) and what was done.
+pub(super) fn block_rounds(
+    mut parts: Parts,
+    origin: DVec3,
+    settings: &BlockSettings,
+    bulk: BulkFn,
+) -> (Parts, RoundsOutcome) {
+    let mut outcome = RoundsOutcome::default();
+    while parts.faces.len() > settings.stop_faces {
+        let faces_before = parts.faces.len();
+        let cap = round_cap(&parts, settings.cost).min(settings.final_limit);
+        if cap.is_nan() || cap <= 0.0 {
+            break;
+        }
+        if outcome.rounds > 0 {
+            parts = reordered(parts, settings.vertices, outcome.rounds);
+        }
+        outcome.rounds += 1;
+        parts = one_round(parts, origin, settings, cap, bulk, &mut outcome);
+        let gain = 1.0 - parts.faces.len() as f64 / faces_before as f64;
+        if gain < MIN_ROUND_GAIN && cap >= settings.final_limit {
+            break;
+        }
+        if gain < MIN_ROUND_GAIN * 0.2 {
+            break;
+        }
+    }
+    (parts, outcome)
+}
+
+/// The cap of a round: the [`CAP_QUANTILE`] of the costs of a sample of edges (every k-th face's
+/// three edges), rounded up to a level of the sweep's length ladder for lengths.
+fn round_cap(parts: &Parts, cost: SweepCost) -> f64 {
+    let stride = (parts.faces.len() * 3 / CAP_SAMPLE_EDGES).max(1);
+    let mut costs: Vec<f64> = parts
+        .faces
+        .par_iter()
+        .step_by(stride)
+        .flat_map_iter(|f| {
+            (0..3).map(move |k| {
+                let (u, v) = (f[k] as usize, f[(k + 1) % 3] as usize);
+                let (pu, pv) = (parts.pos[u], parts.pos[v]);
+                match cost {
+                    SweepCost::Length => (pu - pv).length(),
+                    SweepCost::Quadric => {
+                        let q = parts.quadrics[u].sum(&parts.quadrics[v]);
+                        q.eval(q.best_on_segment(pu, pv))
+                    }
+                }
+            })
+        })
+        .collect();
+    if costs.is_empty() {
+        return 0.0;
+    }
+    let quantile = if cost == SweepCost::Length { CAP_QUANTILE } else { CAP_QUANTILE_QUADRIC };
+    let k = ((costs.len() as f64 * quantile) as usize).min(costs.len() - 1);
+    let q = *costs.select_nth_unstable_by(k, f64::total_cmp).1;
+    match cost {
+        SweepCost::Length => 2f64.powf((q.max(1e-9).log2() * 4.0).ceil() / 4.0),
+        SweepCost::Quadric => q,
+    }
+}
+
+/// `parts` renumbered along a Morton curve whose grid is shifted by a fraction of a block's
+/// extent (different for every round), faces sorted by their first point.
+fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
+    let n = parts.pos.len();
+    let (lo, hi) = parts
+        .pos
+        .iter()
+        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), p| (l.min(*p), h.max(*p)));
+    let size = (hi - lo).max_element().max(1e-9);
+    // Blocks are octree cells of about this size; shift the grid by a fraction of one.
+    let blocks = (n / block_vertices.max(1)).max(1) as f64;
+    let cell = size / blocks.cbrt().max(1.0);
+    let frac = (round as f64 * 0.618_033_988_75).fract();
+    let shift = DVec3::new(frac, (frac + 0.33).fract(), (frac + 0.67).fract()) * cell;
+    let scale = 1023.0 / (size + cell);
+    let mut keyed: Vec<u64> = parts
+        .pos
+        .par_iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let q = ((*p - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
+            let code = spread_bits(q.x as u32) | (spread_bits(q.y as u32) << 1) | (spread_bits(q.z as u32) << 2);
+            ((code as u64) << 32) | i as u64
+        })
+        .collect();
+    keyed.par_sort_unstable();
+    let old_of = |k: u64| (k & 0xffff_ffff) as usize;
+    let mut new_id = vec![0u32; n];
+    for (rank, &k) in keyed.iter().enumerate() {
+        new_id[old_of(k)] = rank as u32;
+    }
+    let mut faces: Vec<[u32; 3]> = parts.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
+    faces.par_sort_unstable_by_key(|f| f[0].min(f[1]).min(f[2]));
+    Parts {
+        pos: keyed.iter().map(|&k| parts.pos[old_of(k)]).collect(),
+        quadrics: keyed.iter().map(|&k| parts.quadrics[old_of(k)]).collect(),
+        flags: keyed.iter().map(|&k| parts.flags[old_of(k)]).collect(),
+        faces,
+    }
+}
+
+/// Spreads the low 10 bits of `x` to every third bit.
+fn spread_bits(x: u32) -> u32 {
+    let mut x = x & 0x3ff;
+    x = (x | (x << 16)) & 0x0300_00ff;
+    x = (x | (x << 8)) & 0x0300_f00f;
+    x = (x | (x << 4)) & 0x030c_30c3;
+    (x | (x << 2)) & 0x0924_9249
+}
+
+/// Marks a seam face.
+const SEAM: u32 = u32::MAX;
+
+/// One round: split, sweep every block up to `cap`, stitch.
+fn one_round(
+    parts: Parts,
+    origin: DVec3,
+    settings: &BlockSettings,
+    cap: f64,
+    bulk: BulkFn,
+    outcome: &mut RoundsOutcome,
+) -> Parts {
+    let n = parts.pos.len();
+    let bsize = settings.vertices.max(1);
+    let nblocks = n.div_ceil(bsize).max(1);
+    let block_of = |f: &[u32; 3]| {
+        let b = f[0] as usize / bsize;
+        if f[1] as usize / bsize == b && f[2] as usize / bsize == b {
+            b as u32
+        } else {
+            SEAM
+        }
+    };
+    // Faces grouped by block (counting sort, stable), seam faces apart; seam points frozen.
+    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).collect();
+    let mut offsets = vec![0usize; nblocks + 1];
+    let mut frozen = vec![false; n];
+    let mut seam_faces = Vec::new();
+    for (f, &l) in parts.faces.iter().zip(&labels) {
+        if l == SEAM {
+            seam_faces.push(*f);
+            for &v in f {
+                frozen[v as usize] = true;
+            }
+        } else {
+            offsets[l as usize + 1] += 1;
+        }
+    }
+    for b in 0..nblocks {
+        offsets[b + 1] += offsets[b];
+    }
+    let mut grouped = vec![[0u32; 3]; offsets[nblocks]];
+    let mut fill = offsets.clone();
+    for (f, &l) in parts.faces.iter().zip(&labels) {
+        if l != SEAM {
+            let b = l as usize;
+            let base = (b * bsize) as u32;
+            grouped[fill[b]] = f.map(|v| v - base);
+            fill[b] += 1;
+        }
+    }
+    drop(labels);
+    let ratio = (settings.floor_faces as f64 / parts.faces.len() as f64).min(1.0);
+    // Every block at once, each with its own engine.
+    let results: Vec<(Parts, Vec<u32>, usize, RefusalCounts)> = (0..nblocks)
+        .into_par_iter()
+        .map(|b| {
+            let range = b * bsize..((b + 1) * bsize).min(n);
+            let local = Parts {
+                pos: parts.pos[range.clone()].to_vec(),
+                faces: grouped[offsets[b]..offsets[b + 1]].to_vec(),
+                quadrics: parts.quadrics[range.clone()].to_vec(),
+                flags: parts.flags[range.clone()]
+                    .iter()
+                    .zip(&frozen[range.clone()])
+                    .map(|(&f, &z)| if z { f | VERTEX_FROZEN } else { f })
+                    .collect(),
+            };
+            let local_faces = local.faces.len();
+            let mut engine = Engine::from_parts(local, origin, settings.guards, settings.placement);
+            if local_faces > 0 {
+                let stop = (local_faces as f64 * ratio).ceil() as usize;
+                bulk(&mut engine, settings.cost, cap, stop);
+            }
+            let (kept, map) = engine.survivors();
+            (kept, map, engine.collapses, engine.refused)
+        })
+        .collect();
+    drop(grouped);
+    // Stitch: block survivors in block order, then the seam faces through the new ids.
+    let mut base = Vec::with_capacity(nblocks);
+    let mut total = 0usize;
+    for (kept, _, collapses, refused) in &results {
+        base.push(total);
+        total += kept.pos.len();
+        outcome.collapses += collapses;
+        outcome.refused.add(refused);
+    }
+    let mut new_id = vec![u32::MAX; n];
+    new_id.par_chunks_mut(bsize).zip(results.par_iter().zip(&base)).for_each(|(ids, ((_, map, _, _), &b0))| {
+        for (id, &m) in ids.iter_mut().zip(map) {
+            if m != u32::MAX {
+                *id = m + b0 as u32;
+            }
+        }
+    });
+    let mut out = Parts {
+        pos: Vec::with_capacity(total),
+        faces: Vec::new(),
+        quadrics: Vec::with_capacity(total),
+        flags: Vec::with_capacity(total),
+    };
+    let block_faces: usize = results.iter().map(|r| r.0.faces.len()).sum();
+    out.faces.reserve(block_faces + seam_faces.len());
+    for ((kept, _, _, _), &b0) in results.into_iter().zip(&base) {
+        out.pos.extend_from_slice(&kept.pos);
+        out.quadrics.extend_from_slice(&kept.quadrics);
+        out.flags.extend_from_slice(&kept.flags);
+        out.faces.extend(kept.faces.iter().map(|f| f.map(|v| v + b0 as u32)));
+    }
+    out.faces.extend(seam_faces.iter().map(|f| f.map(|v| new_id[v as usize])));
+    debug_assert!(out.faces.iter().all(|f| f.iter().all(|&v| (v as usize) < total)));
+    out
+}

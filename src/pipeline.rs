@@ -112,35 +112,51 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     for (name, secs) in &stages.seconds {
         timings.insert(name.to_string(), json!(secs));
     }
-    let t = Instant::now();
-    save_mesh(&files.repaired, &stages.triangles).context("repaired.stl")?;
-    write_atomic(&files.quads, |w| write_obj(w, &stages.quads.points, &stages.quads.quads)).context("quads.obj")?;
-    timed(&mut timings, "write_meshes", t);
-
-    let t = Instant::now();
-    let (pattern, pattern_report) =
-        make_pattern(&stages.quads, &stages.triangles, &options.pattern).context("pattern")?;
-    timed(&mut timings, "pattern", t);
-    let t = Instant::now();
-    save_svg(&files.pattern, &pattern, options.pattern.plate_mm).context("pattern.svg")?;
-    crate::preview::save_lamp_png(
-        &files.preview,
-        &pattern,
-        options.pattern.plate_mm,
-        pattern_report.tab_mm,
-        &crate::preview::LampOptions { mirrored: options.pattern.mirror, ..Default::default() },
-    )
-    .context("preview.png")?;
-    timed(&mut timings, "write_pattern", t);
-
-    let t = Instant::now();
-    let job_options = JobOptions {
-        source: source.to_string(),
-        plan: crate::plan::PlanOptions { budget_ms: options.plan_budget_ms, ..Default::default() },
-        plate_height_mm: Some(options.pattern.plate_mm[1]),
+    // The files of one stage are written while the next stage computes (two cores: the writes
+    // wait on the disk, the stages on the CPU); each side's own time goes into `timings`.
+    let write_meshes = || -> Result<f64> {
+        let t = Instant::now();
+        save_mesh(&files.repaired, &stages.triangles).context("repaired.stl")?;
+        write_atomic(&files.quads, |w| write_obj(w, &stages.quads.points, &stages.quads.quads)).context("quads.obj")?;
+        Ok(t.elapsed().as_secs_f64())
     };
-    let job = build_job(&pattern, &options.settings, &job_options).context("gcode")?;
-    timed(&mut timings, "plan_gcode", t);
+    let pattern_stage = || {
+        let t = Instant::now();
+        make_pattern(&stages.quads, &stages.triangles, &options.pattern)
+            .context("pattern")
+            .map(|r| (r, t.elapsed().as_secs_f64()))
+    };
+    let (meshes_written, patterned) = rayon::join(write_meshes, pattern_stage);
+    timings.insert("write_meshes".into(), json!(meshes_written?));
+    let ((pattern, pattern_report), pattern_secs) = patterned?;
+    timings.insert("pattern".into(), json!(pattern_secs));
+
+    let write_pattern = || -> Result<f64> {
+        let t = Instant::now();
+        save_svg(&files.pattern, &pattern, options.pattern.plate_mm).context("pattern.svg")?;
+        crate::preview::save_lamp_png(
+            &files.preview,
+            &pattern,
+            options.pattern.plate_mm,
+            pattern_report.tab_mm,
+            &crate::preview::LampOptions { mirrored: options.pattern.mirror, ..Default::default() },
+        )
+        .context("preview.png")?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let plan_stage = || {
+        let t = Instant::now();
+        let job_options = JobOptions {
+            source: source.to_string(),
+            plan: crate::plan::PlanOptions { budget_ms: options.plan_budget_ms, ..Default::default() },
+            plate_height_mm: Some(options.pattern.plate_mm[1]),
+        };
+        build_job(&pattern, &options.settings, &job_options).context("gcode").map(|j| (j, t.elapsed().as_secs_f64()))
+    };
+    let (pattern_written, planned) = rayon::join(write_pattern, plan_stage);
+    timings.insert("write_pattern".into(), json!(pattern_written?));
+    let (job, plan_secs) = planned?;
+    timings.insert("plan_gcode".into(), json!(plan_secs));
     let t = Instant::now();
     write_atomic(&files.job, |w| {
         for l in &job.lines {

@@ -120,29 +120,28 @@ pub fn render_lamp(
         }
         glow_stroke(&mut pixmap, &path, options.light, 0.55, k, &[(2.0, 0.05), (0.8, 0.12), (0.25, 0.5)]);
     }
-    // The engraving, segment by segment so the brightness follows the distance from the base.
+    // The engraving: the brightness follows each segment's distance from the base, in
+    // [`BRIGHTNESS_LEVELS`] steps, one path per step (a few dozen strokes instead of three per
+    // segment: the preview of a 3,000-segment lamp renders in a few milliseconds).
+    let mut levels: Vec<PathBuilder> = (0..BRIGHTNESS_LEVELS).map(|_| PathBuilder::new()).collect();
     for line in &pattern.engrave {
         let n = line.points.len();
         let count = if line.closed && n >= 3 { n } else { n.saturating_sub(1) };
         for i in 0..count {
             let (a, b) = (line.points[i], line.points[(i + 1) % n]);
             let distance = (slot_y - (a.y + b.y) / 2.0).max(0.0);
-            let fade = (-distance / options.falloff_mm).exp() as f32;
-            let brightness = options.min_brightness + (1.0 - options.min_brightness) * fade;
-            let mut pb = PathBuilder::new();
-            let (pa, pb2) = (to_px(a), to_px(b));
-            pb.move_to(pa.x, pa.y);
-            pb.line_to(pb2.x, pb2.y);
-            if let Some(path) = pb.finish() {
-                glow_stroke(
-                    &mut pixmap,
-                    &path,
-                    options.light,
-                    brightness,
-                    k,
-                    &[(1.6, 0.035), (0.7, 0.09), (0.22, 0.75)],
-                );
-            }
+            let fade = (-distance / options.falloff_mm).exp();
+            let level = ((fade * (BRIGHTNESS_LEVELS - 1) as f64).round() as usize).min(BRIGHTNESS_LEVELS - 1);
+            let (pa, pb) = (to_px(a), to_px(b));
+            levels[level].move_to(pa.x, pa.y);
+            levels[level].line_to(pb.x, pb.y);
+        }
+    }
+    for (level, pb) in levels.into_iter().enumerate() {
+        let fade = level as f32 / (BRIGHTNESS_LEVELS - 1) as f32;
+        let brightness = options.min_brightness + (1.0 - options.min_brightness) * fade;
+        if let Some(path) = pb.finish() {
+            glow_stroke(&mut pixmap, &path, options.light, brightness, k, &[(1.6, 0.035), (0.7, 0.09), (0.22, 0.75)]);
         }
     }
     draw_base(&mut pixmap, slot_px, options);
@@ -158,8 +157,31 @@ pub fn save_lamp_png(
     options: &LampOptions,
 ) -> Result<()> {
     let pixmap = render_lamp(pattern, plate_mm, tab, options)?;
-    let bytes = pixmap.encode_png().map_err(|e| Error::other(format!("preview: PNG encoding failed: {e}")))?;
+    let bytes = encode_png(&pixmap).map_err(|e| Error::other(format!("preview: PNG encoding failed: {e}")))?;
     write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// Steps of the engraving's brightness in the preview.
+const BRIGHTNESS_LEVELS: usize = 48;
+
+/// `pixmap` as an RGBA PNG with fast compression (tiny-skia's own encoder uses the default
+/// level, which takes longer than rendering the picture).
+fn encode_png(pixmap: &Pixmap) -> std::result::Result<Vec<u8>, png::EncodingError> {
+    let rgba: Vec<u8> = pixmap
+        .pixels()
+        .iter()
+        .flat_map(|p| {
+            let c = p.demultiply();
+            [c.red(), c.green(), c.blue(), c.alpha()]
+        })
+        .collect();
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, pixmap.width(), pixmap.height());
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_compression(png::Compression::Fast);
+    enc.write_header()?.write_image_data(&rgba)?;
+    Ok(bytes)
 }
 
 /// The dark room: a near-black background with a soft glow on the wall above the base.

@@ -228,23 +228,24 @@ impl<'m> TriangleGrid<'m> {
         let cell = surface_cell.max(volume_cell).max(ext.max_element() / 1024.0);
         let dims = [0, 1, 2].map(|k| ((ext[k] / cell).ceil() as usize).max(1));
         let ncells = dims[0] * dims[1] * dims[2];
-        let cell_range = |i: usize| -> ([usize; 3], [usize; 3]) {
+        // Each triangle's cell range, as six u16 (dims ≤ 1024): small enough that the two
+        // passes below stream through it.
+        let cell_range = |i: usize| -> [u16; 6] {
             let [a, b, c] = mesh.corners(i).map(|p| p.as_dvec3());
             let lo = (a.min(b).min(c) - origin) / cell;
             let hi = (a.max(b).max(c) - origin) / cell;
-            let clamp = |x: f64, k: usize| (x.floor().max(0.0) as usize).min(dims[k] - 1);
-            ([clamp(lo.x, 0), clamp(lo.y, 1), clamp(lo.z, 2)], [clamp(hi.x, 0), clamp(hi.y, 1), clamp(hi.z, 2)])
+            let clamp = |x: f64, k: usize| (x.floor().max(0.0) as usize).min(dims[k] - 1) as u16;
+            [clamp(lo.x, 0), clamp(lo.y, 1), clamp(lo.z, 2), clamp(hi.x, 0), clamp(hi.y, 1), clamp(hi.z, 2)]
         };
-        let ranges: Vec<([usize; 3], [usize; 3])> = (0..mesh.faces.len()).into_par_iter().map(cell_range).collect();
+        let ranges: Vec<[u16; 6]> = (0..mesh.faces.len()).into_par_iter().map(cell_range).collect();
         let mut offsets = vec![0u32; ncells + 1];
-        let index = |x: usize, y: usize, z: usize| (z * dims[1] + y) * dims[0] + x;
-        for (lo, hi) in &ranges {
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        offsets[index(x, y, z) + 1] += 1;
-                    }
-                }
+        let index = |x: u16, y: u16, z: u16| (z as usize * dims[1] + y as usize) * dims[0] + x as usize;
+        let cells_of = |r: [u16; 6]| {
+            (r[2]..=r[5]).flat_map(move |z| (r[1]..=r[4]).flat_map(move |y| (r[0]..=r[3]).map(move |x| index(x, y, z))))
+        };
+        for &r in &ranges {
+            for k in cells_of(r) {
+                offsets[k + 1] += 1;
             }
         }
         for i in 0..ncells {
@@ -252,15 +253,11 @@ impl<'m> TriangleGrid<'m> {
         }
         let mut fill = offsets.clone();
         let mut tris = vec![0u32; offsets[ncells] as usize];
-        for (t, (lo, hi)) in ranges.iter().enumerate() {
-            for z in lo[2]..=hi[2] {
-                for y in lo[1]..=hi[1] {
-                    for x in lo[0]..=hi[0] {
-                        let slot = &mut fill[index(x, y, z)];
-                        tris[*slot as usize] = t as u32;
-                        *slot += 1;
-                    }
-                }
+        for (t, &r) in ranges.iter().enumerate() {
+            for k in cells_of(r) {
+                let slot = &mut fill[k];
+                tris[*slot as usize] = t as u32;
+                *slot += 1;
             }
         }
         Self { mesh, origin, cell, dims, offsets, tris }

@@ -62,6 +62,13 @@ const CAP_QUANTILE: f64 = 0.8;
 const CAP_QUANTILE_QUADRIC: f64 = 0.8;
 /// About this many edges are sampled to pick a round's cap.
 const CAP_SAMPLE_EDGES: usize = 60_000;
+/// The first round of qem merges, shortest first, the edges shorter than this quantile of the
+/// edge lengths (quadric placement as ever), and the quadric order takes over from the second
+/// round. A raw scan's shortest edges are scanner noise whose collapse costs next to nothing in
+/// any order; taking them by length skips a quadric solve per neighbour per collapse. Measured
+/// at 20,000 faces it is also slightly closer to the scan: Hausdorff 0.148 against 0.165 mm on
+/// igea, 0.277 against 0.331 mm on armadillo, 4.96 against 4.96 mm on the Buddha.
+const SHORT_FIRST_QUANTILE: f64 = 0.3;
 /// A round that removes less than this share of the faces ends the rounds.
 const MIN_ROUND_GAIN: f64 = 0.05;
 
@@ -76,7 +83,13 @@ pub(super) fn block_rounds(
     let mut outcome = RoundsOutcome::default();
     while parts.faces.len() > settings.stop_faces {
         let faces_before = parts.faces.len();
-        let cap = round_cap(&parts, settings.cost).min(settings.final_limit);
+        // The first round of qem takes the shortest edges by length (see `SHORT_FIRST_QUANTILE`).
+        let short_first = outcome.rounds == 0 && settings.cost == SweepCost::Quadric;
+        let (cost, cap) = if short_first {
+            (SweepCost::Length, round_cap_at(&parts, SweepCost::Length, SHORT_FIRST_QUANTILE))
+        } else {
+            (settings.cost, round_cap(&parts, settings.cost).min(settings.final_limit))
+        };
         if cap.is_nan() || cap <= 0.0 {
             break;
         }
@@ -84,7 +97,7 @@ pub(super) fn block_rounds(
             parts = reordered(parts, settings.vertices, outcome.rounds);
         }
         outcome.rounds += 1;
-        parts = one_round(parts, origin, settings, cap, bulk, &mut outcome);
+        parts = one_round(parts, origin, &BlockSettings { cost, ..*settings }, cap, bulk, &mut outcome);
         let gain = 1.0 - parts.faces.len() as f64 / faces_before as f64;
         if gain < MIN_ROUND_GAIN && cap >= settings.final_limit {
             break;
@@ -99,6 +112,12 @@ pub(super) fn block_rounds(
 /// The cap of a round: the [`CAP_QUANTILE`] of the costs of a sample of edges (every k-th face's
 /// three edges), rounded up to a level of the sweep's length ladder for lengths.
 fn round_cap(parts: &Parts, cost: SweepCost) -> f64 {
+    let quantile = if cost == SweepCost::Length { CAP_QUANTILE } else { CAP_QUANTILE_QUADRIC };
+    round_cap_at(parts, cost, quantile)
+}
+
+/// The cap at `quantile` of the sampled edge costs (see [`round_cap`]).
+fn round_cap_at(parts: &Parts, cost: SweepCost, quantile: f64) -> f64 {
     let stride = (parts.faces.len() * 3 / CAP_SAMPLE_EDGES).max(1);
     let mut costs: Vec<f64> = parts
         .faces
@@ -121,7 +140,6 @@ fn round_cap(parts: &Parts, cost: SweepCost) -> f64 {
     if costs.is_empty() {
         return 0.0;
     }
-    let quantile = if cost == SweepCost::Length { CAP_QUANTILE } else { CAP_QUANTILE_QUADRIC };
     let k = ((costs.len() as f64 * quantile) as usize).min(costs.len() - 1);
     let q = *costs.select_nth_unstable_by(k, f64::total_cmp).1;
     match cost {

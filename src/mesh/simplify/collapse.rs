@@ -125,97 +125,131 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
     let origin = ((lo + hi) * 0.5).as_dvec3();
     let pos: Vec<DVec3> = ordered.points.par_iter().map(|p| p.as_dvec3() - origin).collect();
     let faces: Vec<[u32; 3]> = ordered.faces.into_iter().filter(is_proper).collect();
-    let (start, refs) = vertex_faces(n, &faces);
-    let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
-    // Each face's plane once (unit normal, offset, area), then each point sums its fan's.
-    let planes: Vec<(DVec3, f64, f64)> = faces
-        .par_iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|w| pos[w as usize]);
-            let cross = (b - a).cross(c - a);
-            let twice_area = cross.length();
-            if twice_area > 0.0 {
-                let nrm = cross / twice_area;
-                (nrm, -nrm.dot(a), 0.5 * twice_area)
-            } else {
-                (DVec3::ZERO, 0.0, 0.0)
-            }
-        })
-        .collect();
-    let (quadrics, flags): (Vec<Quadric>, Vec<u8>) = (0..n)
-        .into_par_iter()
-        .map(|v| {
-            let mut q = Quadric::default();
-            let mut flag = 0u8;
-            let fan = fan(v);
-            // The other two corners of every face of the fan: a neighbour listed once is the far
-            // end of a border edge.
-            let mut others = [(0u32, 0u32); 64];
-            let mut k = 0;
-            for &fi in fan {
-                let (nrm, d, w) = planes[fi as usize];
-                if w > 0.0 {
-                    q.add(&Quadric::from_plane(nrm, d, w));
-                }
-                for w in faces[fi as usize] {
-                    if w as usize != v && k < others.len() {
-                        others[k] = (w, fi);
-                        k += 1;
+    // The vertex → face lists (sequential) while the other core computes each face's plane once
+    // (unit normal, offset, area); each point then sums its fan's planes.
+    let ((start, refs), planes): ((Vec<u32>, Vec<u32>), Vec<(DVec3, f64, f64)>) = rayon::join(
+        || vertex_faces(n, &faces),
+        || {
+            faces
+                .par_iter()
+                .map(|f| {
+                    let [a, b, c] = f.map(|w| pos[w as usize]);
+                    let cross = (b - a).cross(c - a);
+                    let twice_area = cross.length();
+                    if twice_area > 0.0 {
+                        let nrm = cross / twice_area;
+                        (nrm, -nrm.dot(a), 0.5 * twice_area)
+                    } else {
+                        (DVec3::ZERO, 0.0, 0.0)
                     }
-                }
-            }
-            let others = &mut others[..k];
-            others.sort_unstable();
-            let mut i = 0;
-            while i < others.len() {
-                let (w, fi) = others[i];
-                let mut j = i + 1;
-                while j < others.len() && others[j].0 == w {
-                    j += 1;
-                }
-                if j - i == 1 {
-                    flag |= VERTEX_BOUNDARY;
-                    if boundary_weight > 0.0 {
-                        let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
-                        let fnrm = (p1 - p0).cross(p2 - p0);
-                        let e = pos[w as usize] - pos[v];
-                        let side = e.cross(fnrm);
-                        let l = side.length();
-                        if l > 0.0 {
-                            let nrm = side / l;
-                            q.add(&Quadric::from_plane(nrm, -nrm.dot(pos[v]), boundary_weight * e.length_squared()));
+                })
+                .collect()
+        },
+    );
+    let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
+    let per_point = || -> (Vec<Quadric>, Vec<u8>) {
+        (0..n)
+            .into_par_iter()
+            .map(|v| {
+                let mut q = Quadric::default();
+                let mut flag = 0u8;
+                let fan = fan(v);
+                // The other two corners of every face of the fan: a neighbour listed once is the far
+                // end of a border edge.
+                let mut others = [(0u32, 0u32); 64];
+                let mut k = 0;
+                for &fi in fan {
+                    let (nrm, d, w) = planes[fi as usize];
+                    if w > 0.0 {
+                        q.add(&Quadric::from_plane(nrm, d, w));
+                    }
+                    for w in faces[fi as usize] {
+                        if w as usize != v && k < others.len() {
+                            others[k] = (w, fi);
+                            k += 1;
                         }
                     }
                 }
-                i = j;
-            }
-            (q, flag)
-        })
-        .unzip();
-    drop(planes);
-    // Edge-connected pieces: faces sharing an edge `v`–`w` (v < w) found in v's list.
-    let pairs: Vec<Vec<(u32, u32)>> = (0..n)
-        .into_par_iter()
-        .fold(Vec::new, |mut acc, v| {
-            let fan = fan(v);
-            for (i, &fi) in fan.iter().enumerate() {
-                for w in faces[fi as usize].into_iter().filter(|&w| w as usize > v) {
-                    if let Some(&gj) = fan[i + 1..].iter().find(|&&g| faces[g as usize].contains(&w)) {
-                        acc.push((fi, gj));
+                let others = &mut others[..k];
+                others.sort_unstable();
+                let mut i = 0;
+                while i < others.len() {
+                    let (w, fi) = others[i];
+                    let mut j = i + 1;
+                    while j < others.len() && others[j].0 == w {
+                        j += 1;
+                    }
+                    if j - i == 1 {
+                        flag |= VERTEX_BOUNDARY;
+                        if boundary_weight > 0.0 {
+                            let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
+                            let fnrm = (p1 - p0).cross(p2 - p0);
+                            let e = pos[w as usize] - pos[v];
+                            let side = e.cross(fnrm);
+                            let l = side.length();
+                            if l > 0.0 {
+                                let nrm = side / l;
+                                q.add(&Quadric::from_plane(
+                                    nrm,
+                                    -nrm.dot(pos[v]),
+                                    boundary_weight * e.length_squared(),
+                                ));
+                            }
+                        }
+                    }
+                    i = j;
+                }
+                (q, flag)
+            })
+            .unzip()
+    };
+    // Edge-connected pieces (union-find, sequential: it runs beside the quadrics): faces sharing
+    // an edge `v`–`w` (v < w) found in v's list.
+    let components = || {
+        let pairs: Vec<Vec<(u32, u32)>> = (0..n)
+            .into_par_iter()
+            .fold(Vec::new, |mut acc, v| {
+                let fan = fan(v);
+                for (i, &fi) in fan.iter().enumerate() {
+                    for w in faces[fi as usize].into_iter().filter(|&w| w as usize > v) {
+                        if let Some(&gj) = fan[i + 1..].iter().find(|&&g| faces[g as usize].contains(&w)) {
+                            acc.push((fi, gj));
+                        }
                     }
                 }
+                acc
+            })
+            .collect();
+        let mut uf = UnionFind::new(faces.len());
+        let mut components = faces.len();
+        for &(f, g) in pairs.iter().flatten() {
+            if uf.union(f, g) {
+                components -= 1;
             }
-            acc
-        })
-        .collect();
-    let mut uf = UnionFind::new(faces.len());
-    let mut components = faces.len();
-    for &(f, g) in pairs.iter().flatten() {
-        if uf.union(f, g) {
-            components -= 1;
         }
-    }
+        components
+    };
+    let ((quadrics, flags), components) = rayon::join(per_point, components);
+    drop(planes);
     (Parts { pos, faces, quadrics, flags }, origin, components)
+}
+
+/// Whether the normal `b` is turned from `a` by more than the angle whose cosine is `min_cos`
+/// (`a·b <= min_cos·|a||b|`), compared in squares so the common case needs no square root.
+#[inline]
+fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
+    let dot = a.dot(b);
+    let bound2 = min_cos * min_cos * a.length_squared() * b.length_squared();
+    if min_cos >= 0.0 {
+        dot <= 0.0 || dot * dot <= bound2
+    } else {
+        dot < 0.0 && dot * dot >= bound2
+    }
+}
+
+#[cfg(test)]
+pub(super) fn turns_too_far_for_tests(a: DVec3, b: DVec3, min_cos: f64) -> bool {
+    turns_too_far(a, b, min_cos)
 }
 
 /// Collapses the guards refused, by reason.
@@ -727,7 +761,7 @@ impl Engine {
             let new_p = nf.map(|w| if w == b { plan.to } else { self.pos[w as usize] });
             let n_old = (old_p[1] - old_p[0]).cross(old_p[2] - old_p[0]);
             let n_new = (new_p[1] - new_p[0]).cross(new_p[2] - new_p[0]);
-            if n_old.dot(n_new) <= self.guards.min_normal_cos * n_old.length() * n_new.length() {
+            if turns_too_far(n_old, n_new, self.guards.min_normal_cos) {
                 return Err(Refusal::Flip);
             }
             if !self.clearly_good(&new_p, n_new) {

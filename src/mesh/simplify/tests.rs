@@ -401,3 +401,26 @@ fn block_rounds_are_deterministic() {
         assert_eq!(a, b, "{method:?}");
     }
 }
+
+#[test]
+fn normal_turn_guard_matches_the_angle_between_the_normals() {
+    use glam::DVec3;
+    // Against the angle computed with acos, for limits on both sides of 90°.
+    let a = DVec3::new(0.0, 0.0, 2.0);
+    for limit in [30.0f64, 60.0, 90.0, 120.0, 150.0, 180.0] {
+        let min_cos = limit.to_radians().cos();
+        for step in 0..=72 {
+            let t = (step as f64 * 2.5).to_radians();
+            let b = DVec3::new(t.sin(), 0.0, t.cos()) * 3.0;
+            let angle = (a.dot(b) / (a.length() * b.length())).clamp(-1.0, 1.0).acos().to_degrees();
+            if (angle - limit).abs() < 1e-6 {
+                continue;
+            }
+            assert_eq!(
+                super::collapse::turns_too_far_for_tests(a, b, min_cos),
+                angle > limit,
+                "{angle}° against {limit}°"
+            );
+        }
+    }
+}

@@ -88,6 +88,9 @@ fn spatially_ordered(mesh: &Mesh) -> Mesh {
     Mesh { points, faces, normals: Vec::new() }
 }
 
+/// A face's plane: unit normal, offset (`n·p + d = 0`) and area (0 for a zero-area face).
+type Plane = (DVec3, f64, f64);
+
 /// CSR vertex → faces: the faces of `v` are `refs[start[v]..start[v + 1]]`, in face order.
 pub(super) fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; n + 1];
@@ -127,7 +130,7 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
     let faces: Vec<[u32; 3]> = ordered.faces.into_iter().filter(is_proper).collect();
     // The vertex → face lists (sequential) while the other core computes each face's plane once
     // (unit normal, offset, area); each point then sums its fan's planes.
-    let ((start, refs), planes): ((Vec<u32>, Vec<u32>), Vec<(DVec3, f64, f64)>) = rayon::join(
+    let ((start, refs), planes): (_, Vec<Plane>) = rayon::join(
         || vertex_faces(n, &faces),
         || {
             faces

@@ -19,7 +19,7 @@
 //! sweep's order up to the cap of the round; quadrics travel with their points, so the final
 //! engine continues where the blocks stopped.
 
-use super::collapse::{Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
+use super::collapse::{morton3, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
 use super::sweep::SweepCost;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -169,7 +169,7 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
         .enumerate()
         .map(|(i, p)| {
             let q = ((*p - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
-            let code = spread_bits(q.x as u32) | (spread_bits(q.y as u32) << 1) | (spread_bits(q.z as u32) << 2);
+            let code = morton3(q.x as u32, q.y as u32, q.z as u32);
             ((code as u64) << 32) | i as u64
         })
         .collect();
@@ -187,15 +187,6 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
         flags: keyed.iter().map(|&k| parts.flags[old_of(k)]).collect(),
         faces,
     }
-}
-
-/// Spreads the low 10 bits of `x` to every third bit.
-fn spread_bits(x: u32) -> u32 {
-    let mut x = x & 0x3ff;
-    x = (x | (x << 16)) & 0x0300_00ff;
-    x = (x | (x << 8)) & 0x0300_f00f;
-    x = (x | (x << 4)) & 0x030c_30c3;
-    (x | (x << 2)) & 0x0924_9249
 }
 
 /// Marks a seam face.

@@ -45,6 +45,12 @@ pub(super) struct Parts {
     pub flags: Vec<u8>,
 }
 
+/// The Morton (Z-order) code of a cell of a 1024³ grid: the low 10 bits of each coordinate,
+/// interleaved.
+pub(super) fn morton3(x: u32, y: u32, z: u32) -> u32 {
+    spread_bits(x) | (spread_bits(y) << 1) | (spread_bits(z) << 2)
+}
+
 /// Spreads the low 10 bits of `x` to every third bit.
 fn spread_bits(x: u32) -> u32 {
     let mut x = x & 0x3ff;
@@ -68,7 +74,7 @@ fn spatially_ordered(mesh: &Mesh) -> Mesh {
         .enumerate()
         .map(|(i, p)| {
             let q = ((*p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
-            let code = spread_bits(q.x as u32) | (spread_bits(q.y as u32) << 1) | (spread_bits(q.z as u32) << 2);
+            let code = morton3(q.x as u32, q.y as u32, q.z as u32);
             ((code as u64) << 32) | i as u64
         })
         .collect();

@@ -407,14 +407,9 @@ fn count_referenced(mesh: &Mesh) -> usize {
     used.iter().filter(|&&u| u).count()
 }
 
-/// The current edges: the input's on the first call, recomputed afterwards.
-fn take_edges(engine: &mut Engine) -> Vec<(u32, u32)> {
-    engine.edges()
-}
-
 /// Queues every edge shorter than `threshold` (all edges for infinity), keyed by length.
 fn seed_by_length(engine: &mut Engine, threshold: f64) {
-    let edges = take_edges(engine);
+    let edges = engine.edges();
     let keyed: Vec<(f64, u32, u32)> =
         edges.par_iter().map(|&(u, v)| (engine.edge_length(u, v), u, v)).filter(|&(l, _, _)| l < threshold).collect();
     for (l, u, v) in keyed {
@@ -511,7 +506,7 @@ fn merge_sweeps(engine: &mut Engine, threshold: f64) -> usize {
 
 /// Queues every edge with its quadric cost.
 fn seed_by_quadric(engine: &mut Engine) {
-    let edges = take_edges(engine);
+    let edges = engine.edges();
     let keyed: Vec<(f64, u32, u32)> =
         edges.par_iter().filter_map(|&(u, v)| engine.place(u, v).ok().map(|(_, c)| (c, u, v))).collect();
     for (c, u, v) in keyed {

@@ -12,7 +12,7 @@ use crate::gcode::JobSettings;
 use crate::output::write_atomic;
 use crate::profile::Profile;
 use std::fmt::Write as _;
-use std::io::{IsTerminal, Write};
+use std::io::Write;
 use std::path::PathBuf;
 
 /// Arguments of `edgelit calibrate`.
@@ -124,13 +124,10 @@ pub fn run(args: Args) -> Result<Outcome> {
 
     // The same rule as `run`: a real laser fires only after a yes (the mock burns nothing).
     if spec != LinkSpec::Mock {
-        let confirmed = args.yes
-            || (std::io::stdin().is_terminal() && std::io::stderr().is_terminal() && super::run::ask(&human, port)?);
-        if !confirmed {
+        if let Some(why) = super::run::refusal_to_stream(args.yes, &human, port)? {
             let _ = write!(
                 human,
-                "\nnot streamed: {}; the grid is ready (edgelit send {} --port {port})",
-                if std::io::stdin().is_terminal() { "not confirmed" } else { "no terminal to confirm on (pass --yes)" },
+                "\nnot streamed: {why}; the grid is ready (edgelit send {} --port {port})",
                 args.output.display()
             );
             json["streamed"] = false.into();
@@ -162,17 +159,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     );
     if let Some(mock) = &report.mock {
         let material = profile.material(&args.material)?;
-        let model = mock_device::render::Material {
-            laser_watts: args.laser_watts,
-            s_max: profile.s_max,
-            thickness_mm: material.thickness_mm,
-            ..mock_device::render::Material::default()
-        };
+        let model = super::run::mock_material(&profile, material.thickness_mm, args.laser_watts);
         let result = grid_run(&grid, &mock.burns, &model);
         let burn_png = args.output.with_file_name("burn.png");
-        let size = (profile.work_area_mm[0], profile.work_area_mm[1]);
-        mock_device::render::write_png(&burn_png, &mock.burns, size, &model)
-            .map_err(|e| Error::other(format!("{}: {e}", burn_png.display())))?;
+        super::run::write_burn_png(&burn_png, &mock.burns, &profile, &model)?;
         run_json["cells"] = serde_json::to_value(&result.cells).expect("cells serialise");
         run_json["label_burned_mm"] = result.label_burned_mm.into();
         run_json["label_moves"] = result.label_moves.into();

@@ -157,12 +157,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         files.preview.display(),
         files.dir.display(),
     );
-    let confirmed =
-        args.yes || (std::io::stdin().is_terminal() && std::io::stderr().is_terminal() && ask(&human, &target)?);
-    if !confirmed {
+    if let Some(why) = refusal_to_stream(args.yes, &human, &target)? {
         human.push_str(&format!(
-            "\nnot streamed: {}; job.gcode is ready (edgelit send {} --port ...)",
-            if std::io::stdin().is_terminal() { "not confirmed" } else { "no terminal to confirm on (pass --yes)" },
+            "\nnot streamed: {why}; job.gcode is ready (edgelit send {} --port ...)",
             files.job.display()
         ));
         let mut json = prepared.report;
@@ -183,14 +180,8 @@ pub fn run(args: Args) -> Result<Outcome> {
     let text = prepared.job.text();
     let stream = super::send::run_with_operator_controls(&text, &profile, link, job_options).context("send")?;
     if let Some(mock) = &stream.mock {
-        let m = mock_device::render::Material {
-            s_max: profile.s_max,
-            thickness_mm: material.thickness_mm,
-            ..mock_device::render::Material::default()
-        };
-        let size = (profile.work_area_mm[0], profile.work_area_mm[1]);
-        mock_device::render::write_png(&files.burn, &mock.burns, size, &m)
-            .map_err(|e| Error::other(format!("{}: {e}", files.burn.display())))?;
+        let m = mock_material(&profile, material.thickness_mm, mock_device::render::Material::default().laser_watts);
+        write_burn_png(&files.burn, &mock.burns, &profile, &m)?;
         prepared.report["files"]["burn"] = files.burn.display().to_string().into();
         prepared.report["mock"] = serde_json::to_value(&mock.summary).expect("summary serialises");
     }
@@ -222,8 +213,43 @@ pub fn run(args: Args) -> Result<Outcome> {
     Ok(Outcome { json: prepared.report, human, exit_code: if completed { 0 } else { 3 } })
 }
 
+/// Whether a job may go to a laser: with `yes`, or when a terminal is there to ask on and the
+/// answer is yes. `None` to go on, else why not (for the report).
+pub(crate) fn refusal_to_stream(yes: bool, summary: &str, target: &str) -> Result<Option<&'static str>> {
+    if yes {
+        return Ok(None);
+    }
+    if !(std::io::stdin().is_terminal() && std::io::stderr().is_terminal()) {
+        return Ok(Some("no terminal to confirm on (pass --yes)"));
+    }
+    Ok((!ask(summary, target)?).then_some("not confirmed"))
+}
+
+/// The simulated engraver's material model for `profile`'s machine, a plate `thickness_mm`
+/// thick and a laser of `laser_watts` at full S.
+pub(crate) fn mock_material(profile: &Profile, thickness_mm: f64, laser_watts: f64) -> mock_device::render::Material {
+    mock_device::render::Material {
+        laser_watts,
+        s_max: profile.s_max,
+        thickness_mm,
+        ..mock_device::render::Material::default()
+    }
+}
+
+/// Draws the simulated plate as burned (the profile's work area) into `path`.
+pub(crate) fn write_burn_png(
+    path: &std::path::Path,
+    burns: &[mock_device::BurnRecord],
+    profile: &Profile,
+    model: &mock_device::render::Material,
+) -> Result<()> {
+    let size = (profile.work_area_mm[0], profile.work_area_mm[1]);
+    mock_device::render::write_png(path, burns, size, model)
+        .map_err(|e| Error::other(format!("{}: {e}", path.display())))
+}
+
 /// Shows the summary and asks on the terminal whether to stream; true for y/yes.
-pub(crate) fn ask(summary: &str, target: &str) -> Result<bool> {
+fn ask(summary: &str, target: &str) -> Result<bool> {
     let mut err = std::io::stderr().lock();
     let _ = writeln!(err, "{summary}");
     let _ = write!(err, "Stream the job to {target} now? [y/N] ");

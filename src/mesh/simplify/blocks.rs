@@ -19,7 +19,7 @@
 //! sweep's order up to the cap of the round; quadrics travel with their points, so the final
 //! engine continues where the blocks stopped.
 
-use super::collapse::{morton3, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
+use super::collapse::{morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
 use super::sweep::SweepCost;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -149,7 +149,7 @@ fn round_cap_at(parts: &Parts, cost: SweepCost, quantile: f64) -> f64 {
 }
 
 /// `parts` renumbered along a Morton curve whose grid is shifted by a fraction of a block's
-/// extent (different for every round), faces sorted by their first point.
+/// extent (different for every round), faces sorted by their smallest point.
 fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
     let n = parts.pos.len();
     let (lo, hi) = parts
@@ -163,29 +163,15 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
     let frac = (round as f64 * 0.618_033_988_75).fract();
     let shift = DVec3::new(frac, (frac + 0.33).fract(), (frac + 0.67).fract()) * cell;
     let scale = 1023.0 / (size + cell);
-    let mut keyed: Vec<u64> = parts
-        .pos
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = ((*p - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
-            let code = morton3(q.x as u32, q.y as u32, q.z as u32);
-            ((code as u64) << 32) | i as u64
-        })
-        .collect();
-    keyed.par_sort_unstable();
-    let old_of = |k: u64| (k & 0xffff_ffff) as usize;
-    let mut new_id = vec![0u32; n];
-    for (rank, &k) in keyed.iter().enumerate() {
-        new_id[old_of(k)] = rank as u32;
-    }
-    let mut faces: Vec<[u32; 3]> = parts.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
-    faces.par_sort_unstable_by_key(|f| f[0].min(f[1]).min(f[2]));
+    let (order, rank) = morton_order(n, |i| {
+        let q = ((parts.pos[i] - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
+        [q.x as u32, q.y as u32, q.z as u32]
+    });
     Parts {
-        pos: keyed.iter().map(|&k| parts.pos[old_of(k)]).collect(),
-        quadrics: keyed.iter().map(|&k| parts.quadrics[old_of(k)]).collect(),
-        flags: keyed.iter().map(|&k| parts.flags[old_of(k)]).collect(),
-        faces,
+        pos: order.iter().map(|&i| parts.pos[i as usize]).collect(),
+        quadrics: order.iter().map(|&i| parts.quadrics[i as usize]).collect(),
+        flags: order.iter().map(|&i| parts.flags[i as usize]).collect(),
+        faces: renamed_faces(&parts.faces, &rank),
     }
 }
 

@@ -47,7 +47,7 @@ pub(super) struct Parts {
 
 /// The Morton (Z-order) code of a cell of a 1024³ grid: the low 10 bits of each coordinate,
 /// interleaved.
-pub(super) fn morton3(x: u32, y: u32, z: u32) -> u32 {
+fn morton3(x: u32, y: u32, z: u32) -> u32 {
     spread_bits(x) | (spread_bits(y) << 1) | (spread_bits(z) << 2)
 }
 
@@ -67,31 +67,41 @@ fn spread_bits(x: u32) -> u32 {
 fn spatially_ordered(mesh: &Mesh) -> Mesh {
     let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ONE));
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
+    let (order, rank) = morton_order(mesh.points.len(), |i| {
+        let q = ((mesh.points[i] - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+        [q.x as u32, q.y as u32, q.z as u32]
+    });
+    let points = order.par_iter().map(|&i| mesh.points[i as usize]).collect();
+    Mesh { points, faces: renamed_faces(&mesh.faces, &rank), normals: Vec::new() }
+}
+
+/// The order of `n` points along a Morton curve, from each point's cell of a 1024³ grid:
+/// `(order, rank)`, `order[r]` being the point of rank `r` and `rank[p]` the rank of point `p`
+/// (ties by id, so deterministic).
+pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) -> (Vec<u32>, Vec<u32>) {
     // One u64 key per point (code above, id below): sorting plain integers is the fast path.
-    let mut keyed: Vec<u64> = mesh
-        .points
-        .par_iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let q = ((*p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
-            let code = morton3(q.x as u32, q.y as u32, q.z as u32);
-            ((code as u64) << 32) | i as u64
+    let mut keyed: Vec<u64> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let [x, y, z] = cell(i);
+            ((morton3(x, y, z) as u64) << 32) | i as u64
         })
         .collect();
     keyed.par_sort_unstable();
-    let mut new_id = vec![0u32; mesh.points.len()];
-    for (rank, &k) in keyed.iter().enumerate() {
-        new_id[(k & 0xffff_ffff) as usize] = rank as u32;
+    let order: Vec<u32> = keyed.par_iter().map(|&k| k as u32).collect();
+    let mut rank = vec![0u32; n];
+    for (r, &i) in order.iter().enumerate() {
+        rank[i as usize] = r as u32;
     }
-    let points = keyed.par_iter().map(|&k| mesh.points[(k & 0xffff_ffff) as usize]).collect();
-    drop(keyed);
-    // Faces by their smallest new point id, ties by the others (deterministic).
-    let mut faces: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| new_id[v as usize])).collect();
-    faces.par_sort_unstable_by_key(|f| {
-        let lo = f[0].min(f[1]).min(f[2]);
-        (lo, *f)
-    });
-    Mesh { points, faces, normals: Vec::new() }
+    (order, rank)
+}
+
+/// `faces` with their point ids renamed by `rank`, sorted by their smallest id, ties by the
+/// others (deterministic): a point's faces then sit together.
+pub(super) fn renamed_faces(faces: &[[u32; 3]], rank: &[u32]) -> Vec<[u32; 3]> {
+    let mut out: Vec<[u32; 3]> = faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
+    out.par_sort_unstable_by_key(|f| (f[0].min(f[1]).min(f[2]), *f));
+    out
 }
 
 /// A face's plane: unit normal, offset (`n·p + d = 0`) and area (0 for a zero-area face).

@@ -82,6 +82,7 @@ pub(super) fn block_rounds(
 ) -> (Parts, RoundsOutcome) {
     let mut outcome = RoundsOutcome::default();
     while parts.faces.len() > settings.stop_faces {
+        let t0 = std::time::Instant::now();
         let faces_before = parts.faces.len();
         // The first round of qem takes the shortest edges by length (see `SHORT_FIRST_QUANTILE`).
         let short_first = outcome.rounds == 0 && settings.cost == SweepCost::Quadric;
@@ -98,6 +99,10 @@ pub(super) fn block_rounds(
         }
         outcome.rounds += 1;
         parts = one_round(parts, origin, &BlockSettings { cost, ..*settings }, cap, bulk, &mut outcome);
+        super::trace(
+            format_args!("round {} (cap {cap:.4}): {faces_before} -> {} faces", outcome.rounds, parts.faces.len()),
+            t0,
+        );
         let gain = 1.0 - parts.faces.len() as f64 / faces_before as f64;
         if gain < MIN_ROUND_GAIN && cap >= settings.final_limit {
             break;

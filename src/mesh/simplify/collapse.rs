@@ -97,11 +97,61 @@ pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) ->
 }
 
 /// `faces` with their point ids renamed by `rank`, sorted by their smallest id, ties by the
-/// others (deterministic): a point's faces then sit together.
+/// others (deterministic): a point's faces then sit together. A counting sort by the smallest id
+/// (linear, parallel) and a sort of each point's handful of faces.
 pub(super) fn renamed_faces(faces: &[[u32; 3]], rank: &[u32]) -> Vec<[u32; 3]> {
-    let mut out: Vec<[u32; 3]> = faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
-    out.par_sort_unstable_by_key(|f| (f[0].min(f[1]).min(f[2]), *f));
+    let renamed: Vec<[u32; 3]> = faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
+    let (_, order) = counting_order(rank.len(), renamed.len(), |i| {
+        let f = renamed[i];
+        f[0].min(f[1]).min(f[2])
+    });
+    let mut out: Vec<[u32; 3]> = order.par_iter().map(|&i| renamed[i as usize]).collect();
+    out.par_chunk_by_mut(|a, b| a.iter().min() == b.iter().min()).for_each(|run| run.sort_unstable());
     out
+}
+
+/// A stable counting sort of the indices `0..len` by their key `key(i)` (below `n_keys`):
+/// `(start, order)`, the indices with key `k` being `order[start[k]..start[k + 1]]` in
+/// increasing order. Linear, in parallel: every thread counts and places one stretch of the
+/// keys, each stretch's places per key following the earlier stretches'.
+pub(super) fn counting_order(n_keys: usize, len: usize, key: impl Fn(usize) -> u32 + Sync) -> (Vec<u32>, Vec<u32>) {
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
+    let parts = rayon::current_num_threads().clamp(1, 8);
+    let stretch = len.div_ceil(parts).max(1);
+    let stretches = len.div_ceil(stretch);
+    // Per stretch: how many of its keys are k.
+    let mut counts: Vec<Vec<u32>> = (0..stretches)
+        .into_par_iter()
+        .map(|t| {
+            let mut c = vec![0u32; n_keys];
+            for i in t * stretch..((t + 1) * stretch).min(len) {
+                c[key(i) as usize] += 1;
+            }
+            c
+        })
+        .collect();
+    // start[k], and each stretch's first place for key k (in place of its count).
+    let mut start = vec![0u32; n_keys + 1];
+    let mut next = 0u32;
+    for k in 0..n_keys {
+        start[k] = next;
+        for c in counts.iter_mut() {
+            let here = c[k];
+            c[k] = next;
+            next += here;
+        }
+    }
+    start[n_keys] = next;
+    // Every place is written by exactly one stretch; relaxed atomic stores are plain stores.
+    let order: Vec<AtomicU32> = (0..len).map(|_| AtomicU32::new(0)).collect();
+    counts.par_iter_mut().enumerate().for_each(|(t, place)| {
+        for i in t * stretch..((t + 1) * stretch).min(len) {
+            let p = &mut place[key(i) as usize];
+            order[*p as usize].store(i as u32, Relaxed);
+            *p += 1;
+        }
+    });
+    (start, order.into_iter().map(AtomicU32::into_inner).collect())
 }
 
 /// A face's plane: unit normal, offset (`n·p + d = 0`) and area (0 for a zero-area face).
@@ -109,6 +159,15 @@ type Plane = (DVec3, f64, f64);
 
 /// CSR vertex → faces: the faces of `v` are `refs[start[v]..start[v + 1]]`, in face order.
 pub(super) fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    if faces.len() < 100_000 {
+        return vertex_faces_serial(n, faces);
+    }
+    let (start, order) = counting_order(n, 3 * faces.len(), |i| faces[i / 3][i % 3]);
+    (start, order.into_par_iter().map(|i| i / 3).collect())
+}
+
+/// [`vertex_faces`] on one thread (small meshes, the block engines).
+fn vertex_faces_serial(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
     let mut start = vec![0u32; n + 1];
     for f in faces {
         for &v in f {
@@ -138,7 +197,9 @@ pub(super) fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>)
 /// Everything comes from the vertex → face lists, in parallel over the points: an edge `v`–`w`
 /// is on the border when exactly one face of `v` holds `w`.
 pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize) {
+    let t0 = std::time::Instant::now();
     let ordered = spatially_ordered(mesh);
+    super::trace(format_args!("prepare: spatial order"), t0);
     let n = ordered.points.len();
     let (lo, hi) = ordered.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
     let origin = ((lo + hi) * 0.5).as_dvec3();
@@ -165,6 +226,7 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
                 .collect()
         },
     );
+    super::trace(format_args!("prepare: vertex -> faces, planes"), t0);
     let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
     let per_point = || -> (Vec<Quadric>, Vec<u8>) {
         (0..n)
@@ -455,10 +517,14 @@ pub(super) struct Engine {
     mark: Vec<u32>,
     count: Vec<u8>,
     generation: u32,
-    scratch_a: Vec<u32>,
-    scratch_b: Vec<u32>,
-    scratch_new: Vec<(u32, [u32; 3])>,
+    /// The fans of the planned collapse's two ends (face id, corners), gathered once by `check`.
+    scratch_a: Vec<(u32, [u32; 3])>,
+    scratch_b: Vec<(u32, [u32; 3])>,
+    /// The faces around the merged vertex afterwards: id, corners before, corners after.
+    scratch_new: Vec<(u32, [u32; 3], [u32; 3])>,
     scratch_pairs: Vec<(u32, u32)>,
+    /// The merged vertex's neighbours after the planned collapse (see [`Engine::merged_neighbours`]).
+    scratch_nbrs: Vec<u32>,
     /// Collapses refused so far, by reason.
     pub refused: RefusalCounts,
     /// Collapses done so far.
@@ -517,6 +583,7 @@ impl Engine {
             scratch_b: Vec::new(),
             scratch_new: Vec::new(),
             scratch_pairs: Vec::new(),
+            scratch_nbrs: Vec::new(),
             refused: RefusalCounts::default(),
             collapses: 0,
             queue: BucketQueue::new(),
@@ -551,6 +618,12 @@ impl Engine {
     /// Vertex slots (live or not); ids run `0..vertex_slots()` in spatial (Morton) order.
     pub fn vertex_slots(&self) -> usize {
         self.state.len()
+    }
+
+    /// Whether vertex `v` is frozen for this engine (a block's seam point: it may not collapse).
+    #[inline]
+    pub fn is_frozen(&self, v: u32) -> bool {
+        self.state[v as usize] & FROZEN != 0
     }
 
     /// Whether vertex `v` is still in the mesh.
@@ -689,21 +762,25 @@ impl Engine {
     /// longer exists (a stale entry, not a refusal).
     pub fn check(&mut self, plan: &Plan) -> Result<bool, Refusal> {
         let (a, b) = (plan.remove, plan.keep);
+        // Both fans with their corners, read once.
         self.scratch_a.clear();
         self.scratch_b.clear();
         let s = self.start[a as usize] as usize;
-        self.scratch_a.extend_from_slice(&self.refs[s..s + self.len[a as usize] as usize]);
+        for &fi in &self.refs[s..s + self.len[a as usize] as usize] {
+            self.scratch_a.push((fi, self.faces[fi as usize]));
+        }
         let s = self.start[b as usize] as usize;
-        self.scratch_b.extend_from_slice(&self.refs[s..s + self.len[b as usize] as usize]);
+        for &fi in &self.refs[s..s + self.len[b as usize] as usize] {
+            self.scratch_b.push((fi, self.faces[fi as usize]));
+        }
 
         // Faces on the edge, and their apexes.
         let mut apex = [DEAD; 2];
         let mut on_edge = 0usize;
-        for &fi in &self.scratch_a {
-            let f = self.faces[fi as usize];
+        for &(_, f) in &self.scratch_a {
             if f.contains(&b) {
                 if on_edge < 2 {
-                    apex[on_edge] = f.into_iter().find(|&w| w != a && w != b).expect("proper face");
+                    apex[on_edge] = f[0] ^ f[1] ^ f[2] ^ a ^ b;
                 }
                 on_edge += 1;
             }
@@ -718,49 +795,58 @@ impl Engine {
             return Err(Refusal::Boundary);
         }
         // Link condition: every common neighbour of a and b is an apex of a face on the edge.
+        // The same pass over a's fan lists its faces that survive, with a renamed b.
         let g = self.next_generation();
-        for &fi in &self.scratch_b {
-            for w in self.faces[fi as usize] {
+        for &(_, f) in &self.scratch_b {
+            for w in f {
                 self.mark[w as usize] = g;
             }
         }
-        for &fi in &self.scratch_a {
-            for w in self.faces[fi as usize] {
-                if w != a && w != b && self.mark[w as usize] == g && w != apex[0] && w != apex[1] {
-                    return Err(Refusal::Link);
-                }
-            }
+        // a and b and the apexes are no common neighbours to object to.
+        self.mark[a as usize] = 0;
+        self.mark[b as usize] = 0;
+        for x in apex.into_iter().filter(|&x| x != DEAD) {
+            self.mark[x as usize] = 0;
         }
-        // The faces around the merged vertex afterwards (face id, new corners).
         self.scratch_new.clear();
-        for &fi in &self.scratch_a {
-            let f = self.faces[fi as usize];
+        for &(fi, f) in &self.scratch_a {
+            if f.iter().any(|&w| self.mark[w as usize] == g) {
+                return Err(Refusal::Link);
+            }
             if !f.contains(&b) {
-                self.scratch_new.push((fi, f.map(|w| if w == a { b } else { w })));
+                self.scratch_new.push((fi, f, f.map(|w| if w == a { b } else { w })));
             }
         }
-        for &fi in &self.scratch_b {
-            let f = self.faces[fi as usize];
+        for &(fi, f) in &self.scratch_b {
             if !f.contains(&a) {
-                self.scratch_new.push((fi, f));
+                self.scratch_new.push((fi, f, f));
             }
         }
-        // Edge uses around b, and duplicate faces.
+        // Edge uses around b, and duplicate faces; b's neighbours afterwards, in the order
+        // [`Engine::neighbours`] would list them.
         let g = self.next_generation();
         self.scratch_pairs.clear();
-        for &(_, f) in &self.scratch_new {
-            let k = f.iter().position(|&w| w == b).expect("face holds the merged vertex");
-            let (x, y) = (f[(k + 1) % 3], f[(k + 2) % 3]);
-            for w in [x, y] {
-                if self.mark[w as usize] != g {
-                    self.mark[w as usize] = g;
-                    self.count[w as usize] = 0;
+        self.scratch_nbrs.clear();
+        for &(_, _, f) in &self.scratch_new {
+            for w in f.into_iter().filter(|&w| w != b) {
+                let wi = w as usize;
+                if self.mark[wi] != g {
+                    self.mark[wi] = g;
+                    self.count[wi] = 0;
+                    self.scratch_nbrs.push(w);
                 }
-                self.count[w as usize] += 1;
-                if self.count[w as usize] > 2 {
+                self.count[wi] += 1;
+                if self.count[wi] > 2 {
                     return Err(Refusal::Nonmanifold);
                 }
             }
+            let (x, y) = if f[0] == b {
+                (f[1], f[2])
+            } else if f[1] == b {
+                (f[0], f[2])
+            } else {
+                (f[0], f[1])
+            };
             self.scratch_pairs.push((x.min(y), x.max(y)));
         }
         // A dozen pairs: comparing all of them beats sorting.
@@ -771,8 +857,7 @@ impl Engine {
         // Geometry of every face that changes.
         let moved_b = plan.to != self.pos[b as usize];
         let origin = self.origin;
-        for &(fi, nf) in &self.scratch_new {
-            let old = self.faces[fi as usize];
+        for &(_, old, nf) in &self.scratch_new {
             if old == nf && !moved_b {
                 continue;
             }
@@ -838,10 +923,9 @@ impl Engine {
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
         // Kill the faces on the edge and drop them from their apex's list.
         for i in 0..self.scratch_a.len() {
-            let fi = self.scratch_a[i];
-            let f = self.faces[fi as usize];
+            let (fi, f) = self.scratch_a[i];
             if f.contains(&b) {
-                let c = f.into_iter().find(|&w| w != a && w != b).expect("proper face");
+                let c = f[0] ^ f[1] ^ f[2] ^ a ^ b;
                 let s = self.start[c as usize] as usize;
                 let l = self.len[c as usize] as usize;
                 let list = &mut self.refs[s..s + l];
@@ -857,7 +941,7 @@ impl Engine {
         // Rewrite the survivors and give b its new list at the end of `refs`.
         let new_start = self.refs.len() as u32;
         for i in 0..self.scratch_new.len() {
-            let (fi, nf) = self.scratch_new[i];
+            let (fi, _, nf) = self.scratch_new[i];
             self.faces[fi as usize] = nf;
             self.refs.push(fi);
         }
@@ -889,6 +973,12 @@ impl Engine {
             refs.extend_from_slice(&self.refs[s..s + l]);
         }
         self.refs = refs;
+    }
+
+    /// The neighbours of the vertex the last [`Engine::apply`] kept, as [`Engine::neighbours`]
+    /// lists them (the check that accepted the collapse found them already).
+    pub fn merged_neighbours(&self) -> &[u32] {
+        &self.scratch_nbrs
     }
 
     /// The distinct neighbours of `v`, into `out`.

@@ -57,6 +57,15 @@ use serde::Serialize;
 use std::time::Instant;
 use sweep::{SweepCost, Sweeper};
 
+/// Prints `label` and the seconds since `since` to stderr when the environment variable
+/// `EDGELIT_TRACE_SIMPLIFY` is set: the phase timings behind the figures of the benchmarks.
+pub(crate) fn trace(label: std::fmt::Arguments, since: Instant) {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if *ON.get_or_init(|| std::env::var_os("EDGELIT_TRACE_SIMPLIFY").is_some()) {
+        eprintln!("simplify trace: {label} {:.4} s", since.elapsed().as_secs_f64());
+    }
+}
+
 /// The simplification method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -248,6 +257,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
     let engine = (!no_op).then(|| {
         let (parts, origin, components_in) = prepare(mesh, options.boundary_weight);
+        trace(format_args!("prepared"), start);
         let (parts, rounds) = if parts.faces.len() > options.blocks.min_faces {
             let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
                 Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
@@ -270,6 +280,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         } else {
             (parts, Default::default())
         };
+        trace(format_args!("block rounds done, {} faces left", parts.faces.len()), start);
         let mut engine = Engine::from_parts(parts, origin, guards, placement);
         engine.components_in = components_in;
         engine.collapses = rounds.collapses;
@@ -320,6 +331,7 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         }
         (Method::Qem, Goal::EdgeThreshold(_)) => unreachable!("rejected above"),
     };
+    trace(format_args!("final engine done"), start);
     let mut out = engine.to_mesh();
     // The guards keep every changed face non-degenerate; check anyway and repair what slipped by.
     let degenerate = count_degenerate(&out, &options.degenerate).total();
@@ -444,7 +456,8 @@ fn try_collapse_pair(engine: &mut Engine, u: u32, v: u32) -> Option<(u32, u32)> 
 
 /// Re-queues the edges around `b` shorter than `threshold`, keyed by length.
 fn requeue_by_length(engine: &mut Engine, b: u32, threshold: f64, scratch: &mut Vec<u32>) {
-    engine.neighbours(b, scratch);
+    scratch.clear();
+    scratch.extend_from_slice(engine.merged_neighbours());
     for &x in scratch.iter() {
         let l = engine.edge_length(b, x);
         if l < threshold {
@@ -525,7 +538,8 @@ fn qem_to_target(engine: &mut Engine, target: usize) {
             continue;
         }
         if let Some(b) = try_collapse(engine, e.u, e.v) {
-            engine.neighbours(b, &mut scratch);
+            scratch.clear();
+            scratch.extend_from_slice(engine.merged_neighbours());
             // Start every neighbour's quadric load at once (they are the cache misses here).
             for &x in scratch.iter() {
                 engine.prefetch_vertex(x);

@@ -36,7 +36,7 @@ pub(super) struct Sweeper {
     cands: Vec<(f64, u32)>,
     /// Vertices whose neighbourhood changed in the current walk: the next walk of the level
     /// visits only these.
-    touched: Vec<u32>,
+    touched: Vec<bool>,
     walk: Vec<u32>,
 }
 
@@ -53,13 +53,17 @@ impl Sweeper {
             level: 0,
             nbrs: Vec::new(),
             cands: Vec::new(),
-            touched: Vec::new(),
+            touched: vec![false; n],
             walk: Vec::new(),
         }
     }
 
     #[inline]
     fn edge_cost(&self, engine: &Engine, u: u32, v: u32) -> f64 {
+        // A frozen end (a block's seam point) never collapses here: its edges are out of reach.
+        if engine.is_frozen(u) || engine.is_frozen(v) {
+            return f64::INFINITY;
+        }
         match self.cost {
             SweepCost::Length => engine.edge_length(u, v),
             SweepCost::Quadric => engine.place(u, v).map(|(_, c)| c).unwrap_or(f64::INFINITY),
@@ -94,11 +98,11 @@ impl Sweeper {
     pub fn evaluate_all(&mut self, engine: &mut Engine) -> Vec<f64> {
         let mut nbrs = std::mem::take(&mut self.nbrs);
         for v in 0..engine.vertex_slots() as u32 {
-            if !engine.is_alive(v) {
+            if !engine.is_alive(v) || engine.is_frozen(v) {
                 continue;
             }
             engine.neighbours(v, &mut nbrs);
-            for &w in nbrs.iter().filter(|&&w| w > v) {
+            for &w in nbrs.iter().filter(|&&w| w > v && !engine.is_frozen(w)) {
                 let c = self.edge_cost(engine, v, w);
                 for (x, y) in [(v, w), (w, v)] {
                     if c < self.best[x as usize] {
@@ -120,7 +124,8 @@ impl Sweeper {
     /// level reaches that bound.
     fn after_collapse(&mut self, engine: &mut Engine, a: u32, b: u32) {
         let mut nbrs = std::mem::take(&mut self.nbrs);
-        engine.neighbours(b, &mut nbrs);
+        nbrs.clear();
+        nbrs.extend_from_slice(engine.merged_neighbours());
         let (mut best_b, mut partner_b) = (f64::INFINITY, u32::MAX);
         for &x in &nbrs {
             let xi = x as usize;
@@ -130,7 +135,7 @@ impl Sweeper {
                 partner_b = x;
             }
             self.blocked[xi] = 0;
-            self.touched.push(x);
+            self.touched[xi] = true;
             if self.dirty[xi] || self.partner[xi] == a || self.partner[xi] == b {
                 if c <= self.best[xi] && !self.dirty[xi] {
                     // The new edge is at most the old minimum, which bounds all the others.
@@ -149,7 +154,7 @@ impl Sweeper {
         self.partner[bi] = partner_b;
         self.dirty[bi] = false;
         self.blocked[bi] = 0;
-        self.touched.push(b);
+        self.touched[bi] = true;
         self.nbrs = nbrs;
     }
 
@@ -168,17 +173,20 @@ impl Sweeper {
         let mut first = true;
         loop {
             let mut collapsed = 0usize;
-            // The first walk visits every vertex; later ones the vertices touched since, in order.
+            // The first walk visits every vertex; later ones the vertices touched since, in id
+            // order (a scan of the flags: cheaper than sorting the list of touched vertices).
             let mut walk = std::mem::take(&mut self.walk);
             walk.clear();
             if first {
                 walk.extend(0..engine.vertex_slots() as u32);
+                self.touched.fill(false);
             } else {
-                walk.append(&mut self.touched);
-                walk.sort_unstable();
-                walk.dedup();
+                for (v, t) in self.touched.iter_mut().enumerate() {
+                    if std::mem::take(t) {
+                        walk.push(v as u32);
+                    }
+                }
             }
-            self.touched.clear();
             first = false;
             for &v in &walk {
                 let vi = v as usize;
@@ -190,7 +198,9 @@ impl Sweeper {
                     continue;
                 }
                 // A clean vertex knows its cheapest edge: try that one first.
+                let mut refused = u32::MAX;
                 if !self.dirty[vi] && engine.is_alive(self.partner[vi]) {
+                    refused = self.partner[vi];
                     if let Some((removed, kept)) = try_collapse(engine, v, self.partner[vi]) {
                         collapsed += 1;
                         self.after_collapse(engine, removed, kept);
@@ -205,13 +215,25 @@ impl Sweeper {
                 if self.cands.is_empty() {
                     continue;
                 }
-                self.cands.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+                // Cheapest first (ties by id); the mesh has not changed since `refused` was
+                // refused, so it is skipped. The cheapest usually collapses: sort only if not.
+                let order = |x: &(f64, u32), y: &(f64, u32)| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1));
+                let cheapest = self.cands.iter().copied().min_by(order).map(|c| c.1).expect("not empty");
                 let mut done = None;
-                for i in 0..self.cands.len() {
-                    let w = self.cands[i].1;
-                    if let Some(kept) = try_collapse(engine, v, w) {
-                        done = Some(kept);
-                        break;
+                if cheapest != refused {
+                    done = try_collapse(engine, v, cheapest);
+                }
+                if done.is_none() && self.cands.len() > 1 {
+                    self.cands.sort_unstable_by(order);
+                    for i in 1..self.cands.len() {
+                        let w = self.cands[i].1;
+                        if w == refused {
+                            continue;
+                        }
+                        if let Some(kept) = try_collapse(engine, v, w) {
+                            done = Some(kept);
+                            break;
+                        }
                     }
                 }
                 match done {

@@ -27,6 +27,7 @@ use super::orient::Camera;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, QuadMesh};
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// The projection (`--projection`).
@@ -177,6 +178,55 @@ impl Default for HiddenOptions {
 /// Largest depth buffer accepted, in pixels (a 400 × 400 mm picture at 0.1 mm is 16 M).
 pub const MAX_DEPTH_PIXELS: usize = 64_000_000;
 
+/// Rows of the depth buffer rasterised together (one parallel task).
+const BAND_ROWS: usize = 32;
+
+/// Rasterises triangle `t` into `band`, the rows `row0..` of a depth buffer with the given
+/// `(origin, pixel, width, height)`: every pixel centre inside the triangle (edges inclusive, with
+/// a little slack so shared edges leave no cracks for lines to leak through) keeps the larger of
+/// its depth and the triangle's, lowered by the slope offset.
+fn rasterise(
+    (origin, pixel, width, height): (DVec2, f64, usize, usize),
+    band: &mut [f32],
+    row0: usize,
+    t: &[DVec3; 3],
+    options: &HiddenOptions,
+) {
+    // Pixel space: pixel (i, j) has its centre at (i + 0.5, j + 0.5).
+    let to_px = |p: DVec3| DVec3::new((p.x - origin.x) / pixel, (p.y - origin.y) / pixel, p.z);
+    let [a, b, c] = t.map(to_px);
+    let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    if area.abs() < 1e-12 {
+        return;
+    }
+    // Depth plane z = zx·x + zy·y + z0 in pixel units.
+    let zx = ((b.z - a.z) * (c.y - a.y) - (c.z - a.z) * (b.y - a.y)) / area;
+    let zy = ((c.z - a.z) * (b.x - a.x) - (b.z - a.z) * (c.x - a.x)) / area;
+    let offset = (options.slope_pixels * (zx.abs() + zy.abs())).min(options.max_slope_offset_mm);
+    let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
+    let x1 = (a.x.max(b.x).max(c.x).ceil() as usize).min(width);
+    let band_rows = band.len() / width.max(1);
+    let y0 = (a.y.min(b.y).min(c.y).floor().max(0.0) as usize).max(row0);
+    let y1 = (a.y.max(b.y).max(c.y).ceil() as usize).min(height).min(row0 + band_rows);
+    let sign = area.signum();
+    let eps = -1e-9 * area.abs();
+    let edge = |p: DVec3, q: DVec3, x: f64, y: f64| sign * ((q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x));
+    for j in y0..y1 {
+        let y = j as f64 + 0.5;
+        let row = (j - row0) * width;
+        for i in x0..x1 {
+            let x = i as f64 + 0.5;
+            if edge(a, b, x, y) >= eps && edge(b, c, x, y) >= eps && edge(c, a, x, y) >= eps {
+                let z = (a.z + zx * (x - a.x) + zy * (y - a.y) - offset) as f32;
+                let cell = &mut band[row + i];
+                if z > *cell {
+                    *cell = z;
+                }
+            }
+        }
+    }
+}
+
 /// A depth buffer over a rectangle of view coordinates: per pixel the largest (nearest) depth of
 /// the triangles covering its centre, each lowered by its slope offset; `-inf` where none does.
 #[derive(Debug, Clone)]
@@ -212,46 +262,32 @@ impl DepthBuffer {
             )));
         }
         let mut buffer = DepthBuffer { origin, pixel, width, height, depth: vec![f32::NEG_INFINITY; width * height] };
-        for t in triangles {
-            buffer.rasterise(t, options);
-        }
-        Ok(buffer)
-    }
-
-    fn rasterise(&mut self, t: &[DVec3; 3], options: &HiddenOptions) {
-        // Pixel space: pixel (i, j) has its centre at (i + 0.5, j + 0.5).
-        let to_px = |p: DVec3| DVec3::new((p.x - self.origin.x) / self.pixel, (p.y - self.origin.y) / self.pixel, p.z);
-        let [a, b, c] = t.map(to_px);
-        let area = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-        if area.abs() < 1e-12 {
-            return;
-        }
-        // Depth plane z = zx·x + zy·y + z0 in pixel units.
-        let zx = ((b.z - a.z) * (c.y - a.y) - (c.z - a.z) * (b.y - a.y)) / area;
-        let zy = ((c.z - a.z) * (b.x - a.x) - (b.z - a.z) * (c.x - a.x)) / area;
-        let offset = (options.slope_pixels * (zx.abs() + zy.abs())).min(options.max_slope_offset_mm);
-        let x0 = a.x.min(b.x).min(c.x).floor().max(0.0) as usize;
-        let x1 = (a.x.max(b.x).max(c.x).ceil() as usize).min(self.width);
-        let y0 = a.y.min(b.y).min(c.y).floor().max(0.0) as usize;
-        let y1 = (a.y.max(b.y).max(c.y).ceil() as usize).min(self.height);
-        let sign = area.signum();
-        // Inclusive edges with a little slack: shared edges leave no cracks for lines to leak through.
-        let eps = -1e-9 * area.abs();
-        let edge = |p: DVec3, q: DVec3, x: f64, y: f64| sign * ((q.x - p.x) * (y - p.y) - (q.y - p.y) * (x - p.x));
-        for j in y0..y1 {
-            let y = j as f64 + 0.5;
-            let row = j * self.width;
-            for i in x0..x1 {
-                let x = i as f64 + 0.5;
-                if edge(a, b, x, y) >= eps && edge(b, c, x, y) >= eps && edge(c, a, x, y) >= eps {
-                    let z = (a.z + zx * (x - a.x) + zy * (y - a.y) - offset) as f32;
-                    let cell = &mut self.depth[row + i];
-                    if z > *cell {
-                        *cell = z;
-                    }
+        // Bands of rows in parallel, each rasterising the triangles that reach into it (the
+        // depth kept per pixel is a maximum, so the result does not depend on the split).
+        let mut bins: Vec<Vec<u32>> = vec![Vec::new(); height.div_ceil(BAND_ROWS)];
+        for (k, t) in triangles.iter().enumerate() {
+            let (y0, y1) = buffer.rows_of(t);
+            if y0 < y1 {
+                for bin in &mut bins[y0 / BAND_ROWS..=(y1 - 1) / BAND_ROWS] {
+                    bin.push(k as u32);
                 }
             }
         }
+        let frame = (origin, pixel, width, height);
+        buffer.depth.par_chunks_mut(BAND_ROWS * width).zip(&bins).enumerate().for_each(|(b, (band, bin))| {
+            for &k in bin {
+                rasterise(frame, band, b * BAND_ROWS, &triangles[k as usize], options);
+            }
+        });
+        Ok(buffer)
+    }
+
+    /// The pixel rows `y0..y1` a triangle's bounding box covers (clipped to the buffer).
+    fn rows_of(&self, t: &[DVec3; 3]) -> (usize, usize) {
+        let y = t.map(|p| (p.y - self.origin.y) / self.pixel);
+        let y0 = y[0].min(y[1]).min(y[2]).floor().max(0.0) as usize;
+        let y1 = (y[0].max(y[1]).max(y[2]).ceil().max(0.0) as usize).min(self.height);
+        (y0, y1)
     }
 
     /// The buffer's depth at view point `p` (`-inf` outside or where no triangle is).

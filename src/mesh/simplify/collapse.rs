@@ -64,31 +64,37 @@ fn spread_bits(x: u32) -> u32 {
 /// by their smallest point id, so that a vertex's neighbourhood sits in a few cache lines: the
 /// queue visits the mesh in cost order, i.e. all over the place, and each visit then misses the
 /// cache a few times instead of a few dozen.
-fn spatially_ordered(mesh: &Mesh) -> Mesh {
-    let (lo, hi) = mesh.bounds().unwrap_or((Vec3::ZERO, Vec3::ONE));
+/// Also returns the bounds of the points the faces use (`None` without faces).
+fn spatially_ordered(mesh: &Mesh) -> (Mesh, Option<(Vec3, Vec3)>) {
+    let bounds = mesh.bounds();
+    let (lo, hi) = bounds.unwrap_or((Vec3::ZERO, Vec3::ONE));
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
     let (order, rank) = morton_order(mesh.points.len(), |i| {
         let q = ((mesh.points[i] - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
         [q.x as u32, q.y as u32, q.z as u32]
     });
     let points = order.par_iter().map(|&i| mesh.points[i as usize]).collect();
-    Mesh { points, faces: renamed_faces(&mesh.faces, &rank), normals: Vec::new() }
+    (Mesh { points, faces: renamed_faces(&mesh.faces, &rank), normals: Vec::new() }, bounds)
 }
 
 /// The order of `n` points along a Morton curve, from each point's cell of a 1024³ grid:
 /// `(order, rank)`, `order[r]` being the point of rank `r` and `rank[p]` the rank of point `p`
 /// (ties by id, so deterministic).
 pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) -> (Vec<u32>, Vec<u32>) {
-    // One u64 key per point (code above, id below): sorting plain integers is the fast path.
-    let mut keyed: Vec<u64> = (0..n)
+    // One u64 key per point (code above, id below), sorted by a counting sort on the code's
+    // top 18 bits and a sort of each (small) run sharing them.
+    let keyed: Vec<u64> = (0..n)
         .into_par_iter()
         .map(|i| {
             let [x, y, z] = cell(i);
             ((morton3(x, y, z) as u64) << 32) | i as u64
         })
         .collect();
-    keyed.par_sort_unstable();
-    let order: Vec<u32> = keyed.par_iter().map(|&k| k as u32).collect();
+    let top = |k: u64| (k >> (32 + 12)) as u32;
+    let (_, by_top) = counting_order(1 << 18, n, |i| top(keyed[i]));
+    let mut sorted: Vec<u64> = by_top.par_iter().map(|&i| keyed[i as usize]).collect();
+    sorted.par_chunk_by_mut(|a, b| top(*a) == top(*b)).for_each(|run| run.sort_unstable());
+    let order: Vec<u32> = sorted.par_iter().map(|&k| k as u32).collect();
     let mut rank = vec![0u32; n];
     for (r, &i) in order.iter().enumerate() {
         rank[i as usize] = r as u32;
@@ -196,15 +202,21 @@ fn vertex_faces_serial(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 ///
 /// Everything comes from the vertex → face lists, in parallel over the points: an edge `v`–`w`
 /// is on the border when exactly one face of `v` holds `w`.
-pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize) {
+pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Pieces) {
     let t0 = std::time::Instant::now();
-    let ordered = spatially_ordered(mesh);
+    // The renamed faces use the same points, so the bounds carry over.
+    let (ordered, bounds) = spatially_ordered(mesh);
     super::trace(format_args!("prepare: spatial order"), t0);
     let n = ordered.points.len();
-    let (lo, hi) = ordered.bounds().unwrap_or((Vec3::ZERO, Vec3::ZERO));
+    let (lo, hi) = bounds.unwrap_or((Vec3::ZERO, Vec3::ZERO));
     let origin = ((lo + hi) * 0.5).as_dvec3();
     let pos: Vec<DVec3> = ordered.points.par_iter().map(|p| p.as_dvec3() - origin).collect();
-    let faces: Vec<[u32; 3]> = ordered.faces.into_iter().filter(is_proper).collect();
+    let faces: Vec<[u32; 3]> = if ordered.faces.par_iter().all(is_proper) {
+        ordered.faces
+    } else {
+        ordered.faces.into_par_iter().filter(is_proper).collect()
+    };
+    super::trace(format_args!("prepare: positions, proper faces"), t0);
     // The vertex → face lists (sequential) while the other core computes each face's plane once
     // (unit normal, offset, area); each point then sums its fan's planes.
     let ((start, refs), planes): (_, Vec<Plane>) = rayon::join(
@@ -231,27 +243,24 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
     let per_point = || -> (Vec<Quadric>, Vec<u8>) {
         (0..n)
             .into_par_iter()
-            .map(|v| {
+            .map_init(Vec::new, |others: &mut Vec<(u32, u32)>, v| {
                 let mut q = Quadric::default();
                 let mut flag = 0u8;
                 let fan = fan(v);
                 // The other two corners of every face of the fan: a neighbour listed once is the far
                 // end of a border edge.
-                let mut others = [(0u32, 0u32); 64];
-                let mut k = 0;
+                others.clear();
                 for &fi in fan {
                     let (nrm, d, w) = planes[fi as usize];
                     if w > 0.0 {
                         q.add(&Quadric::from_plane(nrm, d, w));
                     }
                     for w in faces[fi as usize] {
-                        if w as usize != v && k < others.len() {
-                            others[k] = (w, fi);
-                            k += 1;
+                        if w as usize != v {
+                            others.push((w, fi));
                         }
                     }
                 }
-                let others = &mut others[..k];
                 others.sort_unstable();
                 let mut i = 0;
                 while i < others.len() {
@@ -284,10 +293,10 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
             })
             .unzip()
     };
-    // Edge-connected pieces (union-find, sequential: it runs beside the quadrics): faces sharing
-    // an edge `v`–`w` (v < w) found in v's list.
-    let components = || {
-        let pairs: Vec<Vec<(u32, u32)>> = (0..n)
+    // Edge-connected pieces: the pairs of faces sharing an edge `v`–`w` (v < w), found in v's
+    // list beside the quadrics; the union-find over them is left to the caller (see [`Pieces`]).
+    let pairs = || {
+        (0..n)
             .into_par_iter()
             .fold(Vec::new, |mut acc, v| {
                 let fan = fan(v);
@@ -300,19 +309,33 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, usize
                 }
                 acc
             })
-            .collect();
-        let mut uf = UnionFind::new(faces.len());
-        let mut components = faces.len();
-        for &(f, g) in pairs.iter().flatten() {
+            .collect()
+    };
+    let ((quadrics, flags), pairs) = rayon::join(per_point, pairs);
+    drop(planes);
+    let pieces = Pieces { faces: faces.len(), pairs };
+    (Parts { pos, faces, quadrics, flags }, origin, pieces)
+}
+
+/// The edge-connected pieces of the input, still to be counted: the pairs of faces that share
+/// an edge. Counting them (a union-find, one thread) can run beside the first block round.
+pub(super) struct Pieces {
+    faces: usize,
+    pairs: Vec<Vec<(u32, u32)>>,
+}
+
+impl Pieces {
+    /// The number of edge-connected pieces (as [`crate::mesh::topology::analyze`] counts them).
+    pub fn count(self) -> usize {
+        let mut uf = UnionFind::new(self.faces);
+        let mut components = self.faces;
+        for &(f, g) in self.pairs.iter().flatten() {
             if uf.union(f, g) {
                 components -= 1;
             }
         }
         components
-    };
-    let ((quadrics, flags), components) = rayon::join(per_point, components);
-    drop(planes);
-    (Parts { pos, faces, quadrics, flags }, origin, components)
+    }
 }
 
 /// Whether the normal `b` is turned from `a` by more than the angle whose cosine is `min_cos`
@@ -558,6 +581,10 @@ impl Engine {
             })
             .collect();
         let live_refs = refs.len();
+        // Room for the lists collapses write at the end (see `apply`), so `refs` is not moved
+        // before the first compaction.
+        let mut refs = refs;
+        refs.reserve(live_refs + (1 << 16));
         Engine {
             pos,
             origin,

@@ -256,30 +256,34 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     };
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
     let engine = (!no_op).then(|| {
-        let (parts, origin, components_in) = prepare(mesh, options.boundary_weight);
+        let (parts, origin, pieces) = prepare(mesh, options.boundary_weight);
         trace(format_args!("prepared"), start);
-        let (parts, rounds) = if parts.faces.len() > options.blocks.min_faces {
-            let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
-                Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
-                Goal::TargetFaces(n) => {
-                    let cost = if options.method == Method::Merge { SweepCost::Length } else { SweepCost::Quadric };
-                    let floor = n.saturating_mul(HANDOFF_FACTOR);
-                    (cost, f64::INFINITY, options.blocks.stop_faces.max(2 * floor), floor)
-                }
-            };
-            let settings = BlockSettings {
-                vertices: options.blocks.vertices,
-                stop_faces,
-                floor_faces,
-                final_limit,
-                cost,
-                guards,
-                placement,
-            };
-            block_rounds(parts, origin, &settings, bulk_levels)
-        } else {
-            (parts, Default::default())
+        // The input's pieces are counted on one thread beside the block rounds.
+        let rounds = || {
+            if parts.faces.len() > options.blocks.min_faces {
+                let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
+                    Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
+                    Goal::TargetFaces(n) => {
+                        let cost = if options.method == Method::Merge { SweepCost::Length } else { SweepCost::Quadric };
+                        let floor = n.saturating_mul(HANDOFF_FACTOR);
+                        (cost, f64::INFINITY, options.blocks.stop_faces.max(2 * floor), floor)
+                    }
+                };
+                let settings = BlockSettings {
+                    vertices: options.blocks.vertices,
+                    stop_faces,
+                    floor_faces,
+                    final_limit,
+                    cost,
+                    guards,
+                    placement,
+                };
+                block_rounds(parts, origin, &settings, bulk_levels)
+            } else {
+                (parts, Default::default())
+            }
         };
+        let ((parts, rounds), components_in) = rayon::join(rounds, || pieces.count());
         trace(format_args!("block rounds done, {} faces left", parts.faces.len()), start);
         let mut engine = Engine::from_parts(parts, origin, guards, placement);
         engine.components_in = components_in;

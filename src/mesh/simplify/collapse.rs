@@ -217,41 +217,42 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Piece
         ordered.faces.into_par_iter().filter(is_proper).collect()
     };
     super::trace(format_args!("prepare: positions, proper faces"), t0);
-    // The vertex → face lists (sequential) while the other core computes each face's plane once
-    // (unit normal, offset, area); each point then sums its fan's planes.
-    let ((start, refs), planes): (_, Vec<Plane>) = rayon::join(
-        || vertex_faces(n, &faces),
-        || {
-            faces
-                .par_iter()
-                .map(|f| {
-                    let [a, b, c] = f.map(|w| pos[w as usize]);
-                    let cross = (b - a).cross(c - a);
-                    let twice_area = cross.length();
-                    if twice_area > 0.0 {
-                        let nrm = cross / twice_area;
-                        (nrm, -nrm.dot(a), 0.5 * twice_area)
-                    } else {
-                        (DVec3::ZERO, 0.0, 0.0)
-                    }
-                })
-                .collect()
-        },
-    );
+    // The vertex → face lists; each point then sums its fan's planes.
+    let (start, refs) = vertex_faces(n, &faces);
+    // A face's plane (unit normal, offset, area), computed by each of its corners alike: three
+    // times the arithmetic, but no 40-byte-per-face array to fill and read back.
+    let plane = |f: &[u32; 3]| -> Plane {
+        let [a, b, c] = f.map(|w| pos[w as usize]);
+        let cross = (b - a).cross(c - a);
+        let twice_area = cross.length();
+        if twice_area > 0.0 {
+            let nrm = cross / twice_area;
+            (nrm, -nrm.dot(a), 0.5 * twice_area)
+        } else {
+            (DVec3::ZERO, 0.0, 0.0)
+        }
+    };
     super::trace(format_args!("prepare: vertex -> faces, planes"), t0);
     let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
-    let per_point = || -> (Vec<Quadric>, Vec<u8>) {
-        (0..n)
-            .into_par_iter()
-            .map_init(Vec::new, |others: &mut Vec<(u32, u32)>, v| {
-                let mut q = Quadric::default();
-                let mut flag = 0u8;
-                let fan = fan(v);
-                // The other two corners of every face of the fan: a neighbour listed once is the far
-                // end of a border edge.
+    // Per point, from the other two corners of every face of its fan, sorted: a neighbour
+    // listed once is the far end of a border edge (a plane along it joins the quadric); the faces
+    // listing a neighbour `w > v` share the edge `v`–`w`, so they are one piece (the pairs go to
+    // the union-find of [`Pieces`]). In stretches of points, one task each.
+    const STRETCH: usize = 4096;
+    let mut quadrics = vec![Quadric::default(); n];
+    let mut flags = vec![0u8; n];
+    let pairs: Vec<Vec<(u32, u32)>> = quadrics
+        .par_chunks_mut(STRETCH)
+        .zip(flags.par_chunks_mut(STRETCH))
+        .enumerate()
+        .map(|(c, (qs, fs))| {
+            let mut pairs = Vec::new();
+            let mut others: Vec<(u32, u32)> = Vec::new();
+            for (k, (q, flag)) in qs.iter_mut().zip(fs.iter_mut()).enumerate() {
+                let v = c * STRETCH + k;
                 others.clear();
-                for &fi in fan {
-                    let (nrm, d, w) = planes[fi as usize];
+                for &fi in fan(v) {
+                    let (nrm, d, w) = plane(&faces[fi as usize]);
                     if w > 0.0 {
                         q.add(&Quadric::from_plane(nrm, d, w));
                     }
@@ -270,7 +271,7 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Piece
                         j += 1;
                     }
                     if j - i == 1 {
-                        flag |= VERTEX_BOUNDARY;
+                        *flag |= VERTEX_BOUNDARY;
                         if boundary_weight > 0.0 {
                             let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
                             let fnrm = (p1 - p0).cross(p2 - p0);
@@ -286,33 +287,15 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Piece
                                 ));
                             }
                         }
+                    } else if w as usize > v {
+                        pairs.extend(others[i..j].windows(2).map(|p| (p[0].1, p[1].1)));
                     }
                     i = j;
                 }
-                (q, flag)
-            })
-            .unzip()
-    };
-    // Edge-connected pieces: the pairs of faces sharing an edge `v`–`w` (v < w), found in v's
-    // list beside the quadrics; the union-find over them is left to the caller (see [`Pieces`]).
-    let pairs = || {
-        (0..n)
-            .into_par_iter()
-            .fold(Vec::new, |mut acc, v| {
-                let fan = fan(v);
-                for (i, &fi) in fan.iter().enumerate() {
-                    for w in faces[fi as usize].into_iter().filter(|&w| w as usize > v) {
-                        if let Some(&gj) = fan[i + 1..].iter().find(|&&g| faces[g as usize].contains(&w)) {
-                            acc.push((fi, gj));
-                        }
-                    }
-                }
-                acc
-            })
-            .collect()
-    };
-    let ((quadrics, flags), pairs) = rayon::join(per_point, pairs);
-    drop(planes);
+            }
+            pairs
+        })
+        .collect();
     let pieces = Pieces { faces: faces.len(), pairs };
     (Parts { pos, faces, quadrics, flags }, origin, pieces)
 }

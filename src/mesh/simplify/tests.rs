@@ -424,3 +424,37 @@ fn normal_turn_guard_matches_the_angle_between_the_normals() {
         }
     }
 }
+
+#[test]
+fn input_pieces_are_counted_as_the_topology_module_counts_them() {
+    // Three spheres apart, an open sheet, and a fin glued onto an interior edge of the sheet
+    // (that edge then has three faces): four pieces by edges, the fin being the sheet's.
+    let mut m = icosphere(3, 5.0, 0.02);
+    for (k, offset) in [Vec3::new(30.0, 0.0, 0.0), Vec3::new(0.0, 30.0, 0.0)].into_iter().enumerate() {
+        let s = icosphere(3 + k as u32, 5.0, 0.02);
+        let base = m.points.len() as u32;
+        m.points.extend(s.points.iter().map(|p| *p + offset));
+        m.faces.extend(s.faces.iter().map(|f| f.map(|v| v + base)));
+    }
+    let sheet = sheet(40);
+    let base = m.points.len() as u32;
+    m.points.extend(sheet.points.iter().map(|p| *p + Vec3::new(-30.0, 0.0, 0.0)));
+    m.faces.extend(sheet.faces.iter().map(|f| f.map(|v| v + base)));
+    let [_, a, b] = sheet.faces[0];
+    let apex = m.points.len() as u32;
+    m.points.push(m.points[(base + a) as usize] + Vec3::new(0.0, 0.0, 3.0));
+    m.faces.push([base + a, base + b, apex]);
+    m.normals.clear();
+    let expected = analyze(&m);
+    assert_eq!((expected.components, expected.nonmanifold_edges), (4, 1));
+    for options in [
+        SimplifyOptions::new(Method::Merge, Goal::TargetFaces(2000)),
+        blocked(Method::Merge, Goal::TargetFaces(2000), 300),
+        blocked(Method::Qem, Goal::TargetFaces(2000), 300),
+    ] {
+        let (out, report) = simplify(&m, &options).expect("simplifies");
+        assert_eq!(report.components_in, expected.components, "{options:?}");
+        assert!(report.components_out <= report.components_in);
+        assert_eq!(analyze(&out).components, report.components_out);
+    }
+}

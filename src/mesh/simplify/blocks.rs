@@ -19,10 +19,13 @@
 //! sweep's order up to the cap of the round; quadrics travel with their points, so the final
 //! engine continues where the blocks stopped.
 
-use super::collapse::{morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
+use super::collapse::{
+    counting_order, morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN,
+};
 use super::sweep::SweepCost;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
 
 /// What the rounds aim at.
 #[derive(Debug, Clone, Copy)]
@@ -203,35 +206,33 @@ fn one_round(
             SEAM
         }
     };
-    // Faces grouped by block (counting sort, stable), seam faces apart; seam points frozen.
-    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).collect();
-    let mut offsets = vec![0usize; nblocks + 1];
-    let mut frozen = vec![false; n];
-    let mut seam_faces = Vec::new();
-    for (f, &l) in parts.faces.iter().zip(&labels) {
-        if l == SEAM {
-            seam_faces.push(*f);
-            for &v in f {
-                frozen[v as usize] = true;
+    // Faces grouped by block (a stable counting sort; the seam faces are the last group), and
+    // the points of seam faces frozen.
+    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).map(|l| l.min(nblocks as u32)).collect();
+    let (offsets, order) = counting_order(nblocks + 1, labels.len(), |i| labels[i]);
+    let frozen: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+    let seam_range = offsets[nblocks] as usize..offsets[nblocks + 1] as usize;
+    let seam_faces: Vec<[u32; 3]> = order[seam_range]
+        .par_iter()
+        .map(|&i| {
+            let f = parts.faces[i as usize];
+            for v in f {
+                frozen[v as usize].store(true, Relaxed);
             }
-        } else {
-            offsets[l as usize + 1] += 1;
-        }
-    }
-    for b in 0..nblocks {
-        offsets[b + 1] += offsets[b];
-    }
-    let mut grouped = vec![[0u32; 3]; offsets[nblocks]];
-    let mut fill = offsets.clone();
-    for (f, &l) in parts.faces.iter().zip(&labels) {
-        if l != SEAM {
-            let b = l as usize;
-            let base = (b * bsize) as u32;
-            grouped[fill[b]] = f.map(|v| v - base);
-            fill[b] += 1;
-        }
-    }
-    drop(labels);
+            f
+        })
+        .collect();
+    let frozen: Vec<bool> = frozen.into_iter().map(AtomicBool::into_inner).collect();
+    let grouped: Vec<[u32; 3]> = order[..offsets[nblocks] as usize]
+        .par_iter()
+        .map(|&i| {
+            let f = parts.faces[i as usize];
+            let base = (labels[i as usize] as usize * bsize) as u32;
+            f.map(|v| v - base)
+        })
+        .collect();
+    drop((labels, order));
+    let offsets: Vec<usize> = offsets.iter().map(|&o| o as usize).collect();
     let ratio = (settings.floor_faces as f64 / parts.faces.len() as f64).min(1.0);
     // Every block at once, each with its own engine.
     let results: Vec<(Parts, Vec<u32>, usize, RefusalCounts)> = (0..nblocks)
@@ -276,21 +277,17 @@ fn one_round(
             }
         }
     });
-    let mut out = Parts {
-        pos: Vec::with_capacity(total),
-        faces: Vec::new(),
-        quadrics: Vec::with_capacity(total),
-        flags: Vec::with_capacity(total),
+    let out = Parts {
+        pos: results.par_iter().flat_map_iter(|r| r.0.pos.iter().copied()).collect(),
+        quadrics: results.par_iter().flat_map_iter(|r| r.0.quadrics.iter().copied()).collect(),
+        flags: results.par_iter().flat_map_iter(|r| r.0.flags.iter().copied()).collect(),
+        faces: results
+            .par_iter()
+            .zip(&base)
+            .flat_map_iter(|(r, &b0)| r.0.faces.iter().map(move |f| f.map(|v| v + b0 as u32)))
+            .chain(seam_faces.par_iter().map(|f| f.map(|v| new_id[v as usize])))
+            .collect(),
     };
-    let block_faces: usize = results.iter().map(|r| r.0.faces.len()).sum();
-    out.faces.reserve(block_faces + seam_faces.len());
-    for ((kept, _, _, _), &b0) in results.into_iter().zip(&base) {
-        out.pos.extend_from_slice(&kept.pos);
-        out.quadrics.extend_from_slice(&kept.quadrics);
-        out.flags.extend_from_slice(&kept.flags);
-        out.faces.extend(kept.faces.iter().map(|f| f.map(|v| v + b0 as u32)));
-    }
-    out.faces.extend(seam_faces.iter().map(|f| f.map(|v| new_id[v as usize])));
     debug_assert!(out.faces.iter().all(|f| f.iter().all(|&v| (v as usize) < total)));
     out
 }

@@ -625,6 +625,12 @@ impl Engine {
         &self.refs[s..s + self.len[v as usize] as usize]
     }
 
+    /// The live faces of `v` (corners), in the order [`Engine::neighbours`] walks them.
+    #[inline]
+    pub fn fan_faces(&self, v: u32) -> impl Iterator<Item = [u32; 3]> + '_ {
+        self.faces_of(v).iter().map(|&fi| self.faces[fi as usize])
+    }
+
     /// Vertex slots (live or not); ids run `0..vertex_slots()` in spatial (Morton) order.
     pub fn vertex_slots(&self) -> usize {
         self.state.len()

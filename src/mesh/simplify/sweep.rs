@@ -101,20 +101,41 @@ impl Sweeper {
             if !engine.is_alive(v) || engine.is_frozen(v) {
                 continue;
             }
-            engine.neighbours(v, &mut nbrs);
-            for &w in nbrs.iter().filter(|&&w| w > v && !engine.is_frozen(w)) {
-                let c = self.edge_cost(engine, v, w);
-                for (x, y) in [(v, w), (w, v)] {
-                    if c < self.best[x as usize] {
-                        self.best[x as usize] = c;
-                        self.partner[x as usize] = y;
+            if self.cost == SweepCost::Length {
+                // Lengths are cheap: take every edge to a higher neighbour straight from the fan.
+                // An interior edge comes up twice with the same cost and the second time changes
+                // nothing (the minimum is strict), so this is the order of the distinct
+                // neighbours without their marks.
+                for f in engine.fan_faces(v) {
+                    for w in f.into_iter().filter(|&w| w > v) {
+                        self.offer(engine, v, w);
                     }
+                }
+            } else {
+                engine.neighbours(v, &mut nbrs);
+                for &w in nbrs.iter().filter(|&&w| w > v) {
+                    self.offer(engine, v, w);
                 }
             }
         }
         self.nbrs = nbrs;
         self.dirty.fill(false);
         self.best.iter().copied().filter(|c| c.is_finite()).collect()
+    }
+
+    /// Edge `v`–`w` as a candidate for the cheapest edge of both ends.
+    #[inline]
+    fn offer(&mut self, engine: &Engine, v: u32, w: u32) {
+        if engine.is_frozen(w) {
+            return;
+        }
+        let c = self.edge_cost(engine, v, w);
+        for (x, y) in [(v, w), (w, v)] {
+            if c < self.best[x as usize] {
+                self.best[x as usize] = c;
+                self.partner[x as usize] = y;
+            }
+        }
     }
 
     /// After a collapse that kept `b` and removed `a`: only the edges around `b` changed. Their

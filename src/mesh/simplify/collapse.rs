@@ -232,7 +232,7 @@ pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Piece
             (DVec3::ZERO, 0.0, 0.0)
         }
     };
-    super::trace(format_args!("prepare: vertex -> faces, planes"), t0);
+    super::trace(format_args!("prepare: vertex -> faces"), t0);
     let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
     // Per point, from the other two corners of every face of its fan, sorted: a neighbour
     // listed once is the far end of a border edge (a plane along it joins the quadric); the faces

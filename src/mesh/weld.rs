@@ -75,6 +75,25 @@ impl WeldTable {
         }
     }
 
+    /// Hints the CPU to start loading the slot where the probe for `p` begins (a no-op off
+    /// x86-64): the table is far larger than the cache, so each lookup otherwise waits on memory.
+    #[inline]
+    fn prefetch(&self, p: Vec3) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let slot = &self.slots[hash(key(p)) as usize & self.mask] as *const Slot as *const i8;
+            // SAFETY: prefetching is a hint; the pointer is in bounds (indexed above) and never
+            // dereferenced by the instruction.
+            #[allow(unused_unsafe)]
+            unsafe {
+                _mm_prefetch(slot, _MM_HINT_T0);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = p;
+    }
+
     fn grow(&mut self) {
         let capacity = self.slots.len() * 2;
         let old = std::mem::replace(&mut self.slots, vec![Slot { key: [0; 3], id: EMPTY }; capacity]);
@@ -92,10 +111,24 @@ impl WeldTable {
 /// Scanned meshes share each vertex among about six corners; start the table there and let it grow.
 const EXPECTED_CORNERS_PER_POINT: usize = 6;
 
+/// Triangles ahead whose table slots are prefetched (see [`WeldTable::prefetch`]).
+const PREFETCH_AHEAD: usize = 8;
+
 /// Welds one run of triangles with its own table: `(table, faces in local ids)`.
 fn weld_chunk(soup: &[[Vec3; 3]], expected_unique: usize) -> (WeldTable, Vec<[u32; 3]>) {
     let mut table = WeldTable::with_expected(expected_unique);
-    let faces = soup.iter().map(|t| [table.id_of(t[0]), table.id_of(t[1]), table.id_of(t[2])]).collect();
+    let faces = soup
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            if let Some(ahead) = soup.get(i + PREFETCH_AHEAD) {
+                for &p in ahead {
+                    table.prefetch(p);
+                }
+            }
+            [table.id_of(t[0]), table.id_of(t[1]), table.id_of(t[2])]
+        })
+        .collect();
     (table, faces)
 }
 
@@ -123,7 +156,15 @@ pub fn weld_exact(soup: &[[Vec3; 3]]) -> Mesh {
     let (mut global, mut faces) = chunks.remove(0);
     for (table, local_faces) in chunks {
         use rayon::prelude::*;
-        let remap: Vec<u32> = table.points.iter().map(|&p| global.id_of(p)).collect();
+        let points = &table.points;
+        let remap: Vec<u32> = (0..points.len())
+            .map(|i| {
+                if let Some(&ahead) = points.get(i + 3 * PREFETCH_AHEAD) {
+                    global.prefetch(ahead);
+                }
+                global.id_of(points[i])
+            })
+            .collect();
         faces.par_extend(local_faces.par_iter().map(|f| f.map(|v| remap[v as usize])));
     }
     Mesh::new(global.points, faces)

@@ -13,6 +13,7 @@ pub mod quad;
 pub mod repair;
 pub mod shapes;
 pub mod simplify;
+pub mod sort;
 pub mod stl;
 pub mod topology;
 pub mod units;

@@ -160,41 +160,45 @@ pub fn face_components(mesh: &Mesh, edges: &EdgeTable) -> (Vec<u32>, usize) {
 /// Linear time: faces are filed under their smallest point id (a counting sort), and each point's
 /// short list is compared on the other two ids.
 pub fn duplicate_face_mask(mesh: &Mesh) -> Vec<bool> {
+    use rayon::prelude::*;
     let n = mesh.points.len();
+    let faces = &mesh.faces;
     let sorted = |f: &[u32; 3]| {
         let mut s = *f;
         s.sort_unstable();
         s
     };
-    let mut offsets = vec![0u32; n + 1];
-    for f in mesh.faces.iter().filter(|f| is_proper(f)) {
-        offsets[f[0].min(f[1]).min(f[2]) as usize + 1] += 1;
-    }
-    for i in 0..n {
-        offsets[i + 1] += offsets[i];
-    }
-    let mut fill = offsets.clone();
-    // (second id, third id, face), filed under the smallest id; faces arrive in index order.
-    let mut entries = vec![(0u32, 0u32, 0u32); offsets[n] as usize];
-    for (fi, f) in mesh.faces.iter().enumerate().filter(|(_, f)| is_proper(f)) {
-        let s = sorted(f);
-        let slot = &mut fill[s[0] as usize];
-        entries[*slot as usize] = (s[1], s[2], fi as u32);
-        *slot += 1;
-    }
-    let mut mask = vec![false; mesh.faces.len()];
-    for v in 0..n {
-        let list = &mut entries[offsets[v] as usize..offsets[v + 1] as usize];
-        if list.len() < 2 {
-            continue;
+    // Proper faces filed under their smallest id (a stable counting sort: faces in index order
+    // within each id; improper faces go to an extra last key and are left out).
+    let (offsets, order) = crate::mesh::sort::counting_order(n + 1, faces.len(), |i| {
+        let f = &faces[i];
+        if is_proper(f) {
+            f[0].min(f[1]).min(f[2])
+        } else {
+            n as u32
         }
-        // Sorting by (b, c, face) puts each group together with its first face first.
-        list.sort_unstable();
-        for w in list.windows(2) {
-            if w[0].0 == w[1].0 && w[0].1 == w[1].1 {
-                mask[w[1].2 as usize] = true;
-            }
-        }
+    });
+    // (smallest id, second, third, face).
+    let mut entries: Vec<[u32; 4]> = order[..offsets[n] as usize]
+        .par_iter()
+        .map(|&fi| {
+            let s = sorted(&faces[fi as usize]);
+            [s[0], s[1], s[2], fi]
+        })
+        .collect();
+    drop(order);
+    // Sorting each smallest id's list by (second, third, face) puts each group of equal faces
+    // together with its first face first; the later ones are the duplicates.
+    let later: Vec<u32> = entries
+        .par_chunk_by_mut(|a, b| a[0] == b[0])
+        .flat_map_iter(|list| {
+            list.sort_unstable();
+            list.windows(2).filter(|w| w[0][1] == w[1][1] && w[0][2] == w[1][2]).map(|w| w[1][3]).collect::<Vec<_>>()
+        })
+        .collect();
+    let mut mask = vec![false; faces.len()];
+    for fi in later {
+        mask[fi as usize] = true;
     }
     mask
 }

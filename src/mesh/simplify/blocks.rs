@@ -19,10 +19,9 @@
 //! sweep's order up to the cap of the round; quadrics travel with their points, so the final
 //! engine continues where the blocks stopped.
 
-use super::collapse::{
-    counting_order, morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN,
-};
+use super::collapse::{morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
 use super::sweep::SweepCost;
+use crate::mesh::sort::counting_order;
 use glam::DVec3;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering::Relaxed};

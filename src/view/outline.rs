@@ -117,21 +117,6 @@ pub struct Silhouette {
     pub dropped: usize,
 }
 
-/// The union of `contours` (each counter-clockwise) as shapes (outer contour first, holes
-/// after, holes turning the other way). A large set is split in two, each half united on its own
-/// thread, and the two results united: their contours, concatenated, wind once around every
-/// point inside either, so the non-zero rule unites them.
-fn union_of(mut contours: Vec<Vec<[f64; 2]>>) -> Vec<Vec<Vec<[f64; 2]>>> {
-    const SPLIT_AT: usize = 4096;
-    if contours.len() < SPLIT_AT {
-        return contours.simplify_shape(FillRule::NonZero);
-    }
-    let second = contours.split_off(contours.len() / 2);
-    let (a, b) = rayon::join(|| union_of(contours), || union_of(second));
-    let both: Vec<Vec<[f64; 2]>> = a.into_iter().chain(b).flatten().collect();
-    both.simplify_shape(FillRule::NonZero)
-}
-
 /// The union of `triangles` (view coordinates; depth ignored) and its pieces; see the module docs.
 /// Errors when nothing of the mesh is seen (all triangles edge-on).
 pub fn silhouette(triangles: &[[DVec3; 3]], min_piece_fraction: f64) -> Result<Silhouette> {
@@ -156,7 +141,7 @@ pub fn silhouette(triangles: &[[DVec3; 3]], min_piece_fraction: f64) -> Result<S
     if contours.is_empty() {
         return Err(Error::input("view: the mesh is seen edge-on: its silhouette has no area; choose another --view"));
     }
-    let shapes = union_of(contours);
+    let shapes = contours.simplify_shape(FillRule::NonZero);
     let outers: Vec<Contour> = outer_contours(&shapes);
     let areas: Vec<f64> = outers.iter().map(|c| signed_area(c).abs()).collect();
     let largest = areas.iter().cloned().fold(0.0, f64::max);
@@ -426,48 +411,6 @@ mod tests {
     fn square_tris(x0: f64, y0: f64, side: f64) -> Vec<[DVec3; 3]> {
         let p = |x: f64, y: f64| DVec3::new(x0 + x * side, y0 + y * side, 0.0);
         vec![[p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0)], [p(0.0, 0.0), p(0.0, 1.0), p(1.0, 1.0)]]
-    }
-
-    #[test]
-    fn a_large_union_split_in_halves_is_the_union_in_one_piece() {
-        // An annulus of overlapping fan triangles (inner radius 20, outer 40) and, apart, a disk
-        // made of overlapping slivers: more than SPLIT_AT contours, whose halves overlap.
-        let mut contours = Vec::new();
-        let n = 3000;
-        for k in 0..n {
-            let (a0, a1) =
-                (k as f64 * std::f64::consts::TAU / n as f64, (k + 3) as f64 * std::f64::consts::TAU / n as f64);
-            let p = |r: f64, a: f64| [r * a.cos(), r * a.sin()];
-            contours.push(vec![p(20.0, a0), p(40.0, a0), p(40.0, a1)]);
-            contours.push(vec![p(20.0, a0), p(40.0, a1), p(20.0, a1)]);
-            contours.push(vec![
-                [100.0, 0.0],
-                [100.0 + 10.0 * a0.cos(), 10.0 * a0.sin()],
-                [100.0 + 10.0 * a1.cos(), 10.0 * a1.sin()],
-            ]);
-        }
-        assert!(contours.len() >= 2 * 4096);
-        let area = |shapes: &Vec<Vec<Vec<[f64; 2]>>>| -> f64 {
-            shapes
-                .iter()
-                .flatten()
-                .map(|c| signed_area(&c.iter().map(|p| DVec2::new(p[0], p[1])).collect::<Vec<_>>()))
-                .sum::<f64>()
-        };
-        let split = union_of(contours.clone());
-        let whole = contours.simplify_shape(FillRule::NonZero);
-        // Two pieces, the annulus with its hole.
-        assert_eq!(split.len(), 2);
-        assert_eq!(
-            split.iter().map(|s| s.len()).collect::<Vec<_>>(),
-            whole.iter().map(|s| s.len()).collect::<Vec<_>>()
-        );
-        let (a, b) = (area(&split), area(&whole));
-        assert!((a - b).abs() < 1e-6 * b, "{a} against {b}");
-        // Against the exact figures: the polygonal annulus and disk of 3000 sides.
-        let polygon = |r: f64| 0.5 * n as f64 * r * r * (std::f64::consts::TAU / n as f64).sin();
-        let exact = polygon(40.0) - polygon(20.0) + polygon(10.0);
-        assert!((a - exact).abs() < 1e-3 * exact, "{a} against {exact}");
     }
 
     #[test]

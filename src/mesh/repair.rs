@@ -219,6 +219,14 @@ const MAX_PASSES: usize = 10_000;
 /// Repairs `mesh` in place (see the module docs). Postcondition: [`count_degenerate`] under the
 /// same options is all zero, there are no duplicate faces and no unreferenced points.
 pub fn repair(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
+    let report = repair_without_normals(mesh, opts);
+    mesh.recompute_normals();
+    report
+}
+
+/// [`repair`] without the face normals at the end (`mesh.normals` is left empty): for a caller
+/// that replaces the mesh anyway, as the simplification does.
+pub fn repair_without_normals(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
     let mut report = RepairReport { faces_in: mesh.faces.len(), vertices_in: mesh.points.len(), ..Default::default() };
     while report.passes < MAX_PASSES {
         report.passes += 1;
@@ -268,7 +276,7 @@ pub fn repair(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
         report.deleted.floater = retain_faces(mesh, |i| sizes[labels[i] as usize] >= opts.min_component_faces);
     }
     mesh.compact_points();
-    mesh.recompute_normals();
+    mesh.normals.clear();
     report.faces_out = mesh.faces.len();
     report.vertices_out = mesh.points.len();
     report

@@ -235,6 +235,9 @@ impl Mesh {
     /// Drops points no face references and renumbers the rest in order of first use by the faces.
     /// Returns the number of points dropped.
     pub fn compact_points(&mut self) -> usize {
+        if self.is_in_first_use_order() {
+            return 0;
+        }
         let mut new_id = vec![EMPTY; self.points.len()];
         let mut points = Vec::with_capacity(self.points.len());
         for f in &mut self.faces {
@@ -251,12 +254,46 @@ impl Mesh {
         self.points = points;
         dropped
     }
+
+    /// Whether every point is used and the faces meet them in id order (as the weld numbers them
+    /// and a repair that deleted nothing leaves them): then [`Mesh::compact_points`] has nothing
+    /// to do. One read-only pass: a point above the next new id would be met too early.
+    fn is_in_first_use_order(&self) -> bool {
+        let mut next = 0u32;
+        for &v in self.faces.iter().flatten() {
+            if v == next {
+                next += 1;
+            } else if v > next {
+                return false;
+            }
+        }
+        next as usize == self.points.len()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn compact_points_renumbers_by_first_use_and_drops_unused_points() {
+        let p = |i: u32| Vec3::new(i as f32, (i * i) as f32, 0.0);
+        // Already in first-use order: nothing changes.
+        let mut m = Mesh::new((0..5).map(p).collect(), vec![[0, 1, 2], [2, 1, 3], [3, 4, 0]]);
+        let before = m.clone();
+        assert_eq!(m.compact_points(), 0);
+        assert_eq!(m, before);
+        // Met out of order, with point 5 unused: renumbered 3, 0, 1, 2, 4 -> 0..5.
+        let mut m = Mesh::new((0..6).map(p).collect(), vec![[3, 0, 1], [1, 0, 2], [2, 4, 3]]);
+        assert_eq!(m.compact_points(), 1);
+        assert_eq!(m.faces, vec![[0, 1, 2], [2, 1, 3], [3, 4, 0]]);
+        assert_eq!(m.points, vec![p(3), p(0), p(1), p(2), p(4)]);
+        // In order but with the last point unused: it is dropped.
+        let mut m = Mesh::new((0..4).map(p).collect(), vec![[0, 1, 2]]);
+        assert_eq!(m.compact_points(), 1);
+        assert_eq!(m.points.len(), 3);
+    }
 
     #[test]
     fn shared_corners_get_one_id_and_negative_zero_welds() {

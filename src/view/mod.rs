@@ -20,7 +20,7 @@ use crate::error::{Context, Error, Result};
 use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
 use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport};
-use crate::mesh::repair::{repair, RepairOptions, RepairReport};
+use crate::mesh::repair::{repair_without_normals, RepairOptions, RepairReport};
 use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
 use crate::mesh::{Mesh, QuadMesh};
 use crate::pattern::{bounds_of, Pattern, Polyline};
@@ -374,15 +374,21 @@ pub struct MeshStages {
 /// to about [`DEFAULT_QUADS`] quads. Errors name the stage.
 pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
     let t = Instant::now();
-    let repair_report = repair(&mut scan, &options.repair);
+    // The simplification makes a new mesh with its own normals: the repaired scan's are only
+    // computed when it goes on unsimplified.
+    let repair_report = repair_without_normals(&mut scan, &options.repair);
+    let simplify_options = options.simplify.filter(|opts| needs_simplify(&scan, opts));
+    if simplify_options.is_none() {
+        scan.recompute_normals();
+    }
     let mut seconds = vec![("repair", t.elapsed().as_secs_f64())];
     let t = Instant::now();
-    let (mesh, simplify_report) = match options.simplify {
-        Some(opts) if needs_simplify(&scan, &opts) => {
+    let (mesh, simplify_report) = match simplify_options {
+        Some(opts) => {
             let (m, r) = simplify(&scan, &opts).context("simplify")?;
             (m, Some(r))
         }
-        _ => (scan, None),
+        None => (scan, None),
     };
     seconds.push(("simplify", t.elapsed().as_secs_f64()));
     let t = Instant::now();

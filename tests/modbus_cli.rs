@@ -57,9 +57,7 @@ struct Setup {
 
 fn setup(config: SimConfig) -> Setup {
     let sim = Simulator::new(&config);
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let port = listener.local_addr().unwrap().port();
-    sim.serve_tcp(listener);
+    let port = sim.serve_loopback().unwrap();
     let dir = tempfile::tempdir().unwrap();
     let profile = dir.path().join("studio.toml");
     std::fs::write(&profile, profile_text("studio", port)).unwrap();

@@ -8,15 +8,12 @@
 mod stream_support;
 
 use mock_device::modbus_sim::{SimConfig, SimFault, Simulator, COIL_AIR_ASSIST, COIL_EXHAUST};
-use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use stream_support::*;
 
 fn serve(sim_config: SimConfig) -> (Simulator, u16) {
     let sim = Simulator::new(&sim_config);
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let port = listener.local_addr().unwrap().port();
-    sim.serve_tcp(listener);
+    let port = sim.serve_loopback().unwrap();
     (sim, port)
 }
 

@@ -40,9 +40,7 @@ fn config(port: u16, exhaust_after_s: f64) -> PeripheralsConfig {
 
 fn serve(sim_config: SimConfig) -> (Simulator, u16) {
     let sim = Simulator::new(&sim_config);
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let port = listener.local_addr().unwrap().port();
-    sim.serve_tcp(listener);
+    let port = sim.serve_loopback().unwrap();
     (sim, port)
 }
 

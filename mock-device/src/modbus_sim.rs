@@ -299,6 +299,15 @@ impl Simulator {
         })
     }
 
+    /// Serves Modbus TCP on a free loopback port (see [`Simulator::serve_tcp`]); returns the port.
+    /// What a test or a single-machine setup needs: nothing else can reach it.
+    pub fn serve_loopback(&self) -> std::io::Result<u16> {
+        let listener = TcpListener::bind("127.0.0.1:0")?;
+        let port = listener.local_addr()?.port();
+        self.serve_tcp(listener);
+        Ok(port)
+    }
+
     /// Serves Modbus TCP on `listener` (one thread per connection) until the process ends.
     pub fn serve_tcp(&self, listener: TcpListener) -> JoinHandle<()> {
         let sim = self.clone();

@@ -182,9 +182,6 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
     }
 }
 
-/// Marks a seam face.
-const SEAM: u32 = u32::MAX;
-
 /// One round: split, sweep every block up to `cap`, stitch.
 fn one_round(
     parts: Parts,
@@ -197,17 +194,18 @@ fn one_round(
     let n = parts.pos.len();
     let bsize = settings.vertices.max(1);
     let nblocks = n.div_ceil(bsize).max(1);
+    // A face's block, or `nblocks` for a seam face (points in two blocks).
     let block_of = |f: &[u32; 3]| {
         let b = f[0] as usize / bsize;
         if f[1] as usize / bsize == b && f[2] as usize / bsize == b {
             b as u32
         } else {
-            SEAM
+            nblocks as u32
         }
     };
     // Faces grouped by block (a stable counting sort; the seam faces are the last group), and
     // the points of seam faces frozen.
-    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).map(|l| l.min(nblocks as u32)).collect();
+    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).collect();
     let (offsets, order) = counting_order(nblocks + 1, labels.len(), |i| labels[i]);
     let frozen: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
     let seam_range = offsets[nblocks] as usize..offsets[nblocks + 1] as usize;

@@ -19,7 +19,9 @@
 //! sweep's order up to the cap of the round; quadrics travel with their points, so the final
 //! engine continues where the blocks stopped.
 
-use super::collapse::{morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN};
+use super::collapse::{
+    block_label, morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN,
+};
 use super::sweep::SweepCost;
 use crate::mesh::sort::counting_order;
 use glam::DVec3;
@@ -194,19 +196,18 @@ fn one_round(
     let n = parts.pos.len();
     let bsize = settings.vertices.max(1);
     let nblocks = n.div_ceil(bsize).max(1);
-    // A face's block, or `nblocks` for a seam face (points in two blocks).
-    let block_of = |f: &[u32; 3]| {
-        let b = f[0] as usize / bsize;
-        if f[1] as usize / bsize == b && f[2] as usize / bsize == b {
-            b as u32
-        } else {
-            nblocks as u32
-        }
-    };
     // Faces grouped by block (a stable counting sort; the seam faces are the last group), and
-    // the points of seam faces frozen.
-    let labels: Vec<u32> = parts.faces.par_iter().map(block_of).collect();
-    let (offsets, order) = counting_order(nblocks + 1, labels.len(), |i| labels[i]);
+    // the points of seam faces frozen. The first round's faces come grouped already.
+    let labels: Vec<u32> = parts.faces.par_iter().map(|f| block_label(f, bsize, nblocks)).collect();
+    let (offsets, order) = if labels.par_windows(2).all(|w| w[0] <= w[1]) {
+        let mut offsets = vec![0u32; nblocks + 2];
+        for b in 0..=nblocks {
+            offsets[b + 1] = offsets[b] + labels[offsets[b] as usize..].partition_point(|&l| l as usize == b) as u32;
+        }
+        (offsets, (0..labels.len() as u32).collect())
+    } else {
+        counting_order(nblocks + 1, labels.len(), |i| labels[i])
+    };
     let frozen: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
     let seam_range = offsets[nblocks] as usize..offsets[nblocks + 1] as usize;
     let seam_faces: Vec<[u32; 3]> = order[seam_range]

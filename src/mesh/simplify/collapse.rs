@@ -61,21 +61,118 @@ fn spread_bits(x: u32) -> u32 {
     (x | (x << 2)) & 0x0924_9249
 }
 
-/// A copy of `mesh` with its points renumbered along a Morton (Z-order) curve and its faces sorted
-/// by their smallest point id, so that a vertex's neighbourhood sits in a few cache lines: the
-/// queue visits the mesh in cost order, i.e. all over the place, and each visit then misses the
-/// cache a few times instead of a few dozen.
-/// Also returns the bounds of the points the faces use (`None` without faces).
-fn spatially_ordered(mesh: &Mesh) -> (Mesh, Option<(Vec3, Vec3)>) {
-    let bounds = mesh.bounds();
+/// A copy of `mesh` with its points renumbered along a Morton (Z-order) curve, so that a vertex's
+/// neighbourhood sits in a few cache lines, and its proper faces in the order `faces` says (see
+/// [`FaceOrder`]). Also returns the bounds of the points the faces use (`None` without faces);
+/// `all_used` says every point is used, so the bounds come from the points directly.
+fn spatially_ordered(mesh: &Mesh, all_used: bool, faces: FaceOrder) -> (Mesh, Option<(Vec3, Vec3)>) {
+    let bounds = if all_used && !mesh.faces.is_empty() {
+        let empty = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        Some(
+            mesh.points
+                .par_iter()
+                .with_min_len(1 << 14)
+                .fold(|| empty, |(l, h), p| (l.min(*p), h.max(*p)))
+                .reduce(|| empty, |(l0, h0), (l1, h1)| (l0.min(l1), h0.max(h1))),
+        )
+    } else {
+        mesh.bounds()
+    };
+    let t0 = std::time::Instant::now();
+    super::trace(format_args!("TMP bounds"), t0);
     let (lo, hi) = bounds.unwrap_or((Vec3::ZERO, Vec3::ONE));
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
     let (order, rank) = morton_order(mesh.points.len(), |i| {
         let q = ((mesh.points[i] - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
         [q.x as u32, q.y as u32, q.z as u32]
     });
+    super::trace(format_args!("TMP morton"), t0);
     let points = order.par_iter().map(|&i| mesh.points[i as usize]).collect();
-    (Mesh { points, faces: renamed_faces(&mesh.faces, &rank), normals: Vec::new() }, bounds)
+    super::trace(format_args!("TMP points"), t0);
+    let faces = match faces {
+        FaceOrder::SmallestPoint => {
+            let renamed = renamed_faces(&mesh.faces, &rank);
+            if renamed.par_iter().all(is_proper) {
+                renamed
+            } else {
+                renamed.into_par_iter().filter(is_proper).collect()
+            }
+        }
+        FaceOrder::Blocks(size) => {
+            let renamed: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
+            super::trace(format_args!("TMP renamed"), t0);
+            let renamed = if renamed.par_iter().all(is_proper) {
+                renamed
+            } else {
+                renamed.into_par_iter().filter(is_proper).collect()
+            };
+            grouped_by_block(renamed, size, mesh.points.len())
+        }
+    };
+    (Mesh { points, faces, normals: Vec::new() }, bounds)
+}
+
+/// How [`prepare`] orders the faces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum FaceOrder {
+    /// By their smallest point id, ties by the others: a point's faces sit together (for one
+    /// engine over the whole mesh, whose queue visits it in cost order).
+    SmallestPoint,
+    /// Grouped as the first block round cuts them (see [`block_label`]): the faces of each
+    /// block of this many consecutive points in turn, then the seam faces, each group in input
+    /// order. The round then needs no sort, and a point's faces are within its block's.
+    Blocks(usize),
+}
+
+/// The block of a face when the points are cut into blocks of `size` consecutive ids, or
+/// `blocks` (one past the last block) for a seam face, whose points are in two blocks.
+#[inline]
+pub(super) fn block_label(f: &[u32; 3], size: usize, blocks: usize) -> u32 {
+    let b = f[0] as usize / size;
+    if f[1] as usize / size == b && f[2] as usize / size == b {
+        b as u32
+    } else {
+        blocks as u32
+    }
+}
+
+/// `faces` grouped by [`block_label`] for `n` points, each group sorted by the faces' smallest
+/// points: a stable counting sort by group, then one by smallest point within each block (a
+/// block face's smallest point is in its block), all blocks at once; seam faces stay in order.
+fn grouped_by_block(faces: Vec<[u32; 3]>, size: usize, n: usize) -> Vec<[u32; 3]> {
+    let size = size.max(1);
+    let blocks = n.div_ceil(size).max(1);
+    let labels: Vec<u32> = faces.par_iter().map(|f| block_label(f, size, blocks)).collect();
+    let (start, order) = counting_order(blocks + 1, faces.len(), |i| labels[i]);
+    drop(labels);
+    let mut out: Vec<[u32; 3]> = order.par_iter().map(|&i| faces[i as usize]).collect();
+    drop((faces, order));
+    let min = |f: &[u32; 3]| f[0].min(f[1]).min(f[2]);
+    let mut groups: Vec<&mut [[u32; 3]]> = Vec::with_capacity(blocks);
+    let mut rest = &mut out[..start[blocks] as usize];
+    for b in 0..blocks {
+        let (group, tail) = rest.split_at_mut((start[b + 1] - start[b]) as usize);
+        groups.push(group);
+        rest = tail;
+    }
+    groups.into_par_iter().enumerate().for_each(|(b, group)| {
+        let base = (b * size) as u32;
+        let mut count = vec![0u32; size + 1];
+        for f in group.iter() {
+            count[(min(f) - base) as usize + 1] += 1;
+        }
+        for k in 0..size {
+            count[k + 1] += count[k];
+        }
+        let mut sorted = vec![[0u32; 3]; group.len()];
+        for f in group.iter() {
+            let k = &mut count[(min(f) - base) as usize];
+            sorted[*k as usize] = *f;
+            *k += 1;
+        }
+        group.copy_from_slice(&sorted);
+    });
+    out
 }
 
 /// The order of `n` points along a Morton curve, from each point's cell of a 1024³ grid:
@@ -159,21 +256,22 @@ fn vertex_faces_serial(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 ///
 /// Everything comes from the vertex → face lists, in parallel over the points: an edge `v`–`w`
 /// is on the border when exactly one face of `v` holds `w`.
-pub(super) fn prepare(mesh: &Mesh, boundary_weight: f64) -> (Parts, DVec3, Pieces) {
+pub(super) fn prepare(
+    mesh: &Mesh,
+    boundary_weight: f64,
+    all_used: bool,
+    face_order: FaceOrder,
+) -> (Parts, DVec3, Pieces) {
     let t0 = std::time::Instant::now();
     // The renamed faces use the same points, so the bounds carry over.
-    let (ordered, bounds) = spatially_ordered(mesh);
+    let (ordered, bounds) = spatially_ordered(mesh, all_used, face_order);
     super::trace(format_args!("prepare: spatial order"), t0);
     let n = ordered.points.len();
     let (lo, hi) = bounds.unwrap_or((Vec3::ZERO, Vec3::ZERO));
     let origin = ((lo + hi) * 0.5).as_dvec3();
     let pos: Vec<DVec3> = ordered.points.par_iter().map(|p| p.as_dvec3() - origin).collect();
-    let faces: Vec<[u32; 3]> = if ordered.faces.par_iter().all(is_proper) {
-        ordered.faces
-    } else {
-        ordered.faces.into_par_iter().filter(is_proper).collect()
-    };
-    super::trace(format_args!("prepare: positions, proper faces"), t0);
+    let faces = ordered.faces;
+    super::trace(format_args!("prepare: positions"), t0);
     // The vertex → face lists; each point then sums its fan's planes.
     let (start, refs) = vertex_faces(n, &faces);
     // A face's plane (unit normal, offset, area), computed by each of its corners alike: three
@@ -289,6 +387,30 @@ fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
     } else {
         dot < 0.0 && dot * dot >= bound2
     }
+}
+
+/// Whether a triangle is far enough from every degenerate threshold that the classifier
+/// (which works on the f32 coordinates and uses atan2) need not be asked: every side at least
+/// 1% longer than the minimum (`min_edge` is that) and every angle's sine 1% above the minimum
+/// angle's (`min_sine2` is the square of that); `cross` is the triangle's edge cross product.
+#[inline]
+fn clearly_good(p: &[DVec3; 3], cross: DVec3, min_edge: f64, min_sine2: f64) -> bool {
+    let l2 = [(p[1] - p[0]).length_squared(), (p[2] - p[1]).length_squared(), (p[0] - p[2]).length_squared()];
+    if l2.iter().any(|&l| l < min_edge * min_edge) {
+        return false;
+    }
+    // sin(angle at a corner) = |cross| / (product of its two sides); the smallest angle is at
+    // the corner between the two longest sides, and it is acute.
+    let c2 = cross.length_squared();
+    let (mut hi1, mut hi2) = (l2[0], l2[1]);
+    if hi1 < hi2 {
+        std::mem::swap(&mut hi1, &mut hi2);
+    }
+    if l2[2] > hi2 {
+        hi2 = l2[2].min(hi1);
+        hi1 = hi1.max(l2[2]);
+    }
+    c2 > min_sine2 * hi1 * hi2
 }
 
 #[cfg(test)]
@@ -471,7 +593,7 @@ pub(super) struct Engine {
     /// Faces still alive.
     pub live_faces: usize,
     guards: Guards,
-    /// Square of 1.01 × sin(min angle), for [`Engine::clearly_good`].
+    /// Square of 1.01 × sin(min angle), for [`clearly_good`].
     min_sine2: f64,
     placement: Placement,
     /// Edge-connected pieces of the input.
@@ -485,7 +607,8 @@ pub(super) struct Engine {
     scratch_b: Vec<(u32, [u32; 3])>,
     /// The faces around the merged vertex afterwards: id, corners before, corners after.
     scratch_new: Vec<(u32, [u32; 3], [u32; 3])>,
-    scratch_pairs: Vec<(u32, u32)>,
+    /// The two corners other than the merged vertex of every face around it, as one key each.
+    scratch_pairs: Vec<u64>,
     /// The merged vertex's neighbours after the planned collapse (see [`Engine::merged_neighbours`]).
     scratch_nbrs: Vec<u32>,
     /// Collapses refused so far, by reason.
@@ -735,28 +858,44 @@ impl Engine {
     /// longer exists (a stale entry, not a refusal).
     pub fn check(&mut self, plan: &Plan) -> Result<bool, Refusal> {
         let (a, b) = (plan.remove, plan.keep);
-        // Both fans with their corners, read once.
-        self.scratch_a.clear();
-        self.scratch_b.clear();
-        let s = self.start[a as usize] as usize;
-        for &fi in &self.refs[s..s + self.len[a as usize] as usize] {
-            self.scratch_a.push((fi, self.faces[fi as usize]));
+        let (g, g2) = (self.next_generation(), self.next_generation());
+        let boundary_edge = self.is_boundary(a) && self.is_boundary(b);
+        let min_cos = self.guards.min_normal_cos;
+        let (min_edge, min_sine2) = (self.guards.degenerate.min_edge_mm * 1.01, self.min_sine2);
+        let degenerate = self.guards.degenerate;
+        let origin = self.origin;
+        // Plain slices: the compiler then keeps them in registers across the stores below.
+        let (faces, refs, pos) = (&self.faces[..], &self.refs[..], &self.pos[..]);
+        let (start, len) = (&self.start[..], &self.len[..]);
+        let (mark, count) = (&mut self.mark[..], &mut self.count[..]);
+        let (fan_a, fan_b, new_faces) = (&mut self.scratch_a, &mut self.scratch_b, &mut self.scratch_new);
+        let (pairs, nbrs) = (&mut self.scratch_pairs, &mut self.scratch_nbrs);
+        let fan = |v: u32| {
+            let s = start[v as usize] as usize;
+            &refs[s..s + len[v as usize] as usize]
+        };
+        // b's fan with its corners, every corner marked (for the link condition below).
+        fan_b.clear();
+        for &fi in fan(b) {
+            let f = faces[fi as usize];
+            for w in f {
+                mark[w as usize] = g;
+            }
+            fan_b.push((fi, f));
         }
-        let s = self.start[b as usize] as usize;
-        for &fi in &self.refs[s..s + self.len[b as usize] as usize] {
-            self.scratch_b.push((fi, self.faces[fi as usize]));
-        }
-
-        // Faces on the edge, and their apexes.
+        // a's fan with its corners; the faces on the edge, and their apexes.
+        fan_a.clear();
         let mut apex = [DEAD; 2];
         let mut on_edge = 0usize;
-        for &(_, f) in &self.scratch_a {
+        for &fi in fan(a) {
+            let f = faces[fi as usize];
             if f.contains(&b) {
                 if on_edge < 2 {
                     apex[on_edge] = f[0] ^ f[1] ^ f[2] ^ a ^ b;
                 }
                 on_edge += 1;
             }
+            fan_a.push((fi, f));
         }
         if on_edge == 0 {
             return Ok(false);
@@ -764,55 +903,37 @@ impl Engine {
         if on_edge > 2 {
             return Err(Refusal::Nonmanifold);
         }
-        if on_edge == 2 && self.is_boundary(a) && self.is_boundary(b) {
+        if on_edge == 2 && boundary_edge {
             return Err(Refusal::Boundary);
         }
-        // Link condition: every common neighbour of a and b is an apex of a face on the edge.
-        // The same pass over a's fan lists its faces that survive, with a renamed b.
-        let g = self.next_generation();
-        for &(_, f) in &self.scratch_b {
-            for w in f {
-                self.mark[w as usize] = g;
-            }
-        }
-        // a and b and the apexes are no common neighbours to object to.
-        self.mark[a as usize] = 0;
-        self.mark[b as usize] = 0;
+        // Link condition: every common neighbour of a and b is an apex of a face on the edge
+        // (a, b and the apexes are no common neighbours to object to). The same pass over a's
+        // fan lists its faces that survive, with a renamed b.
+        mark[a as usize] = 0;
+        mark[b as usize] = 0;
         for x in apex.into_iter().filter(|&x| x != DEAD) {
-            self.mark[x as usize] = 0;
+            mark[x as usize] = 0;
         }
-        self.scratch_new.clear();
-        for &(fi, f) in &self.scratch_a {
-            if f.iter().any(|&w| self.mark[w as usize] == g) {
+        new_faces.clear();
+        for &(fi, f) in fan_a.iter() {
+            if f.iter().any(|&w| mark[w as usize] == g) {
                 return Err(Refusal::Link);
             }
             if !f.contains(&b) {
-                self.scratch_new.push((fi, f, f.map(|w| if w == a { b } else { w })));
+                new_faces.push((fi, f, f.map(|w| if w == a { b } else { w })));
             }
         }
-        for &(fi, f) in &self.scratch_b {
+        for &(fi, f) in fan_b.iter() {
             if !f.contains(&a) {
-                self.scratch_new.push((fi, f, f));
+                new_faces.push((fi, f, f));
             }
         }
         // Edge uses around b, and duplicate faces; b's neighbours afterwards, in the order
         // [`Engine::neighbours`] would list them.
-        let g = self.next_generation();
-        self.scratch_pairs.clear();
-        self.scratch_nbrs.clear();
-        for &(_, _, f) in &self.scratch_new {
-            for w in f.into_iter().filter(|&w| w != b) {
-                let wi = w as usize;
-                if self.mark[wi] != g {
-                    self.mark[wi] = g;
-                    self.count[wi] = 0;
-                    self.scratch_nbrs.push(w);
-                }
-                self.count[wi] += 1;
-                if self.count[wi] > 2 {
-                    return Err(Refusal::Nonmanifold);
-                }
-            }
+        pairs.clear();
+        nbrs.clear();
+        for &(_, _, f) in new_faces.iter() {
+            // The two corners other than b, in order.
             let (x, y) = if f[0] == b {
                 (f[1], f[2])
             } else if f[1] == b {
@@ -820,59 +941,50 @@ impl Engine {
             } else {
                 (f[0], f[1])
             };
-            self.scratch_pairs.push((x.min(y), x.max(y)));
+            for w in [x, y] {
+                let wi = w as usize;
+                if mark[wi] != g2 {
+                    mark[wi] = g2;
+                    count[wi] = 0;
+                    nbrs.push(w);
+                }
+                count[wi] += 1;
+                if count[wi] > 2 {
+                    return Err(Refusal::Nonmanifold);
+                }
+            }
+            pairs.push(((x.min(y) as u64) << 32) | x.max(y) as u64);
         }
         // A dozen pairs: comparing all of them beats sorting.
-        let pairs = &self.scratch_pairs;
         if (1..pairs.len()).any(|i| pairs[..i].contains(&pairs[i])) {
             return Err(Refusal::Duplicate);
         }
-        // Geometry of every face that changes.
-        let moved_b = plan.to != self.pos[b as usize];
-        let origin = self.origin;
-        for &(_, old, nf) in &self.scratch_new {
+        // Geometry of every face that changes: its corners before, and after (a or b at `to`).
+        let moved_b = plan.to != pos[b as usize];
+        for &(_, old, nf) in new_faces.iter() {
             if old == nf && !moved_b {
                 continue;
             }
-            let old_p = old.map(|w| self.pos[w as usize]);
-            let new_p = nf.map(|w| if w == b { plan.to } else { self.pos[w as usize] });
+            let old_p = old.map(|w| pos[w as usize]);
+            let mut new_p = old_p;
+            for (p, &w) in new_p.iter_mut().zip(&old) {
+                if w == a || w == b {
+                    *p = plan.to;
+                }
+            }
             let n_old = (old_p[1] - old_p[0]).cross(old_p[2] - old_p[0]);
             let n_new = (new_p[1] - new_p[0]).cross(new_p[2] - new_p[0]);
-            if turns_too_far(n_old, n_new, self.guards.min_normal_cos) {
+            if turns_too_far(n_old, n_new, min_cos) {
                 return Err(Refusal::Flip);
             }
-            if !self.clearly_good(&new_p, n_new) {
+            if !clearly_good(&new_p, n_new, min_edge, min_sine2) {
                 let [p0, p1, p2] = new_p.map(|p| (p + origin).as_vec3());
-                if classify(p0, p1, p2, &self.guards.degenerate) != Verdict::Good {
+                if classify(p0, p1, p2, &degenerate) != Verdict::Good {
                     return Err(Refusal::Degenerate);
                 }
             }
         }
         Ok(true)
-    }
-
-    /// Whether a triangle is far enough from every degenerate threshold that the classifier
-    /// (which works on the f32 coordinates and uses atan2) need not be asked: every side at least
-    /// 1% longer than the minimum and every angle's sine 1% above the minimum angle's.
-    #[inline]
-    fn clearly_good(&self, p: &[DVec3; 3], cross: DVec3) -> bool {
-        let l2 = [(p[1] - p[0]).length_squared(), (p[2] - p[1]).length_squared(), (p[0] - p[2]).length_squared()];
-        let min_edge = self.guards.degenerate.min_edge_mm * 1.01;
-        if l2.iter().any(|&l| l < min_edge * min_edge) {
-            return false;
-        }
-        // sin(angle at a corner) = |cross| / (product of its two sides); the smallest angle is at
-        // the corner between the two longest sides, and it is acute.
-        let c2 = cross.length_squared();
-        let (mut hi1, mut hi2) = (l2[0], l2[1]);
-        if hi1 < hi2 {
-            std::mem::swap(&mut hi1, &mut hi2);
-        }
-        if l2[2] > hi2 {
-            hi2 = l2[2].min(hi1);
-            hi1 = hi1.max(l2[2]);
-        }
-        c2 > self.min_sine2 * hi1 * hi2
     }
 
     /// Counts one refusal.

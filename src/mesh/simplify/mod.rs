@@ -51,7 +51,7 @@ use crate::mesh::repair::{count_degenerate, repair, DegenerateOptions, RepairOpt
 use crate::mesh::topology::analyze;
 use crate::mesh::Mesh;
 use blocks::{block_rounds, BlockSettings};
-use collapse::{prepare, Engine, Guards, Placement};
+use collapse::{prepare, Engine, FaceOrder, Guards, Placement};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -256,10 +256,16 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
     };
     let no_op = matches!(options.goal, Goal::TargetFaces(n) if n >= faces_in);
     let engine = (!no_op).then(|| {
-        let (parts, origin, pieces) = prepare(mesh, options.boundary_weight);
+        // A large input is cut into blocks right away; its faces come grouped for the first round.
+        let face_order = if faces_in > options.blocks.min_faces {
+            FaceOrder::Blocks(options.blocks.vertices)
+        } else {
+            FaceOrder::SmallestPoint
+        };
+        let all_used = vertices_in == mesh.points.len();
+        let (parts, origin, pieces) = prepare(mesh, options.boundary_weight, all_used, face_order);
         trace(format_args!("prepared"), start);
-        // The input's pieces are counted on one thread beside the block rounds.
-        let rounds = || {
+        let rounds = {
             if parts.faces.len() > options.blocks.min_faces {
                 let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
                     Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
@@ -283,15 +289,14 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
                 (parts, Default::default())
             }
         };
-        let ((parts, rounds), components_in) = rayon::join(rounds, || pieces.count());
+        let (parts, rounds) = rounds;
         trace(format_args!("block rounds done, {} faces left", parts.faces.len()), start);
         let mut engine = Engine::from_parts(parts, origin, guards, placement);
-        engine.components_in = components_in;
         engine.collapses = rounds.collapses;
         engine.refused = rounds.refused;
-        (engine, rounds.rounds)
+        (engine, rounds.rounds, pieces)
     });
-    let Some((mut engine, block_rounds)) = engine else {
+    let Some((mut engine, block_rounds, pieces)) = engine else {
         let topology_in = analyze(mesh);
         let report = SimplifyReport {
             method: options.method,
@@ -314,27 +319,31 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         };
         return Ok((mesh.clone(), report));
     };
-    let (threshold_mm, refused_collapses, goal_met) = match (options.method, options.goal) {
+    // The single engine runs on one thread: the input's pieces are counted beside it.
+    let finish = |engine: &mut Engine| match (options.method, options.goal) {
         (Method::Merge, Goal::EdgeThreshold(t)) => {
-            bulk_levels(&mut engine, SweepCost::Length, t, 0);
-            let refused = merge_sweeps(&mut engine, t);
+            bulk_levels(engine, SweepCost::Length, t, 0);
+            let refused = merge_sweeps(engine, t);
             (Some(t), refused, true)
         }
         (Method::Merge, Goal::TargetFaces(n)) => {
-            bulk_levels(&mut engine, SweepCost::Length, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
-            let t = merge_to_target(&mut engine, n);
-            let refused = merge_sweeps(&mut engine, t);
+            bulk_levels(engine, SweepCost::Length, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
+            let t = merge_to_target(engine, n);
+            let refused = merge_sweeps(engine, t);
             let met = (engine.live_faces as f64 - n as f64).abs() <= MERGE_TARGET_TOLERANCE * n as f64;
             (Some(t), refused, met)
         }
         (Method::Qem, Goal::TargetFaces(n)) => {
-            bulk_levels(&mut engine, SweepCost::Quadric, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
-            qem_to_target(&mut engine, n);
+            bulk_levels(engine, SweepCost::Quadric, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
+            qem_to_target(engine, n);
             let met = (engine.live_faces as f64 - n as f64).abs() <= QEM_TARGET_TOLERANCE * n as f64;
             (None, engine.refused.total(), met)
         }
         (Method::Qem, Goal::EdgeThreshold(_)) => unreachable!("rejected above"),
     };
+    let ((threshold_mm, refused_collapses, goal_met), components_in) =
+        rayon::join(|| finish(&mut engine), || pieces.count());
+    engine.components_in = components_in;
     trace(format_args!("final engine done"), start);
     let mut out = engine.to_mesh();
     // The guards keep every changed face non-degenerate; check anyway and repair what slipped by.
@@ -420,7 +429,7 @@ fn count_referenced(mesh: &Mesh) -> usize {
             used[v as usize] = true;
         }
     }
-    used.iter().filter(|&&u| u).count()
+    used.par_iter().filter(|&&u| u).count()
 }
 
 /// Queues every edge shorter than `threshold` (all edges for infinity), keyed by length.

@@ -20,17 +20,35 @@ pub(super) enum SweepCost {
     Quadric,
 }
 
+/// `Slot::partner` of a dirty vertex.
+const DIRTY: u32 = u32::MAX - 1;
+/// `Slot::partner` of a clean vertex without an edge to collapse.
+const NONE: u32 = u32::MAX;
+
+/// What the sweep knows of one vertex: its cheapest edge. One 16-byte record per vertex, so a
+/// visit reads one cache line.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    /// Cost of the cheapest edge: exact when clean, a lower bound when dirty.
+    best: f64,
+    /// The other end of that edge when clean (`NONE`: no edge), `DIRTY` when dirty.
+    partner: u32,
+    /// The level at which every edge of the vertex below the limit was refused (0: none),
+    /// until its neighbourhood changes.
+    blocked: u32,
+}
+
+impl Slot {
+    #[inline]
+    fn dirty(&self) -> bool {
+        self.partner == DIRTY
+    }
+}
+
 /// Per-vertex cache of the cheapest incident edge.
 pub(super) struct Sweeper {
     cost: SweepCost,
-    /// Cost of the cheapest edge of each vertex: exact when not dirty, a lower bound when dirty.
-    best: Vec<f64>,
-    /// The other end of that edge (valid when not dirty).
-    partner: Vec<u32>,
-    dirty: Vec<bool>,
-    /// The level at which every edge of the vertex below the limit was refused (0: none), until
-    /// its neighbourhood changes.
-    blocked: Vec<u32>,
+    slots: Vec<Slot>,
     level: u32,
     nbrs: Vec<u32>,
     cands: Vec<(f64, u32)>,
@@ -46,10 +64,7 @@ impl Sweeper {
         let n = engine.vertex_slots();
         Self {
             cost,
-            best: vec![f64::INFINITY; n],
-            partner: vec![u32::MAX; n],
-            dirty: vec![true; n],
-            blocked: vec![0; n],
+            slots: vec![Slot { best: f64::INFINITY, partner: DIRTY, blocked: 0 }; n],
             level: 0,
             nbrs: Vec::new(),
             cands: Vec::new(),
@@ -75,7 +90,7 @@ impl Sweeper {
         let mut nbrs = std::mem::take(&mut self.nbrs);
         engine.neighbours(v, &mut nbrs);
         self.cands.clear();
-        let (mut best, mut partner) = (f64::INFINITY, u32::MAX);
+        let (mut best, mut partner) = (f64::INFINITY, NONE);
         for &w in &nbrs {
             let c = self.edge_cost(engine, v, w);
             if c < best {
@@ -87,55 +102,63 @@ impl Sweeper {
             }
         }
         self.nbrs = nbrs;
-        self.best[v as usize] = best;
-        self.partner[v as usize] = partner;
-        self.dirty[v as usize] = false;
+        let slot = &mut self.slots[v as usize];
+        slot.best = best;
+        slot.partner = partner;
     }
 
-    /// Evaluates every edge once (from its lower end, through the vertex → face lists) and
-    /// caches each vertex's cheapest; returns the finite per-vertex minima (used to pick the
-    /// first level).
+    /// Evaluates every edge once and caches each vertex's cheapest; returns the finite
+    /// per-vertex minima (used to pick the first level).
     pub fn evaluate_all(&mut self, engine: &mut Engine) -> Vec<f64> {
-        let mut nbrs = std::mem::take(&mut self.nbrs);
-        for v in 0..engine.vertex_slots() as u32 {
-            if !engine.is_alive(v) || engine.is_frozen(v) {
-                continue;
-            }
-            if self.cost == SweepCost::Length {
-                // Lengths are cheap: take every edge to a higher neighbour straight from the fan.
-                // An interior edge comes up twice with the same cost and the second time changes
-                // nothing (the minimum is strict), so this is the order of the distinct
-                // neighbours without their marks.
+        for slot in &mut self.slots {
+            *slot = Slot { best: f64::INFINITY, partner: NONE, blocked: slot.blocked };
+        }
+        if self.cost == SweepCost::Length {
+            // Lengths are cheap: every vertex takes its cheapest edge straight from its fan. The
+            // winner of a tie is the one a pass over the edges from their lower ends, in id
+            // order, would find first: the smallest lower neighbour, else the first higher one.
+            for v in 0..engine.vertex_slots() as u32 {
+                if !engine.is_alive(v) || engine.is_frozen(v) {
+                    continue;
+                }
+                let (mut best, mut partner) = (f64::INFINITY, NONE);
                 for f in engine.fan_faces(v) {
-                    for w in f.into_iter().filter(|&w| w > v) {
-                        self.offer(engine, v, w);
+                    for w in f {
+                        if w == v || engine.is_frozen(w) {
+                            continue;
+                        }
+                        let c = engine.edge_length(v, w);
+                        if c < best || (c == best && w < v && (partner > v || w < partner)) {
+                            best = c;
+                            partner = w;
+                        }
                     }
                 }
-            } else {
+                self.slots[v as usize].best = best;
+                self.slots[v as usize].partner = partner;
+            }
+        } else {
+            // Quadric costs are not: each edge once, from its lower end, offered to both.
+            let mut nbrs = std::mem::take(&mut self.nbrs);
+            for v in 0..engine.vertex_slots() as u32 {
+                if !engine.is_alive(v) || engine.is_frozen(v) {
+                    continue;
+                }
                 engine.neighbours(v, &mut nbrs);
-                for &w in nbrs.iter().filter(|&&w| w > v) {
-                    self.offer(engine, v, w);
+                for &w in nbrs.iter().filter(|&&w| w > v && !engine.is_frozen(w)) {
+                    let c = self.edge_cost(engine, v, w);
+                    for (x, y) in [(v, w), (w, v)] {
+                        let slot = &mut self.slots[x as usize];
+                        if c < slot.best {
+                            slot.best = c;
+                            slot.partner = y;
+                        }
+                    }
                 }
             }
+            self.nbrs = nbrs;
         }
-        self.nbrs = nbrs;
-        self.dirty.fill(false);
-        self.best.iter().copied().filter(|c| c.is_finite()).collect()
-    }
-
-    /// Edge `v`–`w` as a candidate for the cheapest edge of both ends.
-    #[inline]
-    fn offer(&mut self, engine: &Engine, v: u32, w: u32) {
-        if engine.is_frozen(w) {
-            return;
-        }
-        let c = self.edge_cost(engine, v, w);
-        for (x, y) in [(v, w), (w, v)] {
-            if c < self.best[x as usize] {
-                self.best[x as usize] = c;
-                self.partner[x as usize] = y;
-            }
-        }
+        self.slots.iter().map(|s| s.best).filter(|c| c.is_finite()).collect()
     }
 
     /// After a collapse that kept `b` and removed `a`: only the edges around `b` changed. Their
@@ -143,40 +166,34 @@ impl Sweeper {
     /// A neighbour whose cheapest edge went to `a` or `b` keeps a lower bound (its other edges
     /// cost at least its old minimum) and is marked dirty: it is evaluated again only when a
     /// level reaches that bound.
-    fn after_collapse(&mut self, engine: &mut Engine, a: u32, b: u32) {
-        let mut nbrs = std::mem::take(&mut self.nbrs);
-        nbrs.clear();
-        nbrs.extend_from_slice(engine.merged_neighbours());
-        let (mut best_b, mut partner_b) = (f64::INFINITY, u32::MAX);
-        for &x in &nbrs {
+    fn after_collapse(&mut self, engine: &Engine, a: u32, b: u32) {
+        let (mut best_b, mut partner_b) = (f64::INFINITY, NONE);
+        for &x in engine.merged_neighbours() {
             let xi = x as usize;
             let c = self.edge_cost(engine, x, b);
             if c < best_b {
                 best_b = c;
                 partner_b = x;
             }
-            self.blocked[xi] = 0;
             self.touched[xi] = true;
-            if self.dirty[xi] || self.partner[xi] == a || self.partner[xi] == b {
-                if c <= self.best[xi] && !self.dirty[xi] {
+            let slot = &mut self.slots[xi];
+            slot.blocked = 0;
+            let dirty = slot.dirty();
+            if dirty || slot.partner == a || slot.partner == b {
+                if c <= slot.best && !dirty {
                     // The new edge is at most the old minimum, which bounds all the others.
-                    self.partner[xi] = b;
+                    slot.partner = b;
                 } else {
-                    self.dirty[xi] = true;
+                    slot.partner = DIRTY;
                 }
-                self.best[xi] = self.best[xi].min(c);
-            } else if c < self.best[xi] {
-                self.best[xi] = c;
-                self.partner[xi] = b;
+                slot.best = slot.best.min(c);
+            } else if c < slot.best {
+                slot.best = c;
+                slot.partner = b;
             }
         }
-        let bi = b as usize;
-        self.best[bi] = best_b;
-        self.partner[bi] = partner_b;
-        self.dirty[bi] = false;
-        self.blocked[bi] = 0;
-        self.touched[bi] = true;
-        self.nbrs = nbrs;
+        self.slots[b as usize] = Slot { best: best_b, partner: partner_b, blocked: 0 };
+        self.touched[b as usize] = true;
     }
 
     /// Sweeps at `limit` until a sweep collapses nothing or the mesh is down to `stop_faces`;
@@ -211,18 +228,16 @@ impl Sweeper {
             first = false;
             for &v in &walk {
                 let vi = v as usize;
-                if !engine.is_alive(v) || self.blocked[vi] == self.level {
-                    continue;
-                }
+                let slot = self.slots[vi];
                 // `best` is exact for a clean vertex and a lower bound for a dirty one.
-                if self.best[vi] >= limit {
+                if slot.best >= limit || slot.blocked == self.level || !engine.is_alive(v) {
                     continue;
                 }
                 // A clean vertex knows its cheapest edge: try that one first.
-                let mut refused = u32::MAX;
-                if !self.dirty[vi] && engine.is_alive(self.partner[vi]) {
-                    refused = self.partner[vi];
-                    if let Some((removed, kept)) = try_collapse(engine, v, self.partner[vi]) {
+                let mut refused = NONE;
+                if slot.partner < DIRTY && engine.is_alive(slot.partner) {
+                    refused = slot.partner;
+                    if let Some((removed, kept)) = try_collapse(engine, v, slot.partner) {
                         collapsed += 1;
                         self.after_collapse(engine, removed, kept);
                         if engine.live_faces <= stop_faces {
@@ -266,7 +281,7 @@ impl Sweeper {
                             return (true, total + collapsed);
                         }
                     }
-                    None => self.blocked[vi] = self.level,
+                    None => self.slots[vi].blocked = self.level,
                 }
             }
             self.walk = walk;

@@ -78,17 +78,13 @@ fn spatially_ordered(mesh: &Mesh, all_used: bool, faces: FaceOrder) -> (Mesh, Op
     } else {
         mesh.bounds()
     };
-    let t0 = std::time::Instant::now();
-    super::trace(format_args!("TMP bounds"), t0);
     let (lo, hi) = bounds.unwrap_or((Vec3::ZERO, Vec3::ONE));
     let scale = 1023.0 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
     let (order, rank) = morton_order(mesh.points.len(), |i| {
         let q = ((mesh.points[i] - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(1023.0));
         [q.x as u32, q.y as u32, q.z as u32]
     });
-    super::trace(format_args!("TMP morton"), t0);
     let points = order.par_iter().map(|&i| mesh.points[i as usize]).collect();
-    super::trace(format_args!("TMP points"), t0);
     let faces = match faces {
         FaceOrder::SmallestPoint => {
             let renamed = renamed_faces(&mesh.faces, &rank);
@@ -100,7 +96,6 @@ fn spatially_ordered(mesh: &Mesh, all_used: bool, faces: FaceOrder) -> (Mesh, Op
         }
         FaceOrder::Blocks(size) => {
             let renamed: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
-            super::trace(format_args!("TMP renamed"), t0);
             let renamed = if renamed.par_iter().all(is_proper) {
                 renamed
             } else {

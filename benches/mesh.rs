@@ -29,6 +29,7 @@ fn best<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let Some(dir) = scans_dir() else {
         println!("mesh bench skipped: ../shared/scans not found");
         return;

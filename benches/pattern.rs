@@ -61,6 +61,7 @@ fn bench(name: &str, scan: Mesh) {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let (demo, _) = edgelit::mesh::demo::demo_scan(&edgelit::mesh::demo::DemoOptions { triangles: 20_000, seed: 1 });
     bench("demo bust (generated)", demo);
     let Some(scans) = cluster_decimate::scans_dir() else {

@@ -16,6 +16,7 @@ fn scans_dir() -> Option<PathBuf> {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let Some(dir) = scans_dir() else {
         println!("pipeline bench skipped: ../shared/scans not found");
         return;

@@ -146,6 +146,7 @@ fn run(name: &str, pattern: &Pattern) {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     // ~20,000 segments on the front hemisphere (z > 0 at both ends): 200 x 100 grid.
     let front = sphere(200, 100, &|_, a, b| a.z > 0.0 && b.z > 0.0);
     run("sphere-front 200x100", &front);

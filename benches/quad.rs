@@ -80,6 +80,7 @@ fn figures(r: &QuadReport) -> String {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let target5k = QuadOptions { grid: GridChoice::TargetQuads(5000), ..QuadOptions::default() };
 
     println!("== generated bumpy blob");

@@ -33,6 +33,7 @@ fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let Some(dir) = scans_dir() else {
         println!("simplify bench: scans folder not found (../shared/scans or /work/shared/scans); skipped");
         return;

@@ -94,6 +94,7 @@ fn run(text: &str, port: &str, mode: Mode) -> (f64, edgelit::device::job::JobRep
 }
 
 fn main() {
+    edgelit::alloc::keep_freed_memory();
     let n = 5000;
     let text = segment_job(n, 6000.0);
     for (mode, name) in [(Mode::CharacterCounting, "character counting"), (Mode::SendResponse, "send-response")] {

@@ -5,6 +5,7 @@
 //! G-code → device. Each stage is a library function with typed input, output and report; the
 //! [`cli`] module only parses arguments and prints reports.
 
+pub mod alloc;
 pub mod calibrate;
 pub mod cli;
 pub mod device;

@@ -267,10 +267,7 @@ pub(super) fn prepare(
     let pos: Vec<DVec3> = ordered.points.par_iter().map(|p| p.as_dvec3() - origin).collect();
     let faces = ordered.faces;
     super::trace(format_args!("prepare: positions"), t0);
-    // The vertex → face lists; each point then sums its fan's planes.
-    let (start, refs) = vertex_faces(n, &faces);
-    // A face's plane (unit normal, offset, area), computed by each of its corners alike: three
-    // times the arithmetic, but no 40-byte-per-face array to fill and read back.
+    // A face's plane (unit normal, offset, area).
     let plane = |f: &[u32; 3]| -> Plane {
         let [a, b, c] = f.map(|w| pos[w as usize]);
         let cross = (b - a).cross(c - a);
@@ -282,70 +279,129 @@ pub(super) fn prepare(
             (DVec3::ZERO, 0.0, 0.0)
         }
     };
-    super::trace(format_args!("prepare: vertex -> faces"), t0);
-    let fan = |v: usize| &refs[start[v] as usize..start[v + 1] as usize];
-    // Per point, from the other two corners of every face of its fan, sorted: a neighbour
-    // listed once is the far end of a border edge (a plane along it joins the quadric); the faces
-    // listing a neighbour `w > v` share the edge `v`–`w`, so they are one piece (the pairs go to
-    // the union-find of [`Pieces`]). In stretches of points, one task each.
-    const STRETCH: usize = 4096;
-    let mut quadrics = vec![Quadric::default(); n];
-    let mut flags = vec![0u8; n];
-    let pairs: Vec<Vec<(u32, u32)>> = quadrics
-        .par_chunks_mut(STRETCH)
-        .zip(flags.par_chunks_mut(STRETCH))
-        .enumerate()
-        .map(|(c, (qs, fs))| {
-            let mut pairs = Vec::new();
-            let mut others: Vec<(u32, u32)> = Vec::new();
-            for (k, (q, flag)) in qs.iter_mut().zip(fs.iter_mut()).enumerate() {
-                let v = c * STRETCH + k;
-                others.clear();
-                for &fi in fan(v) {
-                    let (nrm, d, w) = plane(&faces[fi as usize]);
-                    if w > 0.0 {
-                        q.add(&Quadric::from_plane(nrm, d, w));
-                    }
-                    for w in faces[fi as usize] {
-                        if w as usize != v {
-                            others.push((w, fi));
-                        }
-                    }
-                }
-                others.sort_unstable();
-                let mut i = 0;
-                while i < others.len() {
-                    let (w, fi) = others[i];
-                    let mut j = i + 1;
-                    while j < others.len() && others[j].0 == w {
-                        j += 1;
-                    }
-                    if j - i == 1 {
-                        *flag |= VERTEX_BOUNDARY;
-                        if boundary_weight > 0.0 {
-                            let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
-                            let fnrm = (p1 - p0).cross(p2 - p0);
-                            let e = pos[w as usize] - pos[v];
-                            let side = e.cross(fnrm);
-                            let l = side.length();
-                            if l > 0.0 {
-                                let nrm = side / l;
-                                q.add(&Quadric::from_plane(
-                                    nrm,
-                                    -nrm.dot(pos[v]),
-                                    boundary_weight * e.length_squared(),
-                                ));
-                            }
-                        }
-                    } else if w as usize > v {
-                        pairs.extend(others[i..j].windows(2).map(|p| (p[0].1, p[1].1)));
-                    }
-                    i = j;
+    // Each face's area-weighted plane joins the quadrics of its corners, face after face (so every
+    // point sums its faces in face order). Faces grouped by block touch only their block's
+    // points: the blocks run at once; then the seam faces (or all faces of a small mesh).
+    let mut quadrics: Vec<Quadric> = (0..n).into_par_iter().map(|_| Quadric::default()).collect();
+    let add_planes = |qs: &mut [Quadric], base: usize, faces: &[[u32; 3]]| {
+        for f in faces {
+            let (nrm, d, w) = plane(f);
+            if w > 0.0 {
+                let q = Quadric::from_plane(nrm, d, w);
+                for v in f {
+                    qs[*v as usize - base].add(&q);
                 }
             }
-            pairs
+        }
+    };
+    let rest = match face_order {
+        FaceOrder::Blocks(size) if n > 0 => {
+            let size = size.max(1);
+            let blocks = n.div_ceil(size);
+            let mut ends = Vec::with_capacity(blocks);
+            let mut from = 0usize;
+            for b in 0..blocks {
+                from += faces[from..].partition_point(|f| block_label(f, size, blocks) as usize == b);
+                ends.push(from);
+            }
+            quadrics.par_chunks_mut(size).enumerate().for_each(|(b, qs)| {
+                let begin = if b == 0 { 0 } else { ends[b - 1] };
+                add_planes(qs, b * size, &faces[begin..ends[b]]);
+            });
+            from
+        }
+        _ => 0,
+    };
+    super::trace(format_args!("prepare: block planes, {} seam faces", faces.len() - rest), t0);
+    // Every edge of every face, grouped by the edge's lower end (a stable counting sort, so each
+    // group is in face order): `(k, face)` item `3·face + k` is the edge from corner k to k + 1.
+    // The rest of the planes are summed on one thread meanwhile.
+    let corners = |i: u32| {
+        let f = &faces[i as usize / 3];
+        let k = i as usize % 3;
+        (f[k], f[(k + 1) % 3])
+    };
+    let ((start, items), ()) = rayon::join(
+        || {
+            counting_order(n, 3 * faces.len(), |i| {
+                let (x, y) = corners(i as u32);
+                x.min(y)
+            })
+        },
+        || add_planes(&mut quadrics, 0, &faces[rest..]),
+    );
+    super::trace(format_args!("prepare: edges"), t0);
+    // Per lower end v, its edges to each higher w: the faces of an edge used once are a border
+    // (both ends are border points, and each gets a plane along the edge, below); the faces of
+    // an edge used more often are one piece (the pairs go to the union-find of [`Pieces`]). A
+    // handful of edges per point: comparing beats sorting. In stretches of points, one task each.
+    const STRETCH: usize = 4096;
+    /// A border edge's end, the other end and the edge's face.
+    type BorderEnd = (u32, u32, u32);
+    /// A stretch's face pairs and border ends.
+    type Found = (Vec<(u32, u32)>, Vec<BorderEnd>);
+    let per_stretch: Vec<Found> = (0..n.div_ceil(STRETCH))
+        .into_par_iter()
+        .map(|c| {
+            let (mut pairs, mut border) = (Vec::new(), Vec::new());
+            let mut edges: Vec<(u32, u32)> = Vec::new();
+            for v in c * STRETCH..((c + 1) * STRETCH).min(n) {
+                edges.clear();
+                edges.extend(items[start[v] as usize..start[v + 1] as usize].iter().map(|&i| {
+                    let (x, y) = corners(i);
+                    (x.max(y), i / 3)
+                }));
+                for i in 0..edges.len() {
+                    let (w, fi) = edges[i];
+                    if edges[..i].iter().any(|e| e.0 == w) {
+                        continue;
+                    }
+                    let mut prev = fi;
+                    for &(x, fj) in &edges[i + 1..] {
+                        if x == w {
+                            pairs.push((prev, fj));
+                            prev = fj;
+                        }
+                    }
+                    if prev == fi {
+                        // Each end's plane, as (end, other end, face).
+                        border.push((v as u32, w, fi));
+                        border.push((w, v as u32, fi));
+                    }
+                }
+            }
+            (pairs, border)
         })
         .collect();
+    let (pairs, border): (Vec<_>, Vec<_>) = per_stretch.into_iter().unzip();
+    drop((start, items));
+    super::trace(format_args!("prepare: edge pairs"), t0);
+    // Border points: flagged, and a plane through each border edge, perpendicular to its face,
+    // joins the quadric of each end (in order of the other end).
+    let mut border: Vec<BorderEnd> = border.into_iter().flatten().collect();
+    border.par_sort_unstable();
+    let planes: Vec<Option<Quadric>> = border
+        .par_iter()
+        .map(|&(v, w, fi)| {
+            let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
+            let fnrm = (p1 - p0).cross(p2 - p0);
+            let e = pos[w as usize] - pos[v as usize];
+            let side = e.cross(fnrm);
+            let l = side.length();
+            (boundary_weight > 0.0 && l > 0.0).then(|| {
+                let nrm = side / l;
+                Quadric::from_plane(nrm, -nrm.dot(pos[v as usize]), boundary_weight * e.length_squared())
+            })
+        })
+        .collect();
+    let mut flags = vec![0u8; n];
+    for (&(v, _, _), plane) in border.iter().zip(&planes) {
+        flags[v as usize] |= VERTEX_BOUNDARY;
+        if let Some(q) = plane {
+            quadrics[v as usize].add(q);
+        }
+    }
+    super::trace(format_args!("prepare: {} border planes", border.len()), t0);
     let pieces = Pieces { faces: faces.len(), pairs };
     (Parts { pos, faces, quadrics, flags }, origin, pieces)
 }

@@ -628,6 +628,44 @@ impl BucketQueue {
     }
 }
 
+/// A face of a vertex's fan as [`Engine::check`] sees it: the face, its other two corners in
+/// winding order after the vertex (the centre), the centre's place among the face's corners, and
+/// whether the face is on the edge being collapsed (holds the edge's other end).
+#[derive(Debug, Clone, Copy)]
+struct FanFace {
+    fi: u32,
+    x: u32,
+    y: u32,
+    k: u8,
+    on_edge: bool,
+}
+
+impl FanFace {
+    /// Face `fi` with corners `f`, around `centre`; on the edge when it holds `other`.
+    #[inline]
+    fn new(fi: u32, f: [u32; 3], centre: u32, other: u32) -> Self {
+        let k = if f[0] == centre {
+            0
+        } else if f[1] == centre {
+            1
+        } else {
+            2
+        };
+        let (x, y) = (f[(k + 1) % 3], f[(k + 2) % 3]);
+        FanFace { fi, x, y, k: k as u8, on_edge: x == other || y == other }
+    }
+
+    /// `centre`, `x` and `y` (points or ids) in the face's own corner order.
+    #[inline]
+    fn in_order<T: Copy>(&self, centre: T, x: T, y: T) -> [T; 3] {
+        match self.k {
+            0 => [centre, x, y],
+            1 => [y, centre, x],
+            _ => [x, y, centre],
+        }
+    }
+}
+
 /// The collapse engine over one mesh.
 pub(super) struct Engine {
     /// Positions relative to `origin` (so quadric sums stay well conditioned), mm.
@@ -654,10 +692,8 @@ pub(super) struct Engine {
     count: Vec<u8>,
     generation: u32,
     /// The fans of the planned collapse's two ends (face id, corners), gathered once by `check`.
-    scratch_a: Vec<(u32, [u32; 3])>,
-    scratch_b: Vec<(u32, [u32; 3])>,
-    /// The faces around the merged vertex afterwards: id, corners before, corners after.
-    scratch_new: Vec<(u32, [u32; 3], [u32; 3])>,
+    scratch_a: Vec<FanFace>,
+    scratch_b: Vec<FanFace>,
     /// The two corners other than the merged vertex of every face around it, as one key each.
     scratch_pairs: Vec<u64>,
     /// The merged vertex's neighbours after the planned collapse (see [`Engine::merged_neighbours`]).
@@ -722,7 +758,6 @@ impl Engine {
             generation: 0,
             scratch_a: Vec::new(),
             scratch_b: Vec::new(),
-            scratch_new: Vec::new(),
             scratch_pairs: Vec::new(),
             scratch_nbrs: Vec::new(),
             refused: RefusalCounts::default(),
@@ -756,10 +791,29 @@ impl Engine {
         &self.refs[s..s + self.len[v as usize] as usize]
     }
 
-    /// The live faces of `v` (corners), in the order [`Engine::neighbours`] walks them.
+    /// The shortest edge of `v` to a vertex that is not frozen, as `(length, other end)`
+    /// (`(∞, u32::MAX)` without one). Ties go to the smallest neighbour below `v`, else to the
+    /// first above `v` in fan order: the winner a pass over all edges from their lower ends, in
+    /// id order, would find first.
     #[inline]
-    pub fn fan_faces(&self, v: u32) -> impl Iterator<Item = [u32; 3]> + '_ {
-        self.faces_of(v).iter().map(|&fi| self.faces[fi as usize])
+    pub fn shortest_edge(&self, v: u32) -> (f64, u32) {
+        let (state, pos, faces) = (&self.state[..], &self.pos[..], &self.faces[..]);
+        let pv = pos[v as usize];
+        let (mut best2, mut partner) = (f64::INFINITY, u32::MAX);
+        for &fi in self.faces_of(v) {
+            for w in faces[fi as usize] {
+                if w == v || state[w as usize] & FROZEN != 0 {
+                    continue;
+                }
+                let d = pos[w as usize] - pv;
+                let c2 = d.dot(d);
+                if c2 < best2 || (c2 == best2 && w < v && (partner > v || w < partner)) {
+                    best2 = c2;
+                    partner = w;
+                }
+            }
+        }
+        (best2.sqrt(), partner)
     }
 
     /// Vertex slots (live or not); ids run `0..vertex_slots()` in spatial (Morton) order.
@@ -919,34 +973,33 @@ impl Engine {
         let (faces, refs, pos) = (&self.faces[..], &self.refs[..], &self.pos[..]);
         let (start, len) = (&self.start[..], &self.len[..]);
         let (mark, count) = (&mut self.mark[..], &mut self.count[..]);
-        let (fan_a, fan_b, new_faces) = (&mut self.scratch_a, &mut self.scratch_b, &mut self.scratch_new);
+        let (fan_a, fan_b) = (&mut self.scratch_a, &mut self.scratch_b);
         let (pairs, nbrs) = (&mut self.scratch_pairs, &mut self.scratch_nbrs);
         let fan = |v: u32| {
             let s = start[v as usize] as usize;
             &refs[s..s + len[v as usize] as usize]
         };
-        // b's fan with its corners, every corner marked (for the link condition below).
+        // b's fan, b's neighbours marked (for the link condition below).
         fan_b.clear();
         for &fi in fan(b) {
-            let f = faces[fi as usize];
-            for w in f {
-                mark[w as usize] = g;
-            }
-            fan_b.push((fi, f));
+            let t = FanFace::new(fi, faces[fi as usize], b, a);
+            mark[t.x as usize] = g;
+            mark[t.y as usize] = g;
+            fan_b.push(t);
         }
-        // a's fan with its corners; the faces on the edge, and their apexes.
+        // a's fan; the faces on the edge, and their apexes.
         fan_a.clear();
         let mut apex = [DEAD; 2];
         let mut on_edge = 0usize;
         for &fi in fan(a) {
-            let f = faces[fi as usize];
-            if f.contains(&b) {
+            let t = FanFace::new(fi, faces[fi as usize], a, b);
+            if t.on_edge {
                 if on_edge < 2 {
-                    apex[on_edge] = f[0] ^ f[1] ^ f[2] ^ a ^ b;
+                    apex[on_edge] = t.x ^ t.y ^ b;
                 }
                 on_edge += 1;
             }
-            fan_a.push((fi, f));
+            fan_a.push(t);
         }
         if on_edge == 0 {
             return Ok(false);
@@ -957,41 +1010,22 @@ impl Engine {
         if on_edge == 2 && boundary_edge {
             return Err(Refusal::Boundary);
         }
-        // Link condition: every common neighbour of a and b is an apex of a face on the edge
-        // (a, b and the apexes are no common neighbours to object to). The same pass over a's
-        // fan lists its faces that survive, with a renamed b.
-        mark[a as usize] = 0;
-        mark[b as usize] = 0;
+        // Link condition: every common neighbour of a and b is an apex of a face on the edge.
         for x in apex.into_iter().filter(|&x| x != DEAD) {
             mark[x as usize] = 0;
         }
-        new_faces.clear();
-        for &(fi, f) in fan_a.iter() {
-            if f.iter().any(|&w| mark[w as usize] == g) {
+        for t in fan_a.iter().filter(|t| !t.on_edge) {
+            if mark[t.x as usize] == g || mark[t.y as usize] == g {
                 return Err(Refusal::Link);
             }
-            if !f.contains(&b) {
-                new_faces.push((fi, f, f.map(|w| if w == a { b } else { w })));
-            }
         }
-        for &(fi, f) in fan_b.iter() {
-            if !f.contains(&a) {
-                new_faces.push((fi, f, f));
-            }
-        }
-        // Edge uses around b, and duplicate faces; b's neighbours afterwards, in the order
-        // [`Engine::neighbours`] would list them.
+        // Edge uses around b, and duplicate faces, over the faces around b afterwards (a's that
+        // survive, then b's); b's neighbours afterwards, in the order [`Engine::neighbours`]
+        // would list them (a face's corners in order).
         pairs.clear();
         nbrs.clear();
-        for &(_, _, f) in new_faces.iter() {
-            // The two corners other than b, in order.
-            let (x, y) = if f[0] == b {
-                (f[1], f[2])
-            } else if f[1] == b {
-                (f[0], f[2])
-            } else {
-                (f[0], f[1])
-            };
+        for t in fan_a.iter().chain(fan_b.iter()).filter(|t| !t.on_edge) {
+            let (x, y) = if t.k == 1 { (t.y, t.x) } else { (t.x, t.y) };
             for w in [x, y] {
                 let wi = w as usize;
                 if mark[wi] != g2 {
@@ -1010,19 +1044,15 @@ impl Engine {
         if (1..pairs.len()).any(|i| pairs[..i].contains(&pairs[i])) {
             return Err(Refusal::Duplicate);
         }
-        // Geometry of every face that changes: its corners before, and after (a or b at `to`).
+        // Geometry of every face that changes: its corners before, and after with the centre (a
+        // or b) at `to`, in the face's own corner order.
         let moved_b = plan.to != pos[b as usize];
-        for &(_, old, nf) in new_faces.iter() {
-            if old == nf && !moved_b {
-                continue;
-            }
-            let old_p = old.map(|w| pos[w as usize]);
-            let mut new_p = old_p;
-            for (p, &w) in new_p.iter_mut().zip(&old) {
-                if w == a || w == b {
-                    *p = plan.to;
-                }
-            }
+        let (pa, pb) = (pos[a as usize], pos[b as usize]);
+        let fans = fan_a.iter().map(|t| (t, pa)).chain(fan_b.iter().filter(|_| moved_b).map(|t| (t, pb)));
+        for (t, centre) in fans.filter(|(t, _)| !t.on_edge) {
+            let (px, py) = (pos[t.x as usize], pos[t.y as usize]);
+            let old_p = t.in_order(centre, px, py);
+            let new_p = t.in_order(plan.to, px, py);
             let n_old = (old_p[1] - old_p[0]).cross(old_p[2] - old_p[0]);
             let n_new = (new_p[1] - new_p[0]).cross(new_p[2] - new_p[0]);
             if turns_too_far(n_old, n_new, min_cos) {
@@ -1059,29 +1089,38 @@ impl Engine {
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
         // Kill the faces on the edge and drop them from their apex's list.
         for i in 0..self.scratch_a.len() {
-            let (fi, f) = self.scratch_a[i];
-            if f.contains(&b) {
-                let c = f[0] ^ f[1] ^ f[2] ^ a ^ b;
+            let t = self.scratch_a[i];
+            if t.on_edge {
+                let c = t.x ^ t.y ^ b;
                 let s = self.start[c as usize] as usize;
                 let l = self.len[c as usize] as usize;
                 let list = &mut self.refs[s..s + l];
-                if let Some(k) = list.iter().position(|&x| x == fi) {
+                if let Some(k) = list.iter().position(|&x| x == t.fi) {
                     list.swap(k, l - 1);
                     self.len[c as usize] -= 1;
                     self.live_refs -= 1;
                 }
-                self.faces[fi as usize] = [DEAD; 3];
+                self.faces[t.fi as usize] = [DEAD; 3];
                 self.live_faces -= 1;
             }
         }
-        // Rewrite the survivors and give b its new list at the end of `refs`.
+        // Rewrite a's survivors (b in a's place) and give b its new list at the end of `refs`:
+        // a's survivors, then b's.
         let new_start = self.refs.len() as u32;
-        for i in 0..self.scratch_new.len() {
-            let (fi, _, nf) = self.scratch_new[i];
-            self.faces[fi as usize] = nf;
-            self.refs.push(fi);
+        for i in 0..self.scratch_a.len() {
+            let t = self.scratch_a[i];
+            if !t.on_edge {
+                self.faces[t.fi as usize] = t.in_order(b, t.x, t.y);
+                self.refs.push(t.fi);
+            }
         }
-        let new_len = self.scratch_new.len();
+        for i in 0..self.scratch_b.len() {
+            let t = self.scratch_b[i];
+            if !t.on_edge {
+                self.refs.push(t.fi);
+            }
+        }
+        let new_len = self.refs.len() - new_start as usize;
         self.start[b as usize] = new_start;
         self.len[b as usize] = new_len as u32;
         self.len[a as usize] = 0;

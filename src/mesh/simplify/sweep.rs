@@ -118,24 +118,11 @@ impl Sweeper {
             // winner of a tie is the one a pass over the edges from their lower ends, in id
             // order, would find first: the smallest lower neighbour, else the first higher one.
             for v in 0..engine.vertex_slots() as u32 {
-                if !engine.is_alive(v) || engine.is_frozen(v) {
-                    continue;
+                if engine.is_alive(v) && !engine.is_frozen(v) {
+                    let (best, partner) = engine.shortest_edge(v);
+                    self.slots[v as usize].best = best;
+                    self.slots[v as usize].partner = partner;
                 }
-                let (mut best, mut partner) = (f64::INFINITY, NONE);
-                for f in engine.fan_faces(v) {
-                    for w in f {
-                        if w == v || engine.is_frozen(w) {
-                            continue;
-                        }
-                        let c = engine.edge_length(v, w);
-                        if c < best || (c == best && w < v && (partner > v || w < partner)) {
-                            best = c;
-                            partner = w;
-                        }
-                    }
-                }
-                self.slots[v as usize].best = best;
-                self.slots[v as usize].partner = partner;
             }
         } else {
             // Quadric costs are not: each edge once, from its lower end, offered to both.

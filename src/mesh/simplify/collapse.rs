@@ -323,10 +323,11 @@ pub(super) fn prepare(
     };
     let ((start, items), ()) = rayon::join(
         || {
-            counting_order(n, 3 * faces.len(), |i| {
-                let (x, y) = corners(i as u32);
-                x.min(y)
-            })
+            let mut lower = vec![0u32; 3 * faces.len()];
+            lower.par_chunks_mut(3).zip(faces.par_iter()).for_each(|(l, f)| {
+                l.copy_from_slice(&[f[0].min(f[1]), f[1].min(f[2]), f[2].min(f[0])]);
+            });
+            counting_order(n, lower.len(), |i| lower[i])
         },
         || add_planes(&mut quadrics, 0, &faces[rest..]),
     );
@@ -343,7 +344,8 @@ pub(super) fn prepare(
     let per_stretch: Vec<Found> = (0..n.div_ceil(STRETCH))
         .into_par_iter()
         .map(|c| {
-            let (mut pairs, mut border) = (Vec::new(), Vec::new());
+            let points = STRETCH.min(n - c * STRETCH);
+            let (mut pairs, mut border) = (Vec::with_capacity(3 * points), Vec::new());
             let mut edges: Vec<(u32, u32)> = Vec::new();
             for v in c * STRETCH..((c + 1) * STRETCH).min(n) {
                 edges.clear();
@@ -644,15 +646,14 @@ impl FanFace {
     /// Face `fi` with corners `f`, around `centre`; on the edge when it holds `other`.
     #[inline]
     fn new(fi: u32, f: [u32; 3], centre: u32, other: u32) -> Self {
-        let k = if f[0] == centre {
-            0
+        let (k, x, y) = if f[0] == centre {
+            (0, f[1], f[2])
         } else if f[1] == centre {
-            1
+            (1, f[2], f[0])
         } else {
-            2
+            (2, f[0], f[1])
         };
-        let (x, y) = (f[(k + 1) % 3], f[(k + 2) % 3]);
-        FanFace { fi, x, y, k: k as u8, on_edge: x == other || y == other }
+        FanFace { fi, x, y, k, on_edge: x == other || y == other }
     }
 
     /// `centre`, `x` and `y` (points or ids) in the face's own corner order.
@@ -772,7 +773,13 @@ impl Engine {
     pub fn survivors(&self) -> (Parts, Vec<u32>) {
         let n = self.pos.len();
         let mut map = vec![DEAD; n];
-        let mut parts = Parts::default();
+        let kept = self.state.iter().filter(|&&s| s & (ALIVE | FROZEN) != 0).count();
+        let mut parts = Parts {
+            pos: Vec::with_capacity(kept),
+            faces: Vec::new(),
+            quadrics: Vec::with_capacity(kept),
+            flags: Vec::with_capacity(kept),
+        };
         for (v, (slot, &s)) in map.iter_mut().zip(&self.state).enumerate() {
             if s & (ALIVE | FROZEN) != 0 {
                 *slot = parts.pos.len() as u32;

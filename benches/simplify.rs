@@ -3,7 +3,8 @@
 //! Prints, per scan and method, the time of the simplification itself (repaired mesh in memory →
 //! simplified mesh, as `mesh::simplify::simplify` does it), the Hausdorff figure and its time,
 //! and the whole `simplify --json` command (load, repair, simplify, Hausdorff, save) run
-//! in-process through the CLI code. Skips with a message when the scans folder is absent.
+//! in-process through the CLI code. Skips with a message when the scans folder is absent. The
+//! process uses the `edgelit` binary's allocator settings (`edgelit::alloc::keep_freed_memory`).
 
 use clap::Parser;
 use edgelit::mesh::load::{load_mesh, LoadOptions};

@@ -247,10 +247,13 @@ fn vertex_faces_serial(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 /// bounds, proper faces, each point's quadric (its faces' area-weighted planes plus, on an open
 /// border, a plane through each border edge perpendicular to its face, weighted by
 /// `boundary_weight · length²`) and border flag; with the origin and the number of
-/// edge-connected pieces (as [`crate::mesh::topology::analyze`] counts them).
+/// edge-connected pieces (as [`crate::mesh::topology::analyze`] counts them), still to be
+/// counted. `all_used` says every point of `mesh` is used by a face; `face_order` how the faces
+/// come out.
 ///
-/// Everything comes from the vertex → face lists, in parallel over the points: an edge `v`–`w`
-/// is on the border when exactly one face of `v` holds `w`.
+/// The face planes are summed face by face into the corners' quadrics (so each point sums its
+/// faces in face order); the border and the pieces come from the edges grouped by their lower
+/// end: an edge is on the border when exactly one face holds it. All in parallel.
 pub(super) fn prepare(
     mesh: &Mesh,
     boundary_weight: f64,

@@ -327,9 +327,13 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
             (Some(t), refused, true)
         }
         (Method::Merge, Goal::TargetFaces(n)) => {
+            let t0 = Instant::now();
             bulk_levels(engine, SweepCost::Length, f64::INFINITY, n.saturating_mul(HANDOFF_FACTOR));
+            trace(format_args!("final: bulk levels, {} faces", engine.live_faces), t0);
             let t = merge_to_target(engine, n);
+            trace(format_args!("final: queue to the target"), t0);
             let refused = merge_sweeps(engine, t);
+            trace(format_args!("final: sweeps at the threshold"), t0);
             let met = (engine.live_faces as f64 - n as f64).abs() <= MERGE_TARGET_TOLERANCE * n as f64;
             (Some(t), refused, met)
         }

@@ -152,17 +152,21 @@ impl Sweeper {
     /// costs are computed once, giving `b`'s cheapest edge exactly and updating each neighbour's.
     /// A neighbour whose cheapest edge went to `a` or `b` keeps a lower bound (its other edges
     /// cost at least its old minimum) and is marked dirty: it is evaluated again only when a
-    /// level reaches that bound.
-    fn after_collapse(&mut self, engine: &Engine, a: u32, b: u32) {
+    /// level reaches that bound. The vertices whose bound is now below `limit` are visited again
+    /// in this level's next walk (the others would be passed over there).
+    fn after_collapse(&mut self, engine: &Engine, a: u32, b: u32, limit: f64) {
         let (mut best_b, mut partner_b) = (f64::INFINITY, NONE);
         for &x in engine.merged_neighbours() {
             let xi = x as usize;
-            let c = self.edge_cost(engine, x, b);
+            // b just collapsed, so it is not frozen.
+            let c = match self.cost {
+                SweepCost::Length if !engine.is_frozen(x) => engine.edge_length(x, b),
+                _ => self.edge_cost(engine, x, b),
+            };
             if c < best_b {
                 best_b = c;
                 partner_b = x;
             }
-            self.touched[xi] = true;
             let slot = &mut self.slots[xi];
             slot.blocked = 0;
             let dirty = slot.dirty();
@@ -178,9 +182,14 @@ impl Sweeper {
                 slot.best = c;
                 slot.partner = b;
             }
+            if slot.best < limit {
+                self.touched[xi] = true;
+            }
         }
         self.slots[b as usize] = Slot { best: best_b, partner: partner_b, blocked: 0 };
-        self.touched[b as usize] = true;
+        if best_b < limit {
+            self.touched[b as usize] = true;
+        }
     }
 
     /// Sweeps at `limit` until a sweep collapses nothing or the mesh is down to `stop_faces`;
@@ -226,7 +235,7 @@ impl Sweeper {
                     refused = slot.partner;
                     if let Some((removed, kept)) = try_collapse(engine, v, slot.partner) {
                         collapsed += 1;
-                        self.after_collapse(engine, removed, kept);
+                        self.after_collapse(engine, removed, kept, limit);
                         if engine.live_faces <= stop_faces {
                             self.walk = walk;
                             return (true, total + collapsed);
@@ -262,7 +271,7 @@ impl Sweeper {
                 match done {
                     Some((removed, kept)) => {
                         collapsed += 1;
-                        self.after_collapse(engine, removed, kept);
+                        self.after_collapse(engine, removed, kept, limit);
                         if engine.live_faces <= stop_faces {
                             self.walk = walk;
                             return (true, total + collapsed);

@@ -458,3 +458,72 @@ fn input_pieces_are_counted_as_the_topology_module_counts_them() {
         assert_eq!(analyze(&out).components, report.components_out);
     }
 }
+
+#[test]
+fn prepare_flags_the_border_and_sums_each_points_planes() {
+    use super::collapse::{prepare, FaceOrder, VERTEX_BOUNDARY};
+    use super::quadric::Quadric;
+    use glam::DVec3;
+    use std::collections::HashMap;
+    // An open sheet with a fin on an interior edge (three faces there), beside a closed sphere.
+    let mut m = sheet(24);
+    let [_, a, b] = m.faces[100];
+    let apex = m.points.len() as u32;
+    m.points.push(m.points[a as usize] + Vec3::new(0.0, 0.0, 2.0));
+    m.faces.push([a, b, apex]);
+    let s = icosphere(2, 3.0, 0.05);
+    let base = m.points.len() as u32;
+    m.points.extend(s.points.iter().map(|p| *p + Vec3::new(20.0, 0.0, 0.0)));
+    m.faces.extend(s.faces.iter().map(|f| f.map(|v| v + base)));
+    m.normals.clear();
+    let weight = 10.0;
+    for order in [FaceOrder::SmallestPoint, FaceOrder::Blocks(64)] {
+        let (parts, _, _) = prepare(&m, weight, true, order);
+        assert_eq!(parts.faces.len(), m.faces.len(), "{order:?}");
+        // Independently: the faces of every edge, each face's plane, and every point's sum.
+        let mut edges: HashMap<(u32, u32), Vec<usize>> = HashMap::new();
+        for (fi, f) in parts.faces.iter().enumerate() {
+            for k in 0..3 {
+                let (u, v) = (f[k], f[(k + 1) % 3]);
+                edges.entry((u.min(v), u.max(v))).or_default().push(fi);
+            }
+        }
+        let cross = |fi: usize| {
+            let [p0, p1, p2] = parts.faces[fi].map(|v| parts.pos[v as usize]);
+            (p1 - p0).cross(p2 - p0)
+        };
+        let mut expected = vec![Quadric::default(); parts.pos.len()];
+        for (fi, f) in parts.faces.iter().enumerate() {
+            let c = cross(fi);
+            let n = c.normalize();
+            let q = Quadric::from_plane(n, -n.dot(parts.pos[f[0] as usize]), 0.5 * c.length());
+            for &v in f {
+                expected[v as usize].add(&q);
+            }
+        }
+        let mut border = vec![false; parts.pos.len()];
+        for (&(u, v), fs) in &edges {
+            if fs.len() != 1 {
+                continue;
+            }
+            for (p, q) in [(u, v), (v, u)] {
+                border[p as usize] = true;
+                let e: DVec3 = parts.pos[q as usize] - parts.pos[p as usize];
+                let n = e.cross(cross(fs[0])).normalize();
+                expected[p as usize].add(&Quadric::from_plane(
+                    n,
+                    -n.dot(parts.pos[p as usize]),
+                    weight * e.length_squared(),
+                ));
+            }
+        }
+        // The sheet's border loop, and the fin's apex and foot (its two free edges).
+        assert_eq!(border.iter().filter(|&&b| b).count(), 4 * 24 + 3, "{order:?}");
+        for (v, (q, e)) in parts.quadrics.iter().zip(&expected).enumerate() {
+            assert_eq!(parts.flags[v] & VERTEX_BOUNDARY != 0, border[v], "{order:?}: point {v}");
+            for (x, y) in q.0.iter().zip(&e.0) {
+                assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()), "{order:?}: point {v}: {q:?} against {e:?}");
+            }
+        }
+    }
+}

@@ -17,6 +17,7 @@ use crate::mesh::{face_normal, Mesh};
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// Marks a deleted face.
 const DEAD: u32 = u32::MAX;
@@ -188,11 +189,10 @@ pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) ->
     let mut sorted: Vec<u64> = by_top.par_iter().map(|&i| keyed[i as usize]).collect();
     sorted.par_chunk_by_mut(|a, b| top(*a) == top(*b)).for_each(|run| run.sort_unstable());
     let order: Vec<u32> = sorted.par_iter().map(|&k| k as u32).collect();
-    let mut rank = vec![0u32; n];
-    for (r, &i) in order.iter().enumerate() {
-        rank[i as usize] = r as u32;
-    }
-    (order, rank)
+    // Every place is written by exactly one rank; relaxed atomic stores are plain stores.
+    let rank: Vec<AtomicU32> = (0..n).into_par_iter().map(|_| AtomicU32::new(0)).collect();
+    order.par_iter().enumerate().for_each(|(r, &i)| rank[i as usize].store(r as u32, Relaxed));
+    (order, rank.into_iter().map(AtomicU32::into_inner).collect())
 }
 
 /// `faces` with their point ids renamed by `rank`, sorted by their smallest id, ties by the
@@ -399,13 +399,19 @@ pub(super) fn prepare(
             })
         })
         .collect();
+    // Each stretch of points takes its (sorted) share of the border ends.
     let mut flags = vec![0u8; n];
-    for (&(v, _, _), plane) in border.iter().zip(&planes) {
-        flags[v as usize] |= VERTEX_BOUNDARY;
-        if let Some(q) = plane {
-            quadrics[v as usize].add(q);
+    quadrics.par_chunks_mut(STRETCH).zip(flags.par_chunks_mut(STRETCH)).enumerate().for_each(|(c, (qs, fs))| {
+        let base = (c * STRETCH) as u32;
+        let from = border.partition_point(|e| e.0 < base);
+        let to = border.partition_point(|e| e.0 < base + qs.len() as u32);
+        for (&(v, _, _), plane) in border[from..to].iter().zip(&planes[from..to]) {
+            fs[(v - base) as usize] |= VERTEX_BOUNDARY;
+            if let Some(q) = plane {
+                qs[(v - base) as usize].add(q);
+            }
         }
-    }
+    });
     super::trace(format_args!("prepare: {} border planes", border.len()), t0);
     let pieces = Pieces { faces: faces.len(), pairs };
     (Parts { pos, faces, quadrics, flags }, origin, pieces)

@@ -427,13 +427,14 @@ fn bulk_levels(engine: &mut Engine, cost: SweepCost, final_limit: f64, stop_face
 
 /// Points referenced by at least one face.
 fn count_referenced(mesh: &Mesh) -> usize {
-    let mut used = vec![false; mesh.points.len()];
-    for f in &mesh.faces {
+    use std::sync::atomic::{AtomicBool, Ordering::Relaxed};
+    let used: Vec<AtomicBool> = (0..mesh.points.len()).into_par_iter().map(|_| AtomicBool::new(false)).collect();
+    mesh.faces.par_iter().with_min_len(1 << 14).for_each(|f| {
         for &v in f {
-            used[v as usize] = true;
+            used[v as usize].store(true, Relaxed);
         }
-    }
-    used.par_iter().filter(|&&u| u).count()
+    });
+    used.par_iter().filter(|u| u.load(Relaxed)).count()
 }
 
 /// Queues every edge shorter than `threshold` (all edges for infinity), keyed by length.

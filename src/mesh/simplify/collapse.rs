@@ -443,6 +443,10 @@ impl Pieces {
 #[inline]
 fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
     let dot = a.dot(b);
+    if min_cos == 0.0 {
+        // 90° (the default): the sign says it all.
+        return dot <= 0.0;
+    }
     let bound2 = min_cos * min_cos * a.length_squared() * b.length_squared();
     if min_cos >= 0.0 {
         dot <= 0.0 || dot * dot <= bound2

@@ -221,15 +221,7 @@ fn one_round(
         })
         .collect();
     let frozen: Vec<bool> = frozen.into_iter().map(AtomicBool::into_inner).collect();
-    let grouped: Vec<[u32; 3]> = order[..offsets[nblocks] as usize]
-        .par_iter()
-        .map(|&i| {
-            let f = parts.faces[i as usize];
-            let base = (labels[i as usize] as usize * bsize) as u32;
-            f.map(|v| v - base)
-        })
-        .collect();
-    drop((labels, order));
+    drop(labels);
     let offsets: Vec<usize> = offsets.iter().map(|&o| o as usize).collect();
     let ratio = (settings.floor_faces as f64 / parts.faces.len() as f64).min(1.0);
     // Every block at once, each with its own engine.
@@ -239,7 +231,10 @@ fn one_round(
             let range = b * bsize..((b + 1) * bsize).min(n);
             let local = Parts {
                 pos: parts.pos[range.clone()].to_vec(),
-                faces: grouped[offsets[b]..offsets[b + 1]].to_vec(),
+                faces: order[offsets[b]..offsets[b + 1]]
+                    .iter()
+                    .map(|&i| parts.faces[i as usize].map(|v| v - range.start as u32))
+                    .collect(),
                 quadrics: parts.quadrics[range.clone()].to_vec(),
                 flags: parts.flags[range.clone()]
                     .iter()
@@ -257,7 +252,7 @@ fn one_round(
             (kept, map, engine.collapses, engine.refused)
         })
         .collect();
-    drop(grouped);
+    drop(order);
     // Stitch: block survivors in block order, then the seam faces through the new ids.
     let mut base = Vec::with_capacity(nblocks);
     let mut total = 0usize;
@@ -275,17 +270,41 @@ fn one_round(
             }
         }
     });
-    let out = Parts {
-        pos: results.par_iter().flat_map_iter(|r| r.0.pos.iter().copied()).collect(),
-        quadrics: results.par_iter().flat_map_iter(|r| r.0.quadrics.iter().copied()).collect(),
-        flags: results.par_iter().flat_map_iter(|r| r.0.flags.iter().copied()).collect(),
-        faces: results
-            .par_iter()
-            .zip(&base)
-            .flat_map_iter(|(r, &b0)| r.0.faces.iter().map(move |f| f.map(|v| v + b0 as u32)))
-            .chain(seam_faces.par_iter().map(|f| f.map(|v| new_id[v as usize])))
-            .collect(),
+    // Each block's survivors go to their place in the output, all blocks at once.
+    let block_faces: usize = results.iter().map(|r| r.0.faces.len()).sum();
+    let mut out = Parts {
+        pos: (0..total).into_par_iter().map(|_| DVec3::ZERO).collect(),
+        quadrics: (0..total).into_par_iter().map(|_| Default::default()).collect(),
+        flags: vec![0; total],
+        faces: (0..block_faces + seam_faces.len()).into_par_iter().map(|_| [0; 3]).collect(),
     };
+    let (block_part, seam_part) = out.faces.split_at_mut(block_faces);
+    let mut pos: &mut [DVec3] = &mut out.pos;
+    let mut quadrics: &mut [_] = &mut out.quadrics;
+    let mut flags: &mut [u8] = &mut out.flags;
+    let mut faces: &mut [[u32; 3]] = block_part;
+    let mut shares = Vec::with_capacity(nblocks);
+    for (r, &b0) in results.iter().zip(&base) {
+        let k = r.0.pos.len();
+        let (p, rest) = std::mem::take(&mut pos).split_at_mut(k);
+        pos = rest;
+        let (q, rest) = std::mem::take(&mut quadrics).split_at_mut(k);
+        quadrics = rest;
+        let (fl, rest) = std::mem::take(&mut flags).split_at_mut(k);
+        flags = rest;
+        let (fs, rest) = std::mem::take(&mut faces).split_at_mut(r.0.faces.len());
+        faces = rest;
+        shares.push((r, b0 as u32, p, q, fl, fs));
+    }
+    shares.into_par_iter().for_each(|(r, b0, p, q, fl, fs)| {
+        p.copy_from_slice(&r.0.pos);
+        q.copy_from_slice(&r.0.quadrics);
+        fl.copy_from_slice(&r.0.flags);
+        for (out, f) in fs.iter_mut().zip(&r.0.faces) {
+            *out = f.map(|v| v + b0);
+        }
+    });
+    seam_part.par_iter_mut().zip(&seam_faces).for_each(|(out, f)| *out = f.map(|v| new_id[v as usize]));
     debug_assert!(out.faces.iter().all(|f| f.iter().all(|&v| (v as usize) < total)));
     out
 }

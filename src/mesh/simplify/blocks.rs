@@ -208,7 +208,7 @@ fn one_round(
     } else {
         counting_order(nblocks + 1, labels.len(), |i| labels[i])
     };
-    let frozen: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+    let frozen: Vec<AtomicBool> = (0..n).into_par_iter().map(|_| AtomicBool::new(false)).collect();
     let seam_range = offsets[nblocks] as usize..offsets[nblocks + 1] as usize;
     let seam_faces: Vec<[u32; 3]> = order[seam_range]
         .par_iter()

@@ -115,8 +115,9 @@ pub(super) enum FaceOrder {
     /// engine over the whole mesh, whose queue visits it in cost order).
     SmallestPoint,
     /// Grouped as the first block round cuts them (see [`block_label`]): the faces of each
-    /// block of this many consecutive points in turn, then the seam faces, each group in input
-    /// order. The round then needs no sort, and a point's faces are within its block's.
+    /// block of this many consecutive points in turn, by their smallest point (input order among
+    /// equals), then the seam faces in input order. The round then needs no sort, and a point's
+    /// faces are within its block's and the seam faces.
     Blocks(usize),
 }
 

@@ -814,23 +814,50 @@ impl Engine {
 
     /// The shortest edge of `v` to a vertex that is not frozen, as `(length, other end)`
     /// (`(∞, u32::MAX)` without one). Ties go to the smallest neighbour below `v`, else to the
-    /// first above `v` in fan order: the winner a pass over all edges from their lower ends, in
-    /// id order, would find first.
+    /// first above `v` met in the fan: the winner a pass over all edges from their lower ends,
+    /// in id order, would find first.
     #[inline]
     pub fn shortest_edge(&self, v: u32) -> (f64, u32) {
         let (state, pos, faces) = (&self.state[..], &self.pos[..], &self.faces[..]);
         let pv = pos[v as usize];
         let (mut best2, mut partner) = (f64::INFINITY, u32::MAX);
-        for &fi in self.faces_of(v) {
-            for w in faces[fi as usize] {
-                if w == v || state[w as usize] & FROZEN != 0 {
-                    continue;
-                }
+        let mut offer = |w: u32| {
+            if state[w as usize] & FROZEN == 0 {
                 let d = pos[w as usize] - pv;
                 let c2 = d.dot(d);
                 if c2 < best2 || (c2 == best2 && w < v && (partner > v || w < partner)) {
                     best2 = c2;
                     partner = w;
+                }
+            }
+        };
+        // An interior fan whose faces agree in orientation is a ring: the corner after v in each
+        // face is each neighbour once, as is the corner before it. Sums and xors of both that
+        // differ show a fan that is not such a ring; then every corner is offered.
+        let mut ring = state[v as usize] & BOUNDARY == 0;
+        if ring {
+            let (mut sums, mut xors) = ([0u64; 2], [0u32; 2]);
+            for &fi in self.faces_of(v) {
+                let f = faces[fi as usize];
+                let (x, y) = if f[0] == v {
+                    (f[1], f[2])
+                } else if f[1] == v {
+                    (f[2], f[0])
+                } else {
+                    (f[0], f[1])
+                };
+                offer(x);
+                (sums[0], sums[1]) = (sums[0] + x as u64, sums[1] + y as u64);
+                (xors[0], xors[1]) = (xors[0] ^ x, xors[1] ^ y);
+            }
+            ring = sums[0] == sums[1] && xors[0] == xors[1];
+        }
+        if !ring {
+            for &fi in self.faces_of(v) {
+                for w in faces[fi as usize] {
+                    if w != v {
+                        offer(w);
+                    }
                 }
             }
         }

@@ -527,3 +527,30 @@ fn prepare_flags_the_border_and_sums_each_points_planes() {
         }
     }
 }
+
+#[test]
+fn shortest_edge_is_the_shortest_of_every_fan_whatever_its_orientation() {
+    use super::collapse::{prepare, Engine, FaceOrder, Guards, Placement};
+    // A sphere with every seventh face turned over (its fans no longer agree in orientation),
+    // beside an open sheet (border fans).
+    let mut m = icosphere(3, 5.0, 0.1);
+    for f in m.faces.iter_mut().step_by(7) {
+        f.swap(1, 2);
+    }
+    let s = sheet(12);
+    let base = m.points.len() as u32;
+    m.points.extend(s.points.iter().map(|p| *p + Vec3::new(20.0, 0.0, 0.0)));
+    m.faces.extend(s.faces.iter().map(|f| f.map(|v| v + base)));
+    m.normals.clear();
+    let (parts, origin, _) = prepare(&m, 10.0, true, FaceOrder::SmallestPoint);
+    let guards = Guards { keep_boundary: false, min_normal_cos: 0.0, degenerate: Default::default() };
+    let mut engine = Engine::from_parts(parts, origin, guards, Placement::QuadricOnEdge);
+    let mut nbrs = Vec::new();
+    for v in 0..engine.vertex_slots() as u32 {
+        engine.neighbours(v, &mut nbrs);
+        let expected = nbrs.iter().map(|&w| engine.edge_length(v, w)).fold(f64::INFINITY, f64::min);
+        let (length, partner) = engine.shortest_edge(v);
+        assert_eq!(length, expected, "point {v}");
+        assert_eq!(engine.edge_length(v, partner), expected, "point {v}");
+    }
+}

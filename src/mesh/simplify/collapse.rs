@@ -1135,44 +1135,36 @@ impl Engine {
     pub fn apply(&mut self, plan: &Plan) -> u32 {
         let (a, b) = (plan.remove, plan.keep);
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
+        let Engine { faces, refs, start, len, scratch_a, scratch_b, .. } = self;
+        let (faces, start, len) = (&mut faces[..], &mut start[..], &mut len[..]);
         // Kill the faces on the edge and drop them from their apex's list.
-        for i in 0..self.scratch_a.len() {
-            let t = self.scratch_a[i];
-            if t.on_edge {
-                let c = t.x ^ t.y ^ b;
-                let s = self.start[c as usize] as usize;
-                let l = self.len[c as usize] as usize;
-                let list = &mut self.refs[s..s + l];
-                if let Some(k) = list.iter().position(|&x| x == t.fi) {
-                    list.swap(k, l - 1);
-                    self.len[c as usize] -= 1;
-                    self.live_refs -= 1;
-                }
-                self.faces[t.fi as usize] = [DEAD; 3];
-                self.live_faces -= 1;
+        let mut killed = 0;
+        let mut dropped = 0;
+        for t in scratch_a.iter().filter(|t| t.on_edge) {
+            let c = (t.x ^ t.y ^ b) as usize;
+            let (s, l) = (start[c] as usize, len[c] as usize);
+            let list = &mut refs[s..s + l];
+            if let Some(k) = list.iter().position(|&x| x == t.fi) {
+                list.swap(k, l - 1);
+                len[c] -= 1;
+                dropped += 1;
             }
+            faces[t.fi as usize] = [DEAD; 3];
+            killed += 1;
         }
         // Rewrite a's survivors (b in a's place) and give b its new list at the end of `refs`:
         // a's survivors, then b's.
-        let new_start = self.refs.len() as u32;
-        for i in 0..self.scratch_a.len() {
-            let t = self.scratch_a[i];
-            if !t.on_edge {
-                self.faces[t.fi as usize] = t.in_order(b, t.x, t.y);
-                self.refs.push(t.fi);
-            }
+        let new_start = refs.len();
+        for t in scratch_a.iter().filter(|t| !t.on_edge) {
+            faces[t.fi as usize] = t.in_order(b, t.x, t.y);
         }
-        for i in 0..self.scratch_b.len() {
-            let t = self.scratch_b[i];
-            if !t.on_edge {
-                self.refs.push(t.fi);
-            }
-        }
-        let new_len = self.refs.len() - new_start as usize;
-        self.start[b as usize] = new_start;
-        self.len[b as usize] = new_len as u32;
-        self.len[a as usize] = 0;
-        self.live_refs = self.live_refs + new_len - old_refs;
+        refs.extend(scratch_a.iter().chain(scratch_b.iter()).filter(|t| !t.on_edge).map(|t| t.fi));
+        let new_len = refs.len() - new_start;
+        start[b as usize] = new_start as u32;
+        len[b as usize] = new_len as u32;
+        len[a as usize] = 0;
+        self.live_faces -= killed;
+        self.live_refs = self.live_refs - dropped + new_len - old_refs;
         self.pos[b as usize] = plan.to;
         let qa = self.quadrics[a as usize];
         self.quadrics[b as usize].add(&qa);

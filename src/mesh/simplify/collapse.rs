@@ -1068,8 +1068,8 @@ impl Engine {
             }
         }
         // Edge uses around b, and duplicate faces, over the faces around b afterwards (a's that
-        // survive, then b's); b's neighbours afterwards, in the order [`Engine::neighbours`]
-        // would list them (a face's corners in order).
+        // survive, then b's); b's neighbours afterwards, each once, in order of first appearance
+        // among those faces' corners.
         pairs.clear();
         nbrs.clear();
         for t in fan_a.iter().chain(fan_b.iter()).filter(|t| !t.on_edge) {
@@ -1190,15 +1190,38 @@ impl Engine {
         self.refs = refs;
     }
 
-    /// The neighbours of the vertex the last [`Engine::apply`] kept, as [`Engine::neighbours`]
-    /// lists them (the check that accepted the collapse found them already).
+    /// The neighbours of the vertex the last [`Engine::apply`] kept, each once (the check that
+    /// accepted the collapse found them already).
     pub fn merged_neighbours(&self) -> &[u32] {
         &self.scratch_nbrs
     }
 
-    /// The distinct neighbours of `v`, into `out`.
+    /// The distinct neighbours of `v`, into `out`: for an interior ring fan (see
+    /// [`Engine::shortest_edge`]) the corner after `v` of each face, in fan order; otherwise in
+    /// order of first appearance among the fan's corners.
     pub fn neighbours(&mut self, v: u32, out: &mut Vec<u32>) {
         out.clear();
+        if self.state[v as usize] & BOUNDARY == 0 {
+            // An interior ring fan (see [`Engine::shortest_edge`]): the corners after v.
+            let (mut sums, mut xors) = ([0u64; 2], [0u32; 2]);
+            for &fi in self.faces_of(v) {
+                let f = self.faces[fi as usize];
+                let (x, y) = if f[0] == v {
+                    (f[1], f[2])
+                } else if f[1] == v {
+                    (f[2], f[0])
+                } else {
+                    (f[0], f[1])
+                };
+                out.push(x);
+                (sums[0], sums[1]) = (sums[0] + x as u64, sums[1] + y as u64);
+                (xors[0], xors[1]) = (xors[0] ^ x, xors[1] ^ y);
+            }
+            if sums[0] == sums[1] && xors[0] == xors[1] {
+                return;
+            }
+            out.clear();
+        }
         let g = self.next_generation();
         let s = self.start[v as usize] as usize;
         for &fi in &self.refs[s..s + self.len[v as usize] as usize] {

@@ -644,6 +644,27 @@ impl BucketQueue {
     }
 }
 
+/// The corners of face `f` after and before its corner `v`, in winding order.
+#[inline]
+fn after_before(f: [u32; 3], v: u32) -> (u32, u32) {
+    if f[0] == v {
+        (f[1], f[2])
+    } else if f[1] == v {
+        (f[2], f[0])
+    } else {
+        (f[0], f[1])
+    }
+}
+
+/// A point id spread over 64 bits (a multiplicative hash), so that sums of a fan's corners tell
+/// two different lists of neighbours apart (a turned face moves one id from one list to the
+/// other; plain sums of nearby ids cancel far too easily).
+#[inline]
+fn spread(x: u32) -> u64 {
+    let h = (x as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    h ^ (h >> 31)
+}
+
 /// A face of a vertex's fan as [`Engine::check`] sees it: the face, its other two corners in
 /// winding order after the vertex (the centre), the centre's place among the face's corners, and
 /// whether the face is on the edge being collapsed (holds the edge's other end).
@@ -832,25 +853,17 @@ impl Engine {
             }
         };
         // An interior fan whose faces agree in orientation is a ring: the corner after v in each
-        // face is each neighbour once, as is the corner before it. Sums and xors of both that
+        // face is each neighbour once, as is the corner before it. Hashed sums of both that
         // differ show a fan that is not such a ring; then every corner is offered.
         let mut ring = state[v as usize] & BOUNDARY == 0;
         if ring {
-            let (mut sums, mut xors) = ([0u64; 2], [0u32; 2]);
+            let mut sums = [0u64; 2];
             for &fi in self.faces_of(v) {
-                let f = faces[fi as usize];
-                let (x, y) = if f[0] == v {
-                    (f[1], f[2])
-                } else if f[1] == v {
-                    (f[2], f[0])
-                } else {
-                    (f[0], f[1])
-                };
+                let (x, y) = after_before(faces[fi as usize], v);
                 offer(x);
-                (sums[0], sums[1]) = (sums[0] + x as u64, sums[1] + y as u64);
-                (xors[0], xors[1]) = (xors[0] ^ x, xors[1] ^ y);
+                sums = [sums[0].wrapping_add(spread(x)), sums[1].wrapping_add(spread(y))];
             }
-            ring = sums[0] == sums[1] && xors[0] == xors[1];
+            ring = sums[0] == sums[1];
         }
         if !ring {
             for &fi in self.faces_of(v) {
@@ -1203,21 +1216,13 @@ impl Engine {
         out.clear();
         if self.state[v as usize] & BOUNDARY == 0 {
             // An interior ring fan (see [`Engine::shortest_edge`]): the corners after v.
-            let (mut sums, mut xors) = ([0u64; 2], [0u32; 2]);
+            let mut sums = [0u64; 2];
             for &fi in self.faces_of(v) {
-                let f = self.faces[fi as usize];
-                let (x, y) = if f[0] == v {
-                    (f[1], f[2])
-                } else if f[1] == v {
-                    (f[2], f[0])
-                } else {
-                    (f[0], f[1])
-                };
+                let (x, y) = after_before(self.faces[fi as usize], v);
                 out.push(x);
-                (sums[0], sums[1]) = (sums[0] + x as u64, sums[1] + y as u64);
-                (xors[0], xors[1]) = (xors[0] ^ x, xors[1] ^ y);
+                sums = [sums[0].wrapping_add(spread(x)), sums[1].wrapping_add(spread(y))];
             }
-            if sums[0] == sums[1] && xors[0] == xors[1] {
+            if sums[0] == sums[1] {
                 return;
             }
             out.clear();

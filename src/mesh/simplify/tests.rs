@@ -531,6 +531,7 @@ fn prepare_flags_the_border_and_sums_each_points_planes() {
 #[test]
 fn shortest_edge_is_the_shortest_of_every_fan_whatever_its_orientation() {
     use super::collapse::{prepare, Engine, FaceOrder, Guards, Placement};
+    use std::collections::HashMap;
     // A sphere with every seventh face turned over (its fans no longer agree in orientation),
     // beside an open sheet (border fans).
     let mut m = icosphere(3, 5.0, 0.1);
@@ -543,12 +544,24 @@ fn shortest_edge_is_the_shortest_of_every_fan_whatever_its_orientation() {
     m.faces.extend(s.faces.iter().map(|f| f.map(|v| v + base)));
     m.normals.clear();
     let (parts, origin, _) = prepare(&m, 10.0, true, FaceOrder::SmallestPoint);
+    // The neighbours of every point, from the faces.
+    let mut around: HashMap<u32, HashSet<u32>> = HashMap::new();
+    for f in &parts.faces {
+        for k in 0..3 {
+            let (u, v) = (f[k], f[(k + 1) % 3]);
+            around.entry(u).or_default().insert(v);
+            around.entry(v).or_default().insert(u);
+        }
+    }
     let guards = Guards { keep_boundary: false, min_normal_cos: 0.0, degenerate: Default::default() };
     let mut engine = Engine::from_parts(parts, origin, guards, Placement::QuadricOnEdge);
     let mut nbrs = Vec::new();
     for v in 0..engine.vertex_slots() as u32 {
+        let expected_set = &around[&v];
         engine.neighbours(v, &mut nbrs);
-        let expected = nbrs.iter().map(|&w| engine.edge_length(v, w)).fold(f64::INFINITY, f64::min);
+        assert_eq!(nbrs.len(), expected_set.len(), "point {v}: {nbrs:?}");
+        assert_eq!(&nbrs.iter().copied().collect::<HashSet<u32>>(), expected_set, "point {v}");
+        let expected = expected_set.iter().map(|&w| engine.edge_length(v, w)).fold(f64::INFINITY, f64::min);
         let (length, partner) = engine.shortest_edge(v);
         assert_eq!(length, expected, "point {v}");
         assert_eq!(engine.edge_length(v, partner), expected, "point {v}");

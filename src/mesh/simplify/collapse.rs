@@ -854,7 +854,9 @@ impl Engine {
         };
         // An interior fan whose faces agree in orientation is a ring: the corner after v in each
         // face is each neighbour once, as is the corner before it. Hashed sums of both that
-        // differ show a fan that is not such a ring; then every corner is offered.
+        // differ show a fan that is not such a ring; then every corner is offered. (A hash: a
+        // fan that is no ring yet sums alike would lose a neighbour here, which only misorders
+        // the sweep; the guards judge every collapse on the mesh itself.)
         let mut ring = state[v as usize] & BOUNDARY == 0;
         if ring {
             let mut sums = [0u64; 2];

@@ -318,7 +318,7 @@ pub(super) fn prepare(
     };
     super::trace(format_args!("prepare: block planes, {} seam faces", faces.len() - rest), t0);
     // Every edge of every face, grouped by the edge's lower end (a stable counting sort, so each
-    // group is in face order): `(k, face)` item `3·face + k` is the edge from corner k to k + 1.
+    // group is in face order): item `3·face + k` is the face's edge from corner k to k + 1.
     // The rest of the planes are summed on one thread meanwhile.
     let corners = |i: u32| {
         let f = &faces[i as usize / 3];
@@ -419,7 +419,7 @@ pub(super) fn prepare(
 }
 
 /// The edge-connected pieces of the input, still to be counted: the pairs of faces that share
-/// an edge. Counting them (a union-find, one thread) can run beside the first block round.
+/// an edge. Counting them (a union-find, one thread) can run beside the single final engine.
 pub(super) struct Pieces {
     faces: usize,
     pairs: Vec<Vec<(u32, u32)>>,

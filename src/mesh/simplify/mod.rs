@@ -265,31 +265,28 @@ pub fn simplify(mesh: &Mesh, options: &SimplifyOptions) -> Result<(Mesh, Simplif
         let all_used = vertices_in == mesh.points.len();
         let (parts, origin, pieces) = prepare(mesh, options.boundary_weight, all_used, face_order);
         trace(format_args!("prepared"), start);
-        let rounds = {
-            if parts.faces.len() > options.blocks.min_faces {
-                let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
-                    Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
-                    Goal::TargetFaces(n) => {
-                        let cost = if options.method == Method::Merge { SweepCost::Length } else { SweepCost::Quadric };
-                        let floor = n.saturating_mul(HANDOFF_FACTOR);
-                        (cost, f64::INFINITY, options.blocks.stop_faces.max(2 * floor), floor)
-                    }
-                };
-                let settings = BlockSettings {
-                    vertices: options.blocks.vertices,
-                    stop_faces,
-                    floor_faces,
-                    final_limit,
-                    cost,
-                    guards,
-                    placement,
-                };
-                block_rounds(parts, origin, &settings, bulk_levels)
-            } else {
-                (parts, Default::default())
-            }
+        let (parts, rounds) = if parts.faces.len() > options.blocks.min_faces {
+            let (cost, final_limit, stop_faces, floor_faces) = match options.goal {
+                Goal::EdgeThreshold(t) => (SweepCost::Length, t, options.blocks.stop_faces, 0),
+                Goal::TargetFaces(n) => {
+                    let cost = if options.method == Method::Merge { SweepCost::Length } else { SweepCost::Quadric };
+                    let floor = n.saturating_mul(HANDOFF_FACTOR);
+                    (cost, f64::INFINITY, options.blocks.stop_faces.max(2 * floor), floor)
+                }
+            };
+            let settings = BlockSettings {
+                vertices: options.blocks.vertices,
+                stop_faces,
+                floor_faces,
+                final_limit,
+                cost,
+                guards,
+                placement,
+            };
+            block_rounds(parts, origin, &settings, bulk_levels)
+        } else {
+            (parts, Default::default())
         };
-        let (parts, rounds) = rounds;
         trace(format_args!("block rounds done, {} faces left", parts.faces.len()), start);
         let mut engine = Engine::from_parts(parts, origin, guards, placement);
         engine.collapses = rounds.collapses;

@@ -52,8 +52,8 @@ pub(super) struct Sweeper {
     level: u32,
     nbrs: Vec<u32>,
     cands: Vec<(f64, u32)>,
-    /// Vertices whose neighbourhood changed in the current walk: the next walk of the level
-    /// visits only these.
+    /// Vertices whose neighbourhood changed in the current walk and whose bound is below the
+    /// level: the next walk of the level visits only these.
     touched: Vec<bool>,
     walk: Vec<u32>,
 }
@@ -114,9 +114,8 @@ impl Sweeper {
             *slot = Slot { best: f64::INFINITY, partner: NONE, blocked: slot.blocked };
         }
         if self.cost == SweepCost::Length {
-            // Lengths are cheap: every vertex takes its cheapest edge straight from its fan. The
-            // winner of a tie is the one a pass over the edges from their lower ends, in id
-            // order, would find first: the smallest lower neighbour, else the first higher one.
+            // Lengths are cheap: every vertex takes its cheapest edge straight from its fan
+            // (ties: see `Engine::shortest_edge`).
             for v in 0..engine.vertex_slots() as u32 {
                 if engine.is_alive(v) && !engine.is_frozen(v) {
                     let (best, partner) = engine.shortest_edge(v);

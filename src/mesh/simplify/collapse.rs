@@ -644,15 +644,16 @@ impl BucketQueue {
     }
 }
 
-/// The corners of face `f` after and before its corner `v`, in winding order.
+/// Face `f` seen from its corner `v`: that corner's place (0–2) and the corners after and
+/// before it, in winding order.
 #[inline]
-fn after_before(f: [u32; 3], v: u32) -> (u32, u32) {
+fn around(f: [u32; 3], v: u32) -> (u8, u32, u32) {
     if f[0] == v {
-        (f[1], f[2])
+        (0, f[1], f[2])
     } else if f[1] == v {
-        (f[2], f[0])
+        (1, f[2], f[0])
     } else {
-        (f[0], f[1])
+        (2, f[0], f[1])
     }
 }
 
@@ -681,13 +682,7 @@ impl FanFace {
     /// Face `fi` with corners `f`, around `centre`; on the edge when it holds `other`.
     #[inline]
     fn new(fi: u32, f: [u32; 3], centre: u32, other: u32) -> Self {
-        let (k, x, y) = if f[0] == centre {
-            (0, f[1], f[2])
-        } else if f[1] == centre {
-            (1, f[2], f[0])
-        } else {
-            (2, f[0], f[1])
-        };
+        let (k, x, y) = around(f, centre);
         FanFace { fi, x, y, k, on_edge: x == other || y == other }
     }
 
@@ -852,22 +847,7 @@ impl Engine {
                 }
             }
         };
-        // An interior fan whose faces agree in orientation is a ring: the corner after v in each
-        // face is each neighbour once, as is the corner before it. Hashed sums of both that
-        // differ show a fan that is not such a ring; then every corner is offered. (A hash: a
-        // fan that is no ring yet sums alike would lose a neighbour here, which only misorders
-        // the sweep; the guards judge every collapse on the mesh itself.)
-        let mut ring = state[v as usize] & BOUNDARY == 0;
-        if ring {
-            let mut sums = [0u64; 2];
-            for &fi in self.faces_of(v) {
-                let (x, y) = after_before(faces[fi as usize], v);
-                offer(x);
-                sums = [sums[0].wrapping_add(spread(x)), sums[1].wrapping_add(spread(y))];
-            }
-            ring = sums[0] == sums[1];
-        }
-        if !ring {
+        if !self.ring_after(v, &mut offer) {
             for &fi in self.faces_of(v) {
                 for w in faces[fi as usize] {
                     if w != v {
@@ -877,6 +857,26 @@ impl Engine {
             }
         }
         (best2.sqrt(), partner)
+    }
+
+    /// Whether `v`'s fan is a ring, after giving `each` the corner after `v` of every face (of
+    /// an interior fan; a border fan gets nothing and is no ring). An interior fan whose faces
+    /// agree in orientation is a ring: the corner after `v` in each face is each neighbour once,
+    /// as is the corner before it. Hashed sums of both that differ show a fan that is not such
+    /// a ring. A hash, not a proof: a fan that is no ring yet sums alike would lose a neighbour,
+    /// which only misorders the sweep (the guards judge every collapse on the mesh itself).
+    #[inline]
+    fn ring_after(&self, v: u32, mut each: impl FnMut(u32)) -> bool {
+        if self.state[v as usize] & BOUNDARY != 0 {
+            return false;
+        }
+        let mut sums = [0u64; 2];
+        for &fi in self.faces_of(v) {
+            let (_, x, y) = around(self.faces[fi as usize], v);
+            each(x);
+            sums = [sums[0].wrapping_add(spread(x)), sums[1].wrapping_add(spread(y))];
+        }
+        sums[0] == sums[1]
     }
 
     /// Vertex slots (live or not); ids run `0..vertex_slots()` in spatial (Morton) order.
@@ -1211,24 +1211,15 @@ impl Engine {
         &self.scratch_nbrs
     }
 
-    /// The distinct neighbours of `v`, into `out`: for an interior ring fan (see
-    /// [`Engine::shortest_edge`]) the corner after `v` of each face, in fan order; otherwise in
-    /// order of first appearance among the fan's corners.
+    /// The distinct neighbours of `v`, into `out`: for a ring fan (see [`Engine::ring_after`])
+    /// the corner after `v` of each face, in fan order; otherwise in order of first appearance
+    /// among the fan's corners.
     pub fn neighbours(&mut self, v: u32, out: &mut Vec<u32>) {
         out.clear();
-        if self.state[v as usize] & BOUNDARY == 0 {
-            // An interior ring fan (see [`Engine::shortest_edge`]): the corners after v.
-            let mut sums = [0u64; 2];
-            for &fi in self.faces_of(v) {
-                let (x, y) = after_before(self.faces[fi as usize], v);
-                out.push(x);
-                sums = [sums[0].wrapping_add(spread(x)), sums[1].wrapping_add(spread(y))];
-            }
-            if sums[0] == sums[1] {
-                return;
-            }
-            out.clear();
+        if self.ring_after(v, |x| out.push(x)) {
+            return;
         }
+        out.clear();
         let g = self.next_generation();
         let s = self.start[v as usize] as usize;
         for &fi in &self.refs[s..s + self.len[v as usize] as usize] {

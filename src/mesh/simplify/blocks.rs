@@ -20,7 +20,7 @@
 //! engine continues where the blocks stopped.
 
 use super::collapse::{
-    block_label, morton_order, renamed_faces, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN,
+    block_label, grouped_by_block, morton_order, Engine, Guards, Parts, Placement, RefusalCounts, VERTEX_FROZEN,
 };
 use super::sweep::SweepCost;
 use crate::mesh::sort::counting_order;
@@ -158,13 +158,17 @@ fn round_cap_at(parts: &Parts, cost: SweepCost, quantile: f64) -> f64 {
 }
 
 /// `parts` renumbered along a Morton curve whose grid is shifted by a fraction of a block's
-/// extent (different for every round), faces sorted by their smallest point.
+/// extent (different for every round), faces grouped as the round cuts them (see
+/// [`grouped_by_block`]), so the round needs no sort.
 fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
     let n = parts.pos.len();
+    let empty = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     let (lo, hi) = parts
         .pos
-        .iter()
-        .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(l, h), p| (l.min(*p), h.max(*p)));
+        .par_iter()
+        .with_min_len(1 << 14)
+        .fold(|| empty, |(l, h), p| (l.min(*p), h.max(*p)))
+        .reduce(|| empty, |(l0, h0), (l1, h1)| (l0.min(l1), h0.max(h1)));
     let size = (hi - lo).max_element().max(1e-9);
     // Blocks are octree cells of about this size; shift the grid by a fraction of one.
     let blocks = (n / block_vertices.max(1)).max(1) as f64;
@@ -176,11 +180,12 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
         let q = ((parts.pos[i] - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
         [q.x as u32, q.y as u32, q.z as u32]
     });
+    let renamed: Vec<[u32; 3]> = parts.faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
     Parts {
-        pos: order.iter().map(|&i| parts.pos[i as usize]).collect(),
-        quadrics: order.iter().map(|&i| parts.quadrics[i as usize]).collect(),
-        flags: order.iter().map(|&i| parts.flags[i as usize]).collect(),
-        faces: renamed_faces(&parts.faces, &rank),
+        pos: order.par_iter().map(|&i| parts.pos[i as usize]).collect(),
+        quadrics: order.par_iter().map(|&i| parts.quadrics[i as usize]).collect(),
+        flags: order.par_iter().map(|&i| parts.flags[i as usize]).collect(),
+        faces: grouped_by_block(&renamed, block_vertices, n),
     }
 }
 

@@ -102,7 +102,7 @@ fn spatially_ordered(mesh: &Mesh, all_used: bool, faces: FaceOrder) -> (Mesh, Op
             } else {
                 renamed.into_par_iter().filter(is_proper).collect()
             };
-            grouped_by_block(renamed, size, mesh.points.len())
+            grouped_by_block(&renamed, size, mesh.points.len())
         }
     };
     (Mesh { points, faces, normals: Vec::new() }, bounds)
@@ -122,12 +122,20 @@ pub(super) enum FaceOrder {
 }
 
 /// The block of a face when the points are cut into blocks of `size` consecutive ids, or
-/// `blocks` (one past the last block) for a seam face, whose points are in two blocks.
+/// `blocks` (one past the last block) for a seam face, whose points are in two blocks. A face
+/// is in one block when its smallest and largest points are; a block size that is a power of
+/// two (the default) needs shifts, not divisions, and this runs on every face of every round.
 #[inline]
 pub(super) fn block_label(f: &[u32; 3], size: usize, blocks: usize) -> u32 {
-    let b = f[0] as usize / size;
-    if f[1] as usize / size == b && f[2] as usize / size == b {
-        b as u32
+    let (lo, hi) = (f[0].min(f[1]).min(f[2]), f[0].max(f[1]).max(f[2]));
+    let (b, c) = if size.is_power_of_two() {
+        let s = size.trailing_zeros();
+        (lo >> s, hi >> s)
+    } else {
+        (lo / size as u32, hi / size as u32)
+    };
+    if b == c {
+        b
     } else {
         blocks as u32
     }
@@ -135,39 +143,45 @@ pub(super) fn block_label(f: &[u32; 3], size: usize, blocks: usize) -> u32 {
 
 /// `faces` grouped by [`block_label`] for `n` points, each group sorted by the faces' smallest
 /// points: a stable counting sort by group, then one by smallest point within each block (a
-/// block face's smallest point is in its block), all blocks at once; seam faces stay in order.
-fn grouped_by_block(faces: Vec<[u32; 3]>, size: usize, n: usize) -> Vec<[u32; 3]> {
+/// block face's smallest point is in its block), each block writing its own part of the
+/// output, all blocks at once; seam faces stay in order.
+pub(super) fn grouped_by_block(faces: &[[u32; 3]], size: usize, n: usize) -> Vec<[u32; 3]> {
     let size = size.max(1);
     let blocks = n.div_ceil(size).max(1);
     let labels: Vec<u32> = faces.par_iter().map(|f| block_label(f, size, blocks)).collect();
     let (start, order) = counting_order(blocks + 1, faces.len(), |i| labels[i]);
     drop(labels);
-    let mut out: Vec<[u32; 3]> = order.par_iter().map(|&i| faces[i as usize]).collect();
-    drop((faces, order));
+    let mut out: Vec<[u32; 3]> = (0..faces.len()).into_par_iter().map(|_| [0; 3]).collect();
     let min = |f: &[u32; 3]| f[0].min(f[1]).min(f[2]);
-    let mut groups: Vec<&mut [[u32; 3]]> = Vec::with_capacity(blocks);
-    let mut rest = &mut out[..start[blocks] as usize];
-    for b in 0..blocks {
+    let mut groups: Vec<&mut [[u32; 3]]> = Vec::with_capacity(blocks + 1);
+    let mut rest = &mut out[..];
+    for b in 0..=blocks {
         let (group, tail) = rest.split_at_mut((start[b + 1] - start[b]) as usize);
         groups.push(group);
         rest = tail;
     }
     groups.into_par_iter().enumerate().for_each(|(b, group)| {
+        let members = &order[start[b] as usize..start[b + 1] as usize];
+        if b == blocks {
+            for (out, &i) in group.iter_mut().zip(members) {
+                *out = faces[i as usize];
+            }
+            return;
+        }
         let base = (b * size) as u32;
         let mut count = vec![0u32; size + 1];
-        for f in group.iter() {
-            count[(min(f) - base) as usize + 1] += 1;
+        for &i in members {
+            count[(min(&faces[i as usize]) - base) as usize + 1] += 1;
         }
         for k in 0..size {
             count[k + 1] += count[k];
         }
-        let mut sorted = vec![[0u32; 3]; group.len()];
-        for f in group.iter() {
-            let k = &mut count[(min(f) - base) as usize];
-            sorted[*k as usize] = *f;
+        for &i in members {
+            let f = faces[i as usize];
+            let k = &mut count[(min(&f) - base) as usize];
+            group[*k as usize] = f;
             *k += 1;
         }
-        group.copy_from_slice(&sorted);
     });
     out
 }
@@ -199,7 +213,7 @@ pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) ->
 /// `faces` with their point ids renamed by `rank`, sorted by their smallest id, ties by the
 /// others (deterministic): a point's faces then sit together. A counting sort by the smallest id
 /// (linear, parallel) and a sort of each point's handful of faces.
-pub(super) fn renamed_faces(faces: &[[u32; 3]], rank: &[u32]) -> Vec<[u32; 3]> {
+fn renamed_faces(faces: &[[u32; 3]], rank: &[u32]) -> Vec<[u32; 3]> {
     let renamed: Vec<[u32; 3]> = faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
     let (_, order) = counting_order(rank.len(), renamed.len(), |i| {
         let f = renamed[i];
@@ -298,90 +312,123 @@ pub(super) fn prepare(
             }
         }
     };
-    let rest = match face_order {
+    // The faces of each block (a block face has all its points in its block), and where the
+    // seam faces begin; a small mesh is one block of all its points and faces, whose planes are
+    // all summed beside the edges below.
+    let (block_size, block_faces, rest, planes_from) = match face_order {
         FaceOrder::Blocks(size) if n > 0 => {
             let size = size.max(1);
             let blocks = n.div_ceil(size);
-            let mut ends = Vec::with_capacity(blocks);
+            let mut ranges = Vec::with_capacity(blocks);
             let mut from = 0usize;
             for b in 0..blocks {
-                from += faces[from..].partition_point(|f| block_label(f, size, blocks) as usize == b);
-                ends.push(from);
+                let to = from + faces[from..].partition_point(|f| block_label(f, size, blocks) as usize == b);
+                ranges.push(from..to);
+                from = to;
             }
-            quadrics.par_chunks_mut(size).enumerate().for_each(|(b, qs)| {
-                let begin = if b == 0 { 0 } else { ends[b - 1] };
-                add_planes(qs, b * size, &faces[begin..ends[b]]);
+            quadrics.par_chunks_mut(size).zip(&ranges).enumerate().for_each(|(b, (qs, range))| {
+                add_planes(qs, b * size, &faces[range.clone()]);
             });
-            from
+            (size, ranges, from, from)
         }
-        _ => 0,
+        _ => (n.max(1), vec![0..faces.len()], faces.len(), 0),
     };
     super::trace(format_args!("prepare: block planes, {} seam faces", faces.len() - rest), t0);
-    // Every edge of every face, grouped by the edge's lower end (a stable counting sort, so each
-    // group is in face order): item `3·face + k` is the face's edge from corner k to k + 1.
-    // The rest of the planes are summed on one thread meanwhile.
+    // Every edge of every face, grouped by the edge's lower end, each group in face order: item
+    // `3·face + k` is the face's edge from corner k to k + 1. A block face's edges have both ends
+    // in its block, so each block groups its own edges in its own cache, all blocks at once,
+    // and the seam faces' edges whose lower end it holds after them (seam faces come last).
+    // Per lower end v, its edges to each higher w: the faces of an edge used once are a border
+    // (both ends are border points, and each gets a plane along the edge, below); the faces of
+    // an edge used more often are one piece (the pairs go to the union-find of [`Pieces`]). A
+    // handful of edges per point: comparing beats sorting. The seam planes are summed on one
+    // thread meanwhile.
     let corners = |i: u32| {
         let f = &faces[i as usize / 3];
         let k = i as usize % 3;
         (f[k], f[(k + 1) % 3])
     };
-    let ((start, items), ()) = rayon::join(
-        || {
-            let mut lower = vec![0u32; 3 * faces.len()];
-            lower.par_chunks_mut(3).zip(faces.par_iter()).for_each(|(l, f)| {
-                l.copy_from_slice(&[f[0].min(f[1]), f[1].min(f[2]), f[2].min(f[0])]);
-            });
-            counting_order(n, lower.len(), |i| lower[i])
-        },
-        || add_planes(&mut quadrics, 0, &faces[rest..]),
-    );
-    super::trace(format_args!("prepare: edges"), t0);
-    // Per lower end v, its edges to each higher w: the faces of an edge used once are a border
-    // (both ends are border points, and each gets a plane along the edge, below); the faces of
-    // an edge used more often are one piece (the pairs go to the union-find of [`Pieces`]). A
-    // handful of edges per point: comparing beats sorting. In stretches of points, one task each.
-    const STRETCH: usize = 4096;
+    let lower = |i: u32| {
+        let (x, y) = corners(i);
+        x.min(y)
+    };
     /// A border edge's end, the other end and the edge's face.
     type BorderEnd = (u32, u32, u32);
-    /// A stretch's face pairs and border ends.
+    /// A block's face pairs and border ends.
     type Found = (Vec<(u32, u32)>, Vec<BorderEnd>);
-    let per_stretch: Vec<Found> = (0..n.div_ceil(STRETCH))
-        .into_par_iter()
-        .map(|c| {
-            let points = STRETCH.min(n - c * STRETCH);
-            let (mut pairs, mut border) = (Vec::with_capacity(3 * points), Vec::new());
-            let mut edges: Vec<(u32, u32)> = Vec::new();
-            for v in c * STRETCH..((c + 1) * STRETCH).min(n) {
-                edges.clear();
-                edges.extend(items[start[v] as usize..start[v + 1] as usize].iter().map(|&i| {
-                    let (x, y) = corners(i);
-                    (x.max(y), i / 3)
-                }));
-                for i in 0..edges.len() {
-                    let (w, fi) = edges[i];
-                    if edges[..i].iter().any(|e| e.0 == w) {
-                        continue;
+    let seam_first = 3 * rest as u32;
+    let (per_block, ()): (Vec<Found>, ()) = rayon::join(
+        || {
+            let seam_items = 3 * (faces.len() - rest);
+            let (seam_start, seam_order) =
+                counting_order(block_faces.len(), seam_items, |j| lower(seam_first + j as u32) / block_size as u32);
+            block_faces
+                .par_iter()
+                .enumerate()
+                .map(|(b, range)| {
+                    let base = b * block_size;
+                    let points = block_size.min(n - base);
+                    let seam = &seam_order[seam_start[b] as usize..seam_start[b + 1] as usize];
+                    // Each edge as (lower end, higher end, face), block faces first.
+                    let each_edge = |mut visit: &mut dyn FnMut(u32, u32, u32)| {
+                        for fi in range.clone() {
+                            let f = faces[fi];
+                            for (x, y) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
+                                visit(x.min(y), x.max(y), fi as u32);
+                            }
+                        }
+                        for &j in seam {
+                            let i = seam_first + j;
+                            let (x, y) = corners(i);
+                            visit(x.min(y), x.max(y), i / 3);
+                        }
+                        let _ = &mut visit;
+                    };
+                    // A counting sort of the block's edges by lower end (stable: face order),
+                    // keeping (higher end, face).
+                    let mut start = vec![0u32; points + 1];
+                    each_edge(&mut |v, _, _| start[v as usize - base + 1] += 1);
+                    for v in 0..points {
+                        start[v + 1] += start[v];
                     }
-                    let mut prev = fi;
-                    for &(x, fj) in &edges[i + 1..] {
-                        if x == w {
-                            pairs.push((prev, fj));
-                            prev = fj;
+                    let mut fill = start.clone();
+                    let mut sorted = vec![(0u32, 0u32); start[points] as usize];
+                    each_edge(&mut |v, w, fi| {
+                        let k = &mut fill[v as usize - base];
+                        sorted[*k as usize] = (w, fi);
+                        *k += 1;
+                    });
+                    let (mut pairs, mut border) = (Vec::with_capacity(3 * points), Vec::new());
+                    for v in 0..points {
+                        let edges = &sorted[start[v] as usize..start[v + 1] as usize];
+                        let v = (base + v) as u32;
+                        for i in 0..edges.len() {
+                            let (w, fi) = edges[i];
+                            if edges[..i].iter().any(|e| e.0 == w) {
+                                continue;
+                            }
+                            let mut prev = fi;
+                            for &(x, fj) in &edges[i + 1..] {
+                                if x == w {
+                                    pairs.push((prev, fj));
+                                    prev = fj;
+                                }
+                            }
+                            if prev == fi {
+                                // Each end's plane, as (end, other end, face).
+                                border.push((v, w, fi));
+                                border.push((w, v, fi));
+                            }
                         }
                     }
-                    if prev == fi {
-                        // Each end's plane, as (end, other end, face).
-                        border.push((v as u32, w, fi));
-                        border.push((w, v as u32, fi));
-                    }
-                }
-            }
-            (pairs, border)
-        })
-        .collect();
-    let (pairs, border): (Vec<_>, Vec<_>) = per_stretch.into_iter().unzip();
-    drop((start, items));
+                    (pairs, border)
+                })
+                .collect()
+        },
+        || add_planes(&mut quadrics, 0, &faces[planes_from..]),
+    );
     super::trace(format_args!("prepare: edge pairs"), t0);
+    let (pairs, border): (Vec<_>, Vec<_>) = per_block.into_iter().unzip();
     // Border points: flagged, and a plane through each border edge, perpendicular to its face,
     // joins the quadric of each end (in order of the other end).
     let mut border: Vec<BorderEnd> = border.into_iter().flatten().collect();
@@ -401,6 +448,7 @@ pub(super) fn prepare(
         })
         .collect();
     // Each stretch of points takes its (sorted) share of the border ends.
+    const STRETCH: usize = 4096;
     let mut flags = vec![0u8; n];
     quadrics.par_chunks_mut(STRETCH).zip(flags.par_chunks_mut(STRETCH)).enumerate().for_each(|(c, (qs, fs))| {
         let base = (c * STRETCH) as u32;
@@ -1024,6 +1072,7 @@ impl Engine {
 
     /// Checks every guard for `plan` against the current mesh. `Ok(false)` means the edge no
     /// longer exists (a stale entry, not a refusal).
+    #[inline(always)]
     pub fn check(&mut self, plan: &Plan) -> Result<bool, Refusal> {
         let (a, b) = (plan.remove, plan.keep);
         let (g, g2) = (self.next_generation(), self.next_generation());
@@ -1147,6 +1196,7 @@ impl Engine {
 
     /// Performs `plan`, which [`Engine::check`] must just have accepted (its scratch lists are
     /// reused). Returns the merged vertex.
+    #[inline(always)]
     pub fn apply(&mut self, plan: &Plan) -> u32 {
         let (a, b) = (plan.remove, plan.keep);
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;

@@ -67,20 +67,24 @@ pub fn classify(a: Vec3, b: Vec3, c: Vec3, opts: &DegenerateOptions) -> Verdict 
     Thresholds::new(opts).classify(a, b, c)
 }
 
-/// [`DegenerateOptions`] prepared for per-face use (the cosine computed once).
+/// [`DegenerateOptions`] prepared for per-face use (the cosine computed once): callers that
+/// judge many faces build one and call [`Thresholds::classify`], which is [`classify`] without
+/// the cosine.
 #[derive(Debug, Clone, Copy)]
-struct Thresholds {
+pub struct Thresholds {
     min_edge_mm: f64,
     cos_min_angle: f64,
 }
 
 impl Thresholds {
-    fn new(opts: &DegenerateOptions) -> Self {
+    /// The thresholds of `opts`.
+    pub fn new(opts: &DegenerateOptions) -> Self {
         Self { min_edge_mm: opts.min_edge_mm, cos_min_angle: opts.min_angle_deg.to_radians().cos() }
     }
 
+    /// Judges triangle `(a, b, c)` (positions in mm), as [`classify`] does.
     #[inline]
-    fn classify(&self, a: Vec3, b: Vec3, c: Vec3) -> Verdict {
+    pub fn classify(&self, a: Vec3, b: Vec3, c: Vec3) -> Verdict {
         if a == b || b == c || a == c {
             return Verdict::Coincident;
         }

@@ -10,7 +10,7 @@
 //! faces are `[DEAD; 3]`; dead vertices have `len == 0` and no `ALIVE` flag.
 
 use super::quadric::Quadric;
-use crate::mesh::repair::{classify, DegenerateOptions, Verdict};
+use crate::mesh::repair::{DegenerateOptions, Thresholds, Verdict};
 use crate::mesh::sort::counting_order;
 use crate::mesh::topology::{is_proper, UnionFind};
 use crate::mesh::{face_normal, Mesh};
@@ -507,10 +507,11 @@ fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
 /// Whether a triangle is far enough from every degenerate threshold that the classifier
 /// (which works on the f32 coordinates and uses atan2) need not be asked: every side at least
 /// 1% longer than the minimum (`min_edge` is that) and every angle's sine 1% above the minimum
-/// angle's (`min_sine2` is the square of that); `cross` is the triangle's edge cross product.
+/// angle's (`min_sine2` is the square of that). The triangle is given by the sides `dx` and `dy`
+/// from one corner to the other two, and `cross` is `dx × dy`.
 #[inline]
-fn clearly_good(p: &[DVec3; 3], cross: DVec3, min_edge: f64, min_sine2: f64) -> bool {
-    let l2 = [(p[1] - p[0]).length_squared(), (p[2] - p[1]).length_squared(), (p[0] - p[2]).length_squared()];
+fn clearly_good(dx: DVec3, dy: DVec3, cross: DVec3, min_edge: f64, min_sine2: f64) -> bool {
+    let l2 = [dx.length_squared(), (dy - dx).length_squared(), dy.length_squared()];
     if l2.iter().any(|&l| l < min_edge * min_edge) {
         return false;
     }
@@ -761,6 +762,8 @@ pub(super) struct Engine {
     /// Faces still alive.
     pub live_faces: usize,
     guards: Guards,
+    /// The degenerate thresholds of `guards`, built once (the classifier's cosine).
+    thresholds: Thresholds,
     /// Square of 1.01 × sin(min angle), for [`clearly_good`].
     min_sine2: f64,
     placement: Placement,
@@ -826,6 +829,7 @@ impl Engine {
             quadrics,
             live_faces,
             guards,
+            thresholds: Thresholds::new(&guards.degenerate),
             min_sine2: {
                 let s = (guards.degenerate.min_angle_deg.to_radians().sin() * 1.01).min(1.0);
                 s * s
@@ -876,7 +880,7 @@ impl Engine {
         &self.refs[s..s + self.len[v as usize] as usize]
     }
 
-    /// The shortest edge of `v` to a vertex that is not frozen, as `(length, other end)`
+    /// The shortest edge of `v` to a vertex that is not frozen, as `(squared length, other end)`
     /// (`(∞, u32::MAX)` without one). Ties go to the smallest neighbour below `v`, else to the
     /// first above `v` met in the fan: the winner a pass over all edges from their lower ends,
     /// in id order, would find first.
@@ -904,7 +908,7 @@ impl Engine {
                 }
             }
         }
-        (best2.sqrt(), partner)
+        (best2, partner)
     }
 
     /// Whether `v`'s fan is a ring, after giving `each` the corner after `v` of every face (of
@@ -982,7 +986,13 @@ impl Engine {
     /// Current length of edge `u`–`v`, mm.
     #[inline]
     pub fn edge_length(&self, u: u32, v: u32) -> f64 {
-        (self.pos[u as usize] - self.pos[v as usize]).length()
+        self.edge_length2(u, v).sqrt()
+    }
+
+    /// The square of [`Engine::edge_length`] (the sweep compares squares: no root per edge).
+    #[inline]
+    pub fn edge_length2(&self, u: u32, v: u32) -> f64 {
+        (self.pos[u as usize] - self.pos[v as usize]).length_squared()
     }
 
     /// Every distinct edge of the live faces, each once, as `(smaller id, larger id)`.
@@ -1079,7 +1089,7 @@ impl Engine {
         let boundary_edge = self.is_boundary(a) && self.is_boundary(b);
         let min_cos = self.guards.min_normal_cos;
         let (min_edge, min_sine2) = (self.guards.degenerate.min_edge_mm * 1.01, self.min_sine2);
-        let degenerate = self.guards.degenerate;
+        let thresholds = self.thresholds;
         let origin = self.origin;
         // Plain slices: the compiler then keeps them in registers across the stores below.
         let (faces, refs, pos) = (&self.faces[..], &self.refs[..], &self.pos[..]);
@@ -1161,18 +1171,19 @@ impl Engine {
         let moved_b = plan.to != pos[b as usize];
         let (pa, pb) = (pos[a as usize], pos[b as usize]);
         let fans = fan_a.iter().map(|t| (t, pa)).chain(fan_b.iter().filter(|_| moved_b).map(|t| (t, pb)));
+        // The face is (centre, x, y) up to a rotation, which leaves its normal alone: the normal
+        // is (x − centre) × (y − centre), before and after.
         for (t, centre) in fans.filter(|(t, _)| !t.on_edge) {
             let (px, py) = (pos[t.x as usize], pos[t.y as usize]);
-            let old_p = t.in_order(centre, px, py);
-            let new_p = t.in_order(plan.to, px, py);
-            let n_old = (old_p[1] - old_p[0]).cross(old_p[2] - old_p[0]);
-            let n_new = (new_p[1] - new_p[0]).cross(new_p[2] - new_p[0]);
+            let n_old = (px - centre).cross(py - centre);
+            let (dx, dy) = (px - plan.to, py - plan.to);
+            let n_new = dx.cross(dy);
             if turns_too_far(n_old, n_new, min_cos) {
                 return Err(Refusal::Flip);
             }
-            if !clearly_good(&new_p, n_new, min_edge, min_sine2) {
-                let [p0, p1, p2] = new_p.map(|p| (p + origin).as_vec3());
-                if classify(p0, p1, p2, &degenerate) != Verdict::Good {
+            if !clearly_good(dx, dy, n_new, min_edge, min_sine2) {
+                let [p0, p1, p2] = t.in_order(plan.to, px, py).map(|p| (p + origin).as_vec3());
+                if thresholds.classify(p0, p1, p2) != Verdict::Good {
                     return Err(Refusal::Degenerate);
                 }
             }
@@ -1223,7 +1234,14 @@ impl Engine {
         for t in scratch_a.iter().filter(|t| !t.on_edge) {
             faces[t.fi as usize] = t.in_order(b, t.x, t.y);
         }
-        refs.extend(scratch_a.iter().chain(scratch_b.iter()).filter(|t| !t.on_edge).map(|t| t.fi));
+        // Room first, then plain pushes: `extend` of a filtered chain grows one item at a time
+        // through a call that is not inlined.
+        refs.reserve(scratch_a.len() + scratch_b.len());
+        for t in scratch_a.iter().chain(scratch_b.iter()) {
+            if !t.on_edge {
+                refs.push(t.fi);
+            }
+        }
         let new_len = refs.len() - new_start;
         start[b as usize] = new_start as u32;
         len[b as usize] = new_len as u32;

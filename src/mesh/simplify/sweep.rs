@@ -29,7 +29,8 @@ const NONE: u32 = u32::MAX;
 /// visit reads one cache line.
 #[derive(Debug, Clone, Copy)]
 struct Slot {
-    /// Cost of the cheapest edge: exact when clean, a lower bound when dirty.
+    /// Cost of the cheapest edge (for lengths, its square: see [`Sweeper::internal`]): exact
+    /// when clean, a lower bound when dirty.
     best: f64,
     /// The other end of that edge when clean (`NONE`: no edge), `DIRTY` when dirty.
     partner: u32,
@@ -73,6 +74,17 @@ impl Sweeper {
         }
     }
 
+    /// A cost limit in the sweep's own terms: lengths are compared as squares (the same order,
+    /// no square root per edge), quadric errors as they are.
+    #[inline]
+    fn internal(&self, limit: f64) -> f64 {
+        match self.cost {
+            SweepCost::Length => limit * limit,
+            SweepCost::Quadric => limit,
+        }
+    }
+
+    /// The cost of `u`–`v` in the sweep's own terms (see [`Sweeper::internal`]).
     #[inline]
     fn edge_cost(&self, engine: &Engine, u: u32, v: u32) -> f64 {
         // A frozen end (a block's seam point) never collapses here: its edges are out of reach.
@@ -80,12 +92,13 @@ impl Sweeper {
             return f64::INFINITY;
         }
         match self.cost {
-            SweepCost::Length => engine.edge_length(u, v),
+            SweepCost::Length => engine.edge_length2(u, v),
             SweepCost::Quadric => engine.place(u, v).map(|(_, c)| c).unwrap_or(f64::INFINITY),
         }
     }
 
-    /// Recomputes the cheapest edge of `v` and leaves every edge below `limit` in `cands`.
+    /// Recomputes the cheapest edge of `v` and leaves every edge below `limit` in `cands` (costs
+    /// and limit in the sweep's terms, see [`Sweeper::internal`]).
     fn evaluate(&mut self, engine: &mut Engine, v: u32, limit: f64) {
         let mut nbrs = std::mem::take(&mut self.nbrs);
         engine.neighbours(v, &mut nbrs);
@@ -144,7 +157,11 @@ impl Sweeper {
             }
             self.nbrs = nbrs;
         }
-        self.slots.iter().map(|s| s.best).filter(|c| c.is_finite()).collect()
+        let minima = self.slots.iter().map(|s| s.best).filter(|c| c.is_finite());
+        match self.cost {
+            SweepCost::Length => minima.map(f64::sqrt).collect(),
+            SweepCost::Quadric => minima.collect(),
+        }
     }
 
     /// After a collapse that kept `b` and removed `a`: only the edges around `b` changed. Their
@@ -159,7 +176,7 @@ impl Sweeper {
             let xi = x as usize;
             // b just collapsed, so it is not frozen.
             let c = match self.cost {
-                SweepCost::Length if !engine.is_frozen(x) => engine.edge_length(x, b),
+                SweepCost::Length if !engine.is_frozen(x) => engine.edge_length2(x, b),
                 _ => self.edge_cost(engine, x, b),
             };
             if c < best_b {
@@ -201,6 +218,7 @@ impl Sweeper {
         stop_faces: usize,
         try_collapse: impl Fn(&mut Engine, u32, u32) -> Option<(u32, u32)>,
     ) -> (bool, usize) {
+        let limit = self.internal(limit);
         let mut total = 0;
         self.level += 1;
         let mut first = true;

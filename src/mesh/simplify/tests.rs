@@ -562,8 +562,8 @@ fn shortest_edge_is_the_shortest_of_every_fan_whatever_its_orientation() {
         assert_eq!(nbrs.len(), expected_set.len(), "point {v}: {nbrs:?}");
         assert_eq!(&nbrs.iter().copied().collect::<HashSet<u32>>(), expected_set, "point {v}");
         let expected = expected_set.iter().map(|&w| engine.edge_length(v, w)).fold(f64::INFINITY, f64::min);
-        let (length, partner) = engine.shortest_edge(v);
-        assert_eq!(length, expected, "point {v}");
+        let (length2, partner) = engine.shortest_edge(v);
+        assert_eq!(length2.sqrt(), expected, "point {v}");
         assert_eq!(engine.edge_length(v, partner), expected, "point {v}");
     }
 }

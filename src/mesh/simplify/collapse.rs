@@ -430,38 +430,40 @@ pub(super) fn prepare(
     super::trace(format_args!("prepare: edge pairs"), t0);
     let (pairs, border): (Vec<_>, Vec<_>) = per_block.into_iter().unzip();
     // Border points: flagged, and a plane through each border edge, perpendicular to its face,
-    // joins the quadric of each end (in order of the other end).
-    let mut border: Vec<BorderEnd> = border.into_iter().flatten().collect();
-    border.par_sort_unstable();
-    let planes: Vec<Option<Quadric>> = border
-        .par_iter()
-        .map(|&(v, w, fi)| {
-            let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
-            let fnrm = (p1 - p0).cross(p2 - p0);
-            let e = pos[w as usize] - pos[v as usize];
-            let side = e.cross(fnrm);
-            let l = side.length();
-            (boundary_weight > 0.0 && l > 0.0).then(|| {
-                let nrm = side / l;
-                Quadric::from_plane(nrm, -nrm.dot(pos[v as usize]), boundary_weight * e.length_squared())
-            })
+    // joins the quadric of each end. Each block takes the ends in it that it found (in the
+    // order found), then those other blocks found (a seam edge's higher end may lie in a later
+    // block; sorted), all blocks at once.
+    let in_block = |b: usize, v: u32| v as usize / block_size == b;
+    let mut foreign: Vec<BorderEnd> =
+        border.iter().enumerate().flat_map(|(b, ends)| ends.iter().copied().filter(move |e| !in_block(b, e.0))).collect();
+    foreign.sort_unstable();
+    let end_plane = |(v, w, fi): BorderEnd| {
+        let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
+        let fnrm = (p1 - p0).cross(p2 - p0);
+        let e = pos[w as usize] - pos[v as usize];
+        let side = e.cross(fnrm);
+        let l = side.length();
+        (boundary_weight > 0.0 && l > 0.0).then(|| {
+            let nrm = side / l;
+            Quadric::from_plane(nrm, -nrm.dot(pos[v as usize]), boundary_weight * e.length_squared())
         })
-        .collect();
-    // Each stretch of points takes its (sorted) share of the border ends.
-    const STRETCH: usize = 4096;
+    };
     let mut flags = vec![0u8; n];
-    quadrics.par_chunks_mut(STRETCH).zip(flags.par_chunks_mut(STRETCH)).enumerate().for_each(|(c, (qs, fs))| {
-        let base = (c * STRETCH) as u32;
-        let from = border.partition_point(|e| e.0 < base);
-        let to = border.partition_point(|e| e.0 < base + qs.len() as u32);
-        for (&(v, _, _), plane) in border[from..to].iter().zip(&planes[from..to]) {
-            fs[(v - base) as usize] |= VERTEX_BOUNDARY;
-            if let Some(q) = plane {
-                qs[(v - base) as usize].add(q);
+    quadrics.par_chunks_mut(block_size).zip(flags.par_chunks_mut(block_size)).zip(&border).enumerate().for_each(
+        |(b, ((qs, fs), own))| {
+            let base = (b * block_size) as u32;
+            let from = foreign.partition_point(|e| e.0 < base);
+            let to = foreign.partition_point(|e| e.0 < base + qs.len() as u32);
+            for &end in own.iter().filter(|e| in_block(b, e.0)).chain(&foreign[from..to]) {
+                let v = (end.0 - base) as usize;
+                fs[v] |= VERTEX_BOUNDARY;
+                if let Some(q) = end_plane(end) {
+                    qs[v].add(&q);
+                }
             }
-        }
-    });
-    super::trace(format_args!("prepare: {} border planes", border.len()), t0);
+        },
+    );
+    super::trace(format_args!("prepare: {} border planes", border.iter().map(Vec::len).sum::<usize>()), t0);
     let pieces = Pieces { faces: faces.len(), pairs };
     (Parts { pos, faces, quadrics, flags }, origin, pieces)
 }
@@ -694,16 +696,14 @@ impl BucketQueue {
 }
 
 /// Face `f` seen from its corner `v`: that corner's place (0–2) and the corners after and
-/// before it, in winding order.
+/// before it, in winding order. Selects, not branches: `v`'s place is random from face to
+/// face, so a branch on it would mispredict about every other time.
 #[inline]
 fn around(f: [u32; 3], v: u32) -> (u8, u32, u32) {
-    if f[0] == v {
-        (0, f[1], f[2])
-    } else if f[1] == v {
-        (1, f[2], f[0])
-    } else {
-        (2, f[0], f[1])
-    }
+    let (at1, at2) = (f[1] == v, f[2] == v);
+    let x = if at2 { f[0] } else if at1 { f[2] } else { f[1] };
+    let y = if at2 { f[1] } else if at1 { f[0] } else { f[2] };
+    (at1 as u8 | (at2 as u8) << 1, x, y)
 }
 
 /// A point id spread over 64 bits (a multiplicative hash), so that sums of a fan's corners tell

@@ -35,7 +35,7 @@ pub fn counting_order(n_keys: usize, len: usize, key: impl Fn(usize) -> u32 + Sy
     }
     start[n_keys] = next;
     // Every place is written by exactly one stretch; relaxed atomic stores are plain stores.
-    let order: Vec<AtomicU32> = (0..len).map(|_| AtomicU32::new(0)).collect();
+    let order: Vec<AtomicU32> = (0..len).into_par_iter().map(|_| AtomicU32::new(0)).collect();
     counts.par_iter_mut().enumerate().for_each(|(t, place)| {
         for i in t * stretch..((t + 1) * stretch).min(len) {
             let p = &mut place[key(i) as usize];

@@ -180,12 +180,11 @@ fn reordered(parts: Parts, block_vertices: usize, round: usize) -> Parts {
         let q = ((parts.pos[i] - lo + shift) * scale).clamp(DVec3::ZERO, DVec3::splat(1023.0));
         [q.x as u32, q.y as u32, q.z as u32]
     });
-    let renamed: Vec<[u32; 3]> = parts.faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
     Parts {
         pos: order.par_iter().map(|&i| parts.pos[i as usize]).collect(),
         quadrics: order.par_iter().map(|&i| parts.quadrics[i as usize]).collect(),
         flags: order.par_iter().map(|&i| parts.flags[i as usize]).collect(),
-        faces: grouped_by_block(&renamed, block_vertices, n),
+        faces: grouped_by_block(&parts.faces, &rank, block_vertices, n),
     }
 }
 

@@ -96,13 +96,13 @@ fn spatially_ordered(mesh: &Mesh, all_used: bool, faces: FaceOrder) -> (Mesh, Op
             }
         }
         FaceOrder::Blocks(size) => {
-            let renamed: Vec<[u32; 3]> = mesh.faces.par_iter().map(|f| f.map(|v| rank[v as usize])).collect();
-            let renamed = if renamed.par_iter().all(is_proper) {
-                renamed
+            // Renaming keeps a face proper or not.
+            if mesh.faces.par_iter().all(is_proper) {
+                grouped_by_block(&mesh.faces, &rank, size, mesh.points.len())
             } else {
-                renamed.into_par_iter().filter(is_proper).collect()
-            };
-            grouped_by_block(&renamed, size, mesh.points.len())
+                let proper: Vec<[u32; 3]> = mesh.faces.par_iter().copied().filter(is_proper).collect();
+                grouped_by_block(&proper, &rank, size, mesh.points.len())
+            }
         }
     };
     (Mesh { points, faces, normals: Vec::new() }, bounds)
@@ -141,14 +141,20 @@ pub(super) fn block_label(f: &[u32; 3], size: usize, blocks: usize) -> u32 {
     }
 }
 
-/// `faces` grouped by [`block_label`] for `n` points, each group sorted by the faces' smallest
-/// points: a stable counting sort by group, then one by smallest point within each block (a
-/// block face's smallest point is in its block), each block writing its own part of the
-/// output, all blocks at once; seam faces stay in order.
-pub(super) fn grouped_by_block(faces: &[[u32; 3]], size: usize, n: usize) -> Vec<[u32; 3]> {
+/// `faces` renamed by `rank` and grouped by [`block_label`] for `n` points, each group sorted
+/// by the faces' smallest points: a stable counting sort by group, then each block gathers its
+/// faces and sorts them by smallest point in its own cache (a block face's smallest point is
+/// in its block), all blocks at once; seam faces stay in order.
+pub(super) fn grouped_by_block(faces: &[[u32; 3]], rank: &[u32], size: usize, n: usize) -> Vec<[u32; 3]> {
     let size = size.max(1);
     let blocks = n.div_ceil(size).max(1);
-    let labels: Vec<u32> = faces.par_iter().map(|f| block_label(f, size, blocks)).collect();
+    let (renamed, labels): (Vec<[u32; 3]>, Vec<u32>) = faces
+        .par_iter()
+        .map(|f| {
+            let r = f.map(|v| rank[v as usize]);
+            (r, block_label(&r, size, blocks))
+        })
+        .unzip();
     let (start, order) = counting_order(blocks + 1, faces.len(), |i| labels[i]);
     drop(labels);
     let mut out: Vec<[u32; 3]> = (0..faces.len()).into_par_iter().map(|_| [0; 3]).collect();
@@ -162,22 +168,21 @@ pub(super) fn grouped_by_block(faces: &[[u32; 3]], size: usize, n: usize) -> Vec
     }
     groups.into_par_iter().enumerate().for_each(|(b, group)| {
         let members = &order[start[b] as usize..start[b + 1] as usize];
+        for (out, &i) in group.iter_mut().zip(members) {
+            *out = renamed[i as usize];
+        }
         if b == blocks {
-            for (out, &i) in group.iter_mut().zip(members) {
-                *out = faces[i as usize];
-            }
             return;
         }
         let base = (b * size) as u32;
         let mut count = vec![0u32; size + 1];
-        for &i in members {
-            count[(min(&faces[i as usize]) - base) as usize + 1] += 1;
+        for f in group.iter() {
+            count[(min(f) - base) as usize + 1] += 1;
         }
         for k in 0..size {
             count[k + 1] += count[k];
         }
-        for &i in members {
-            let f = faces[i as usize];
+        for f in group.to_vec() {
             let k = &mut count[(min(&f) - base) as usize];
             group[*k as usize] = f;
             *k += 1;
@@ -203,10 +208,16 @@ pub(super) fn morton_order(n: usize, cell: impl Fn(usize) -> [u32; 3] + Sync) ->
     let (_, by_top) = counting_order(1 << 18, n, |i| top(keyed[i]));
     let mut sorted: Vec<u64> = by_top.par_iter().map(|&i| keyed[i as usize]).collect();
     sorted.par_chunk_by_mut(|a, b| top(*a) == top(*b)).for_each(|run| run.sort_unstable());
-    let order: Vec<u32> = sorted.par_iter().map(|&k| k as u32).collect();
     // Every place is written by exactly one rank; relaxed atomic stores are plain stores.
     let rank: Vec<AtomicU32> = (0..n).into_par_iter().map(|_| AtomicU32::new(0)).collect();
-    order.par_iter().enumerate().for_each(|(r, &i)| rank[i as usize].store(r as u32, Relaxed));
+    let order: Vec<u32> = sorted
+        .par_iter()
+        .enumerate()
+        .map(|(r, &k)| {
+            rank[k as u32 as usize].store(r as u32, Relaxed);
+            k as u32
+        })
+        .collect();
     (order, rank.into_iter().map(AtomicU32::into_inner).collect())
 }
 

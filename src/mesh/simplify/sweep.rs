@@ -224,20 +224,29 @@ impl Sweeper {
         let mut first = true;
         loop {
             let mut collapsed = 0usize;
-            // The first walk visits every vertex; later ones the vertices touched since, in id
-            // order (a scan of the flags: cheaper than sorting the list of touched vertices).
+            // The first walk visits every vertex with an edge below the limit; later ones the
+            // vertices touched since, in id order (a scan of the flags: cheaper than sorting the
+            // list of touched vertices). Both lists are compacted without branches: whether a
+            // vertex is in is a coin toss the branch predictor would lose half the time.
             let mut walk = std::mem::take(&mut self.walk);
+            let n = engine.vertex_slots();
             walk.clear();
+            walk.resize(n, 0);
+            let mut k = 0;
             if first {
-                walk.extend(0..engine.vertex_slots() as u32);
+                for (v, slot) in self.slots.iter().enumerate() {
+                    walk[k] = v as u32;
+                    let wanted = (slot.best < limit) & (slot.blocked != self.level) & engine.is_alive(v as u32);
+                    k += wanted as usize;
+                }
                 self.touched.fill(false);
             } else {
                 for (v, t) in self.touched.iter_mut().enumerate() {
-                    if std::mem::take(t) {
-                        walk.push(v as u32);
-                    }
+                    walk[k] = v as u32;
+                    k += std::mem::take(t) as usize;
                 }
             }
+            walk.truncate(k);
             first = false;
             for &v in &walk {
                 let vi = v as usize;

@@ -302,7 +302,7 @@ pub(super) fn prepare(
         let cross = (b - a).cross(c - a);
         let twice_area = cross.length();
         if twice_area > 0.0 {
-            let nrm = cross / twice_area;
+            let nrm = cross * (1.0 / twice_area);
             (nrm, -nrm.dot(a), 0.5 * twice_area)
         } else {
             (DVec3::ZERO, 0.0, 0.0)
@@ -787,8 +787,6 @@ pub(super) struct Engine {
     /// The fans of the planned collapse's two ends (face id, corners), gathered once by `check`.
     scratch_a: Vec<FanFace>,
     scratch_b: Vec<FanFace>,
-    /// The two corners other than the merged vertex of every face around it, as one key each.
-    scratch_pairs: Vec<u64>,
     /// The merged vertex's neighbours after the planned collapse (see [`Engine::merged_neighbours`]).
     scratch_nbrs: Vec<u32>,
     /// Collapses refused so far, by reason.
@@ -852,7 +850,6 @@ impl Engine {
             generation: 0,
             scratch_a: Vec::new(),
             scratch_b: Vec::new(),
-            scratch_pairs: Vec::new(),
             scratch_nbrs: Vec::new(),
             refused: RefusalCounts::default(),
             collapses: 0,
@@ -1107,7 +1104,7 @@ impl Engine {
         let (start, len) = (&self.start[..], &self.len[..]);
         let (mark, count) = (&mut self.mark[..], &mut self.count[..]);
         let (fan_a, fan_b) = (&mut self.scratch_a, &mut self.scratch_b);
-        let (pairs, nbrs) = (&mut self.scratch_pairs, &mut self.scratch_nbrs);
+        let nbrs = &mut self.scratch_nbrs;
         let fan = |v: u32| {
             let s = start[v as usize] as usize;
             &refs[s..s + len[v as usize] as usize]
@@ -1152,10 +1149,9 @@ impl Engine {
                 return Err(Refusal::Link);
             }
         }
-        // Edge uses around b, and duplicate faces, over the faces around b afterwards (a's that
-        // survive, then b's); b's neighbours afterwards, each once, in order of first appearance
-        // among those faces' corners.
-        pairs.clear();
+        // Edge uses around b over the faces around b afterwards (a's that survive, then b's);
+        // b's neighbours afterwards, each once, in order of first appearance among those faces'
+        // corners.
         nbrs.clear();
         for t in fan_a.iter().chain(fan_b.iter()).filter(|t| !t.on_edge) {
             let (x, y) = if t.k == 1 { (t.y, t.x) } else { (t.x, t.y) };
@@ -1171,11 +1167,15 @@ impl Engine {
                     return Err(Refusal::Nonmanifold);
                 }
             }
-            pairs.push(((x.min(y) as u64) << 32) | x.max(y) as u64);
         }
-        // A dozen pairs: comparing all of them beats sorting.
-        if (1..pairs.len()).any(|i| pairs[..i].contains(&pairs[i])) {
-            return Err(Refusal::Duplicate);
+        // A duplicate face: a face of a would become one of b. Its other two corners would be
+        // common neighbours of a and b, which the link condition allows only for the two
+        // apexes: so faces (a, apex, apex′) and (b, apex, apex′) (a tetrahedron's two faces).
+        if on_edge == 2 {
+            let apexes = |t: &FanFace| !t.on_edge && ((t.x, t.y) == (apex[0], apex[1]) || (t.x, t.y) == (apex[1], apex[0]));
+            if fan_a.iter().any(apexes) && fan_b.iter().any(apexes) {
+                return Err(Refusal::Duplicate);
+            }
         }
         // Geometry of every face that changes: its corners before, and after with the centre (a
         // or b) at `to`, in the face's own corner order.

@@ -11,19 +11,9 @@ impl Quadric {
     /// The quadric of the plane `n·p + d = 0` (`n` unit length) times `weight`: the weighted
     /// squared distance to that plane.
     pub fn from_plane(n: DVec3, d: f64, weight: f64) -> Self {
-        let w = weight;
-        Quadric([
-            w * n.x * n.x,
-            w * n.x * n.y,
-            w * n.x * n.z,
-            w * n.y * n.y,
-            w * n.y * n.z,
-            w * n.z * n.z,
-            w * n.x * d,
-            w * n.y * d,
-            w * n.z * d,
-            w * d * d,
-        ])
+        let wn = n * weight;
+        let wd = weight * d;
+        Quadric([wn.x * n.x, wn.x * n.y, wn.x * n.z, wn.y * n.y, wn.y * n.z, wn.z * n.z, wn.x * d, wn.y * d, wn.z * d, wd * d])
     }
 
     /// Adds `other` to this quadric.

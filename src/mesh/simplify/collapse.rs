@@ -524,22 +524,16 @@ fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
 /// from one corner to the other two, and `cross` is `dx × dy`.
 #[inline]
 fn clearly_good(dx: DVec3, dy: DVec3, cross: DVec3, min_edge: f64, min_sine2: f64) -> bool {
-    let l2 = [dx.length_squared(), (dy - dx).length_squared(), dy.length_squared()];
-    if l2.iter().any(|&l| l < min_edge * min_edge) {
-        return false;
-    }
+    let (l0, l1, l2) = (dx.length_squared(), (dy - dx).length_squared(), dy.length_squared());
     // sin(angle at a corner) = |cross| / (product of its two sides); the smallest angle is at
-    // the corner between the two longest sides, and it is acute.
+    // the corner between the two longest sides, and it is acute. Min and max, no branches.
     let c2 = cross.length_squared();
-    let (mut hi1, mut hi2) = (l2[0], l2[1]);
-    if hi1 < hi2 {
-        std::mem::swap(&mut hi1, &mut hi2);
-    }
-    if l2[2] > hi2 {
-        hi2 = l2[2].min(hi1);
-        hi1 = hi1.max(l2[2]);
-    }
-    c2 > min_sine2 * hi1 * hi2
+    // (Plain selects: `f64::max` keeps NaN rules that cost a handful of instructions each.)
+    let max = |p: f64, q: f64| if p > q { p } else { q };
+    let min = |p: f64, q: f64| if p < q { p } else { q };
+    let hi1 = max(max(l0, l1), l2);
+    let hi2 = max(min(l0, l1), min(l2, max(l0, l1)));
+    (min(min(l0, l1), l2) >= min_edge * min_edge) & (c2 > min_sine2 * hi1 * hi2)
 }
 
 #[cfg(test)]
@@ -743,17 +737,16 @@ impl FanFace {
     #[inline]
     fn new(fi: u32, f: [u32; 3], centre: u32, other: u32) -> Self {
         let (k, x, y) = around(f, centre);
-        FanFace { fi, x, y, k, on_edge: x == other || y == other }
+        FanFace { fi, x, y, k, on_edge: (x == other) | (y == other) }
     }
 
     /// `centre`, `x` and `y` (points or ids) in the face's own corner order.
     #[inline]
     fn in_order<T: Copy>(&self, centre: T, x: T, y: T) -> [T; 3] {
-        match self.k {
-            0 => [centre, x, y],
-            1 => [y, centre, x],
-            _ => [x, y, centre],
-        }
+        // Corner i of the face is (centre, x, y)[(i + 3 − k) % 3]: a table, not a branch.
+        const FROM: [[usize; 3]; 3] = [[0, 1, 2], [2, 0, 1], [1, 2, 0]];
+        let c = [centre, x, y];
+        FROM[self.k as usize % 3].map(|i| c[i])
     }
 }
 
@@ -901,10 +894,9 @@ impl Engine {
             if state[w as usize] & FROZEN == 0 {
                 let d = pos[w as usize] - pv;
                 let c2 = d.dot(d);
-                if c2 < best2 || (c2 == best2 && w < v && (partner > v || w < partner)) {
-                    best2 = c2;
-                    partner = w;
-                }
+                let better = (c2 < best2) | ((c2 == best2) & (w < v) & ((partner > v) | (w < partner)));
+                best2 = if better { c2 } else { best2 };
+                partner = if better { w } else { partner };
             }
         };
         if !self.ring_after(v, &mut offer) {
@@ -1152,22 +1144,26 @@ impl Engine {
         // Edge uses around b over the faces around b afterwards (a's that survive, then b's);
         // b's neighbours afterwards, each once, in order of first appearance among those faces'
         // corners.
+        // Whether a corner is new is a coin toss: it is written in any case and kept by
+        // moving the end of the list, no branch.
         nbrs.clear();
+        nbrs.resize(2 * (fan_a.len() + fan_b.len()), 0);
+        let mut found = 0;
         for t in fan_a.iter().chain(fan_b.iter()).filter(|t| !t.on_edge) {
             let (x, y) = if t.k == 1 { (t.y, t.x) } else { (t.x, t.y) };
             for w in [x, y] {
                 let wi = w as usize;
-                if mark[wi] != g2 {
-                    mark[wi] = g2;
-                    count[wi] = 0;
-                    nbrs.push(w);
-                }
-                count[wi] += 1;
+                let fresh = mark[wi] != g2;
+                mark[wi] = g2;
+                count[wi] = if fresh { 1 } else { count[wi] + 1 };
+                nbrs[found] = w;
+                found += fresh as usize;
                 if count[wi] > 2 {
                     return Err(Refusal::Nonmanifold);
                 }
             }
         }
+        nbrs.truncate(found);
         // A duplicate face: a face of a would become one of b. Its other two corners would be
         // common neighbours of a and b, which the link condition allows only for the two
         // apexes: so faces (a, apex, apex′) and (b, apex, apex′) (a tetrahedron's two faces).
@@ -1245,15 +1241,15 @@ impl Engine {
         for t in scratch_a.iter().filter(|t| !t.on_edge) {
             faces[t.fi as usize] = t.in_order(b, t.x, t.y);
         }
-        // Room first, then plain pushes: `extend` of a filtered chain grows one item at a time
-        // through a call that is not inlined.
-        refs.reserve(scratch_a.len() + scratch_b.len());
+        // Every face is written, and kept by moving the end: no branch on `on_edge`.
+        refs.resize(new_start + scratch_a.len() + scratch_b.len(), 0);
+        let mut end = new_start;
         for t in scratch_a.iter().chain(scratch_b.iter()) {
-            if !t.on_edge {
-                refs.push(t.fi);
-            }
+            refs[end] = t.fi;
+            end += !t.on_edge as usize;
         }
-        let new_len = refs.len() - new_start;
+        refs.truncate(end);
+        let new_len = end - new_start;
         start[b as usize] = new_start as u32;
         len[b as usize] = new_len as u32;
         len[a as usize] = 0;
@@ -1274,7 +1270,8 @@ impl Engine {
 
     /// Rewrites `refs` with only the live lists.
     fn compact_refs(&mut self) {
-        let mut refs = Vec::with_capacity(self.live_refs * 3 / 2 + 1024);
+        // Room up to the next compaction (see `apply`), so `refs` never moves in between.
+        let mut refs = Vec::with_capacity(2 * self.live_refs + (1 << 16) + 1024);
         for v in 0..self.len.len() {
             let s = self.start[v] as usize;
             let l = self.len[v] as usize;

@@ -183,24 +183,24 @@ impl Sweeper {
                 best_b = c;
                 partner_b = x;
             }
+            // Selects, not branches (which neighbour loses its cheapest edge is a coin toss):
+            // - it kept its cheapest edge: b's edge replaces it if cheaper;
+            // - it lost it (to a or b) or was dirty: b's edge is its cheapest if at most the old
+            //   minimum, which bounds all the others; else it is dirty with that bound.
             let slot = &mut self.slots[xi];
             slot.blocked = 0;
             let dirty = slot.dirty();
-            if dirty || slot.partner == a || slot.partner == b {
-                if c <= slot.best && !dirty {
-                    // The new edge is at most the old minimum, which bounds all the others.
-                    slot.partner = b;
-                } else {
-                    slot.partner = DIRTY;
-                }
-                slot.best = slot.best.min(c);
-            } else if c < slot.best {
-                slot.best = c;
-                slot.partner = b;
-            }
-            if slot.best < limit {
-                self.touched[xi] = true;
-            }
+            let lost = dirty | (slot.partner == a) | (slot.partner == b);
+            let to_b = if lost { !dirty & (c <= slot.best) } else { c < slot.best };
+            slot.partner = if to_b {
+                b
+            } else if lost {
+                DIRTY
+            } else {
+                slot.partner
+            };
+            slot.best = slot.best.min(c);
+            self.touched[xi] |= slot.best < limit;
         }
         self.slots[b as usize] = Slot { best: best_b, partner: partner_b, blocked: 0 };
         if best_b < limit {

@@ -723,7 +723,7 @@ fn spread(x: u32) -> u64 {
 /// A face of a vertex's fan as [`Engine::check`] sees it: the face, its other two corners in
 /// winding order after the vertex (the centre), the centre's place among the face's corners, and
 /// whether the face is on the edge being collapsed (holds the edge's other end).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct FanFace {
     fi: u32,
     x: u32,
@@ -777,9 +777,13 @@ pub(super) struct Engine {
     mark: Vec<u32>,
     count: Vec<u8>,
     generation: u32,
-    /// The fans of the planned collapse's two ends (face id, corners), gathered once by `check`.
+    /// The fans of the planned collapse's two ends without the faces on the edge (face id,
+    /// corners), gathered once by `check`.
     scratch_a: Vec<FanFace>,
     scratch_b: Vec<FanFace>,
+    /// The faces on the planned collapse's edge and their apexes (`scratch_edge_len` of them).
+    scratch_edge: [(u32, u32); 2],
+    scratch_edge_len: u8,
     /// The merged vertex's neighbours after the planned collapse (see [`Engine::merged_neighbours`]).
     scratch_nbrs: Vec<u32>,
     /// Collapses refused so far, by reason.
@@ -843,6 +847,8 @@ impl Engine {
             generation: 0,
             scratch_a: Vec::new(),
             scratch_b: Vec::new(),
+            scratch_edge: [(DEAD, DEAD); 2],
+            scratch_edge_len: 0,
             scratch_nbrs: Vec::new(),
             refused: RefusalCounts::default(),
             collapses: 0,
@@ -1101,28 +1107,36 @@ impl Engine {
             let s = start[v as usize] as usize;
             &refs[s..s + len[v as usize] as usize]
         };
-        // b's fan, b's neighbours marked (for the link condition below).
+        // The fans keep only the faces off the edge (every face is written; whether it stays,
+        // by moving the end of the list, is a coin toss a branch would often lose). b's fan,
+        // b's neighbours marked (for the link condition below).
+        let nb = fan(b).len();
         fan_b.clear();
+        fan_b.resize(nb, FanFace::default());
+        let mut kept = 0;
         for &fi in fan(b) {
             let t = FanFace::new(fi, faces[fi as usize], b, a);
             mark[t.x as usize] = g;
             mark[t.y as usize] = g;
-            fan_b.push(t);
+            fan_b[kept] = t;
+            kept += !t.on_edge as usize;
         }
-        // a's fan; the faces on the edge, and their apexes.
+        fan_b.truncate(kept);
+        // a's fan; the faces on the edge and their apexes (a third place takes any further
+        // ones, which are refused below).
+        let na = fan(a).len();
         fan_a.clear();
-        let mut apex = [DEAD; 2];
-        let mut on_edge = 0usize;
+        fan_a.resize(na, FanFace::default());
+        let (mut kept, mut on_edge) = (0, 0usize);
+        let mut edge = [(DEAD, DEAD); 3];
         for &fi in fan(a) {
             let t = FanFace::new(fi, faces[fi as usize], a, b);
-            if t.on_edge {
-                if on_edge < 2 {
-                    apex[on_edge] = t.x ^ t.y ^ b;
-                }
-                on_edge += 1;
-            }
-            fan_a.push(t);
+            fan_a[kept] = t;
+            kept += !t.on_edge as usize;
+            edge[on_edge.min(2)] = (fi, t.x ^ t.y ^ b);
+            on_edge += t.on_edge as usize;
         }
+        fan_a.truncate(kept);
         if on_edge == 0 {
             return Ok(false);
         }
@@ -1132,11 +1146,14 @@ impl Engine {
         if on_edge == 2 && boundary_edge {
             return Err(Refusal::Boundary);
         }
+        let apex = [edge[0].1, if on_edge == 2 { edge[1].1 } else { DEAD }];
+        self.scratch_edge = [edge[0], edge[1]];
+        self.scratch_edge_len = on_edge as u8;
         // Link condition: every common neighbour of a and b is an apex of a face on the edge.
         for x in apex.into_iter().filter(|&x| x != DEAD) {
             mark[x as usize] = 0;
         }
-        for t in fan_a.iter().filter(|t| !t.on_edge) {
+        for t in fan_a.iter() {
             if mark[t.x as usize] == g || mark[t.y as usize] == g {
                 return Err(Refusal::Link);
             }
@@ -1149,7 +1166,7 @@ impl Engine {
         nbrs.clear();
         nbrs.resize(2 * (fan_a.len() + fan_b.len()), 0);
         let mut found = 0;
-        for t in fan_a.iter().chain(fan_b.iter()).filter(|t| !t.on_edge) {
+        for t in fan_a.iter().chain(fan_b.iter()) {
             let (x, y) = if t.k == 1 { (t.y, t.x) } else { (t.x, t.y) };
             for w in [x, y] {
                 let wi = w as usize;
@@ -1168,7 +1185,7 @@ impl Engine {
         // common neighbours of a and b, which the link condition allows only for the two
         // apexes: so faces (a, apex, apex′) and (b, apex, apex′) (a tetrahedron's two faces).
         if on_edge == 2 {
-            let apexes = |t: &FanFace| !t.on_edge && ((t.x, t.y) == (apex[0], apex[1]) || (t.x, t.y) == (apex[1], apex[0]));
+            let apexes = |t: &FanFace| (t.x, t.y) == (apex[0], apex[1]) || (t.x, t.y) == (apex[1], apex[0]);
             if fan_a.iter().any(apexes) && fan_b.iter().any(apexes) {
                 return Err(Refusal::Duplicate);
             }
@@ -1180,7 +1197,7 @@ impl Engine {
         let fans = fan_a.iter().map(|t| (t, pa)).chain(fan_b.iter().filter(|_| moved_b).map(|t| (t, pb)));
         // The face is (centre, x, y) up to a rotation, which leaves its normal alone: the normal
         // is (x − centre) × (y − centre), before and after.
-        for (t, centre) in fans.filter(|(t, _)| !t.on_edge) {
+        for (t, centre) in fans {
             let (px, py) = (pos[t.x as usize], pos[t.y as usize]);
             let n_old = (px - centre).cross(py - centre);
             let (dx, dy) = (px - plan.to, py - plan.to);
@@ -1218,38 +1235,31 @@ impl Engine {
     pub fn apply(&mut self, plan: &Plan) -> u32 {
         let (a, b) = (plan.remove, plan.keep);
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
-        let Engine { faces, refs, start, len, scratch_a, scratch_b, .. } = self;
+        let Engine { faces, refs, start, len, scratch_a, scratch_b, scratch_edge, scratch_edge_len, .. } = self;
         let (faces, start, len) = (&mut faces[..], &mut start[..], &mut len[..]);
         // Kill the faces on the edge and drop them from their apex's list.
         let mut killed = 0;
         let mut dropped = 0;
-        for t in scratch_a.iter().filter(|t| t.on_edge) {
-            let c = (t.x ^ t.y ^ b) as usize;
+        for &(fi, c) in &scratch_edge[..*scratch_edge_len as usize] {
+            let c = c as usize;
             let (s, l) = (start[c] as usize, len[c] as usize);
             let list = &mut refs[s..s + l];
-            if let Some(k) = list.iter().position(|&x| x == t.fi) {
+            if let Some(k) = list.iter().position(|&x| x == fi) {
                 list.swap(k, l - 1);
                 len[c] -= 1;
                 dropped += 1;
             }
-            faces[t.fi as usize] = [DEAD; 3];
+            faces[fi as usize] = [DEAD; 3];
             killed += 1;
         }
         // Rewrite a's survivors (b in a's place) and give b its new list at the end of `refs`:
         // a's survivors, then b's.
         let new_start = refs.len();
-        for t in scratch_a.iter().filter(|t| !t.on_edge) {
+        for t in scratch_a.iter() {
             faces[t.fi as usize] = t.in_order(b, t.x, t.y);
         }
-        // Every face is written, and kept by moving the end: no branch on `on_edge`.
-        refs.resize(new_start + scratch_a.len() + scratch_b.len(), 0);
-        let mut end = new_start;
-        for t in scratch_a.iter().chain(scratch_b.iter()) {
-            refs[end] = t.fi;
-            end += !t.on_edge as usize;
-        }
-        refs.truncate(end);
-        let new_len = end - new_start;
+        refs.extend(scratch_a.iter().chain(scratch_b.iter()).map(|t| t.fi));
+        let new_len = refs.len() - new_start;
         start[b as usize] = new_start as u32;
         len[b as usize] = new_len as u32;
         len[a as usize] = 0;

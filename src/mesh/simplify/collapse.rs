@@ -418,13 +418,18 @@ pub(super) fn prepare(
                             if edges[..i].iter().any(|e| e.0 == w) {
                                 continue;
                             }
+                            // Each later use of the edge pairs with the one before (written in
+                            // any case and kept by moving the end: a hit is a coin toss).
                             let mut prev = fi;
+                            let mut end = pairs.len();
+                            pairs.resize(end + edges.len() - i - 1, (0, 0));
                             for &(x, fj) in &edges[i + 1..] {
-                                if x == w {
-                                    pairs.push((prev, fj));
-                                    prev = fj;
-                                }
+                                let hit = x == w;
+                                pairs[end] = (prev, fj);
+                                end += hit as usize;
+                                prev = if hit { fj } else { prev };
                             }
+                            pairs.truncate(end);
                             if prev == fi {
                                 // Each end's plane, as (end, other end, face).
                                 border.push((v, w, fi));
@@ -526,14 +531,11 @@ fn turns_too_far(a: DVec3, b: DVec3, min_cos: f64) -> bool {
 fn clearly_good(dx: DVec3, dy: DVec3, cross: DVec3, min_edge: f64, min_sine2: f64) -> bool {
     let (l0, l1, l2) = (dx.length_squared(), (dy - dx).length_squared(), dy.length_squared());
     // sin(angle at a corner) = |cross| / (product of its two sides); the smallest angle is at
-    // the corner between the two longest sides, and it is acute. Min and max, no branches.
+    // the corner between the two longest sides, and it is acute: sin² = |cross|² / (hi1·hi2),
+    // and hi1·hi2 = l0·l1·l2 / lo with lo the shortest side². One minimum, no branches.
     let c2 = cross.length_squared();
-    // (Plain selects: `f64::max` keeps NaN rules that cost a handful of instructions each.)
-    let max = |p: f64, q: f64| if p > q { p } else { q };
-    let min = |p: f64, q: f64| if p < q { p } else { q };
-    let hi1 = max(max(l0, l1), l2);
-    let hi2 = max(min(l0, l1), min(l2, max(l0, l1)));
-    (min(min(l0, l1), l2) >= min_edge * min_edge) & (c2 > min_sine2 * hi1 * hi2)
+    let lo = l0.min(l1).min(l2);
+    (lo >= min_edge * min_edge) & (c2 * lo > min_sine2 * (l0 * l1 * l2))
 }
 
 #[cfg(test)]
@@ -901,7 +903,8 @@ impl Engine {
                 let d = pos[w as usize] - pv;
                 let c2 = d.dot(d);
                 let better = (c2 < best2) | ((c2 == best2) & (w < v) & ((partner > v) | (w < partner)));
-                best2 = if better { c2 } else { best2 };
+                // Selected as bits: integer selects become conditional moves, not branches.
+                best2 = f64::from_bits(if better { c2.to_bits() } else { best2.to_bits() });
                 partner = if better { w } else { partner };
             }
         };
@@ -1172,7 +1175,8 @@ impl Engine {
                 let wi = w as usize;
                 let fresh = mark[wi] != g2;
                 mark[wi] = g2;
-                count[wi] = if fresh { 1 } else { count[wi] + 1 };
+                // 1 when fresh, else one more (a mask, not a branch).
+                count[wi] = (count[wi] & (fresh as u8).wrapping_sub(1)) + 1;
                 nbrs[found] = w;
                 found += fresh as usize;
                 if count[wi] > 2 {

@@ -191,14 +191,9 @@ impl Sweeper {
             slot.blocked = 0;
             let dirty = slot.dirty();
             let lost = dirty | (slot.partner == a) | (slot.partner == b);
-            let to_b = if lost { !dirty & (c <= slot.best) } else { c < slot.best };
-            slot.partner = if to_b {
-                b
-            } else if lost {
-                DIRTY
-            } else {
-                slot.partner
-            };
+            let to_b = (lost & !dirty & (c <= slot.best)) | (!lost & (c < slot.best));
+            let unless_b = if lost { DIRTY } else { slot.partner };
+            slot.partner = if to_b { b } else { unless_b };
             slot.best = slot.best.min(c);
             self.touched[xi] |= slot.best < limit;
         }

@@ -182,7 +182,8 @@ pub(super) fn grouped_by_block(faces: &[[u32; 3]], rank: &[u32], size: usize, n:
         for k in 0..size {
             count[k + 1] += count[k];
         }
-        for f in group.to_vec() {
+        let unsorted = group.to_vec();
+        for f in unsorted {
             let k = &mut count[(min(&f) - base) as usize];
             group[*k as usize] = f;
             *k += 1;
@@ -342,7 +343,7 @@ pub(super) fn prepare(
             });
             (size, ranges, from, from)
         }
-        _ => (n.max(1), vec![0..faces.len()], faces.len(), 0),
+        _ => (n.max(1), std::iter::once(0..faces.len()).collect(), faces.len(), 0),
     };
     super::trace(format_args!("prepare: block planes, {} seam faces", faces.len() - rest), t0);
     // Every edge of every face, grouped by the edge's lower end, each group in face order: item
@@ -450,8 +451,11 @@ pub(super) fn prepare(
     // order found), then those other blocks found (a seam edge's higher end may lie in a later
     // block; sorted), all blocks at once.
     let in_block = |b: usize, v: u32| v as usize / block_size == b;
-    let mut foreign: Vec<BorderEnd> =
-        border.iter().enumerate().flat_map(|(b, ends)| ends.iter().copied().filter(move |e| !in_block(b, e.0))).collect();
+    let mut foreign: Vec<BorderEnd> = border
+        .iter()
+        .enumerate()
+        .flat_map(|(b, ends)| ends.iter().copied().filter(move |e| !in_block(b, e.0)))
+        .collect();
     foreign.sort_unstable();
     let end_plane = |(v, w, fi): BorderEnd| {
         let [p0, p1, p2] = faces[fi as usize].map(|x| pos[x as usize]);
@@ -708,8 +712,20 @@ impl BucketQueue {
 #[inline]
 fn around(f: [u32; 3], v: u32) -> (u8, u32, u32) {
     let (at1, at2) = (f[1] == v, f[2] == v);
-    let x = if at2 { f[0] } else if at1 { f[2] } else { f[1] };
-    let y = if at2 { f[1] } else if at1 { f[0] } else { f[2] };
+    let x = if at2 {
+        f[0]
+    } else if at1 {
+        f[2]
+    } else {
+        f[1]
+    };
+    let y = if at2 {
+        f[1]
+    } else if at1 {
+        f[0]
+    } else {
+        f[2]
+    };
     (at1 as u8 | (at2 as u8) << 1, x, y)
 }
 

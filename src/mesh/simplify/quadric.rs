@@ -13,7 +13,18 @@ impl Quadric {
     pub fn from_plane(n: DVec3, d: f64, weight: f64) -> Self {
         let wn = n * weight;
         let wd = weight * d;
-        Quadric([wn.x * n.x, wn.x * n.y, wn.x * n.z, wn.y * n.y, wn.y * n.z, wn.z * n.z, wn.x * d, wn.y * d, wn.z * d, wd * d])
+        Quadric([
+            wn.x * n.x,
+            wn.x * n.y,
+            wn.x * n.z,
+            wn.y * n.y,
+            wn.y * n.z,
+            wn.z * n.z,
+            wn.x * d,
+            wn.y * d,
+            wn.z * d,
+            wd * d,
+        ])
     }
 
     /// Adds `other` to this quadric.

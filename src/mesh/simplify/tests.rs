@@ -219,7 +219,9 @@ fn tetrahedron_cannot_collapse() {
     let (out, report) = run(&m, Method::Merge, Goal::EdgeThreshold(100.0));
     assert_eq!(out.faces.len(), 4);
     assert_eq!(report.refused_collapses, 6);
-    assert_eq!(report.refused_by.duplicate + report.refused_by.link, 6);
+    // Every edge passes the link condition (its two apexes are the only common neighbours)
+    // and would turn the two faces off it into one face twice.
+    assert_eq!(report.refused_by.duplicate, 6, "{:?}", report.refused_by);
     let (out, _) = run(&m, Method::Qem, Goal::TargetFaces(4));
     assert_eq!(out.faces.len(), 4);
 }

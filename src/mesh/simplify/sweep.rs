@@ -228,17 +228,19 @@ impl Sweeper {
             walk.clear();
             walk.resize(n, 0);
             let mut k = 0;
+            let level = self.level;
+            let wanted =
+                |v: usize, slot: &Slot| (slot.best < limit) & (slot.blocked != level) & engine.is_alive(v as u32);
             if first {
                 for (v, slot) in self.slots.iter().enumerate() {
                     walk[k] = v as u32;
-                    let wanted = (slot.best < limit) & (slot.blocked != self.level) & engine.is_alive(v as u32);
-                    k += wanted as usize;
+                    k += wanted(v, slot) as usize;
                 }
                 self.touched.fill(false);
             } else {
-                for (v, t) in self.touched.iter_mut().enumerate() {
+                for (v, (t, slot)) in self.touched.iter_mut().zip(&self.slots).enumerate() {
                     walk[k] = v as u32;
-                    k += std::mem::take(t) as usize;
+                    k += (std::mem::take(t) & wanted(v, slot)) as usize;
                 }
             }
             walk.truncate(k);

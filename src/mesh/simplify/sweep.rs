@@ -220,9 +220,11 @@ impl Sweeper {
         loop {
             let mut collapsed = 0usize;
             // The first walk visits every vertex with an edge below the limit; later ones the
-            // vertices touched since, in id order (a scan of the flags: cheaper than sorting the
-            // list of touched vertices). Both lists are compacted without branches: whether a
-            // vertex is in is a coin toss the branch predictor would lose half the time.
+            // vertices touched since that still have one, in id order (a scan of the flags:
+            // cheaper than sorting the list of touched vertices). Both lists are compacted
+            // without branches: whether a vertex is in is a coin toss the branch predictor would
+            // lose half the time. (A vertex that drops below the limit during a walk waits for
+            // the next one.)
             let mut walk = std::mem::take(&mut self.walk);
             let n = engine.vertex_slots();
             walk.clear();

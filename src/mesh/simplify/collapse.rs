@@ -382,7 +382,7 @@ pub(super) fn prepare(
                     let points = block_size.min(n - base);
                     let seam = &seam_order[seam_start[b] as usize..seam_start[b + 1] as usize];
                     // Each edge as (lower end, higher end, face), block faces first.
-                    let each_edge = |mut visit: &mut dyn FnMut(u32, u32, u32)| {
+                    let each_edge = |visit: &mut dyn FnMut(u32, u32, u32)| {
                         for fi in range.clone() {
                             let f = faces[fi];
                             for (x, y) in [(f[0], f[1]), (f[1], f[2]), (f[2], f[0])] {
@@ -394,7 +394,6 @@ pub(super) fn prepare(
                             let (x, y) = corners(i);
                             visit(x.min(y), x.max(y), i / 3);
                         }
-                        let _ = &mut visit;
                     };
                     // A counting sort of the block's edges by lower end (stable: face order),
                     // keeping (higher end, face).

@@ -2,18 +2,16 @@
 //! scans in ../shared/scans, stage by stage, best of several runs. Skips with a message when the
 //! folder is absent (a user's clone). Run: `cargo bench --bench mesh [-- FILTER]`.
 
+#[path = "../tests/support/scans.rs"]
+mod scans;
+
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::repair::{count_degenerate, repair, DegenerateOptions, RepairOptions};
 use edgelit::mesh::stl::parse_stl;
 use edgelit::mesh::topology::analyze;
 use edgelit::mesh::weld::weld_exact;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
-
-fn scans_dir() -> Option<PathBuf> {
-    let local = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans");
-    [local, PathBuf::from("/work/shared/scans")].into_iter().find(|p| p.is_dir())
-}
 
 /// Best wall time of `runs` calls of `f`, in seconds.
 fn best<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
@@ -30,7 +28,7 @@ fn best<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
-    let Some(dir) = scans_dir() else {
+    let Some(dir) = scans::scans_dir() else {
         println!("mesh bench skipped: ../shared/scans not found");
         return;
     };

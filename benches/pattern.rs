@@ -10,6 +10,8 @@
 
 #[path = "../tests/support/cluster_decimate.rs"]
 mod cluster_decimate;
+#[path = "../tests/support/scans.rs"]
+mod scans;
 
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
@@ -64,7 +66,7 @@ fn main() {
     edgelit::alloc::keep_freed_memory();
     let (demo, _) = edgelit::mesh::demo::demo_scan(&edgelit::mesh::demo::DemoOptions { triangles: 20_000, seed: 1 });
     bench("demo bust (generated)", demo);
-    let Some(scans) = cluster_decimate::scans_dir() else {
+    let Some(scans) = scans::scans_dir() else {
         println!("no scans folder: real-scan figures skipped");
         return;
     };

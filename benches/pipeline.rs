@@ -3,21 +3,19 @@
 //! on the real scans, with each stage's share. Skips with a message when ../shared/scans is absent.
 //! Run: `cargo bench --bench pipeline [-- FILTER]`.
 
+#[path = "../tests/support/scans.rs"]
+mod scans;
+
 use edgelit::gcode::JobSettings;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::pipeline::{prepare, PipelineOptions, RunFiles};
 use edgelit::view::{MeshStageOptions, PatternOptions};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
-
-fn scans_dir() -> Option<PathBuf> {
-    let local = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans");
-    [local, PathBuf::from("/work/shared/scans")].into_iter().find(|p| p.is_dir())
-}
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
-    let Some(dir) = scans_dir() else {
+    let Some(dir) = scans::scans_dir() else {
         println!("pipeline bench skipped: ../shared/scans not found");
         return;
     };

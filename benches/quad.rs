@@ -11,6 +11,8 @@
 
 #[path = "../tests/support/cluster_decimate.rs"]
 mod cluster_decimate;
+#[path = "../tests/support/scans.rs"]
+mod scans;
 
 use edgelit::mesh::bvh::Bvh;
 use edgelit::mesh::load::{load_mesh, save_mesh, LoadOptions};
@@ -95,7 +97,7 @@ fn main() {
     let (t, _) = median(11, || quadrangulate_with(&blob, &bvh, &fixed).unwrap());
     println!("one grid pass {}x{} (BVH prebuilt): {:.1} ms", grid[0], grid[1], t * 1e3);
 
-    let Some(scans) = cluster_decimate::scans_dir() else {
+    let Some(scans) = scans::scans_dir() else {
         println!("no scans folder: real-scan figures skipped");
         return;
     };

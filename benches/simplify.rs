@@ -6,19 +6,15 @@
 //! in-process through the CLI code. Skips with a message when the scans folder is absent. The
 //! process uses the `edgelit` binary's allocator settings (`edgelit::alloc::keep_freed_memory`).
 
+#[path = "../tests/support/scans.rs"]
+mod scans;
+
 use clap::Parser;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::repair::{repair, RepairOptions};
 use edgelit::mesh::simplify::hausdorff::{hausdorff, HausdorffOptions};
 use edgelit::mesh::simplify::{simplify, Goal, Method, SimplifyOptions};
-use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-fn scans_dir() -> Option<PathBuf> {
-    [Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans"), PathBuf::from("/work/shared/scans")]
-        .into_iter()
-        .find(|p| p.is_dir())
-}
 
 /// The best of `runs` wall times of `f`, seconds, and its last result.
 fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
@@ -35,7 +31,7 @@ fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
-    let Some(dir) = scans_dir() else {
+    let Some(dir) = scans::scans_dir() else {
         println!("simplify bench: scans folder not found (../shared/scans or /work/shared/scans); skipped");
         return;
     };

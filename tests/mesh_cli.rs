@@ -1,6 +1,9 @@
 //! `edgelit inspect` and `edgelit repair` through the real binary: bad input, JSON contracts,
 //! defect counts known by construction, and (when ../shared/scans exists) the real scans' figures.
 
+#[path = "support/scans.rs"]
+mod scans;
+
 use assert_cmd::Command;
 use edgelit::mesh::shapes::{grid, icosphere};
 use edgelit::mesh::stl::{write_ascii_stl, write_binary_stl};
@@ -304,11 +307,7 @@ fn demo_scan_repairs_to_exactly_its_planted_defects() {
 /// The real scans' figures from ../shared/scans/README.md (computed there with trimesh/numpy).
 #[test]
 fn real_scans_match_their_published_figures() {
-    let dir = [Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans"), PathBuf::from("/work/shared/scans")]
-        .into_iter()
-        .find(|p| p.is_dir());
-    let Some(dir) = dir else {
-        eprintln!("skipped: ../shared/scans not found");
+    let Some(dir) = scans::scans_or_skip("real_scans_match_their_published_figures") else {
         return;
     };
     // (file, triangles, vertices, boundary edges, components, duplicate faces)
@@ -336,12 +335,7 @@ fn real_scans_match_their_published_figures() {
 /// Repair of a real scan leaves no degenerate triangle when read back.
 #[test]
 fn real_scan_repair_postcondition() {
-    let path = [Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans"), PathBuf::from("/work/shared/scans")]
-        .into_iter()
-        .map(|d| d.join("nefertiti-bust-100k.stl"))
-        .find(|p| p.is_file());
-    let Some(path) = path else {
-        eprintln!("skipped: ../shared/scans not found");
+    let Some(path) = scans::scan_or_skip("real_scan_repair_postcondition", "nefertiti-bust-100k.stl") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

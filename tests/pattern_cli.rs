@@ -4,6 +4,8 @@
 
 #[path = "support/cluster_decimate.rs"]
 mod cluster_decimate;
+#[path = "support/scans.rs"]
+mod scans;
 
 use assert_cmd::Command;
 use edgelit::mesh::load::{load_mesh, save_mesh, LoadOptions};
@@ -437,8 +439,7 @@ fn bad_input_is_a_clear_error_with_exit_2() {
 /// `target/pattern-preview-<scan>.png` for looking at. Skips when the scans folder is absent.
 #[test]
 fn real_scans_at_20k_faces() {
-    let Some(scans) = cluster_decimate::scans_dir() else {
-        eprintln!("skipping: no scans folder (../shared/scans or /work/shared/scans)");
+    let Some(scans) = scans::scans_or_skip("real_scans_at_20k_faces") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

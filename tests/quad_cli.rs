@@ -3,6 +3,8 @@
 
 #[path = "support/cluster_decimate.rs"]
 mod cluster_decimate;
+#[path = "support/scans.rs"]
+mod scans;
 
 use assert_cmd::Command;
 use std::f64::consts::{PI, TAU};
@@ -218,8 +220,7 @@ fn bad_input_exits_2_with_a_clear_message() {
 /// default wrap and grid. Skips when the scans folder is absent.
 #[test]
 fn real_scans_at_20k_faces_meet_coverage_and_regularity() {
-    let Some(scans) = cluster_decimate::scans_dir() else {
-        eprintln!("skipping: no scans folder (../shared/scans or /work/shared/scans)");
+    let Some(scans) = scans::scans_or_skip("real_scans_at_20k_faces_meet_coverage_and_regularity") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

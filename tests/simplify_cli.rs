@@ -1,6 +1,9 @@
 //! `edgelit simplify` driven through the real binary: generated meshes, bad input, and (when the
 //! folder is there) the real scans.
 
+#[path = "support/scans.rs"]
+mod scans;
+
 use assert_cmd::Command;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -187,19 +190,11 @@ fn target_above_the_input_is_a_no_op_with_a_message() {
     assert_eq!(inspect(&output)["triangles"], 5120);
 }
 
-fn scans_dir() -> Option<PathBuf> {
-    [Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans"), PathBuf::from("/work/shared/scans")]
-        .into_iter()
-        .find(|p| p.is_dir())
-}
-
 #[test]
 fn bunny_scan_simplifies_cleanly_with_both_methods() {
-    let Some(scans) = scans_dir() else {
-        eprintln!("skipped: no scans folder (../shared/scans or /work/shared/scans)");
+    let Some(input) = scans::scan_or_skip("bunny_scan_simplifies_cleanly_with_both_methods", "bunny-69k.stl") else {
         return;
     };
-    let input = scans.join("bunny-69k.stl");
     let dir = tempfile::tempdir().unwrap();
     let mut hausdorff = HashMap::new();
     for (method, tolerance) in [("merge", 0.05), ("qem", 0.01)] {

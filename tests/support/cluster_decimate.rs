@@ -1,19 +1,11 @@
 //! Test and benchmark helper (not the product's simplifier, which is `mesh::simplify`): a quick
 //! vertex-clustering decimation that brings a scan to about N faces, so the quad stage can be
-//! checked on the ~20k-face input it usually gets. Also: where the real scans live.
+//! checked on the ~20k-face input it usually gets.
 #![allow(dead_code)]
 
 use edgelit::mesh::Mesh;
 use glam::{DVec3, Vec3};
 use std::collections::{HashMap, HashSet};
-use std::path::{Path, PathBuf};
-
-/// The folder of real scans: `../shared/scans` next to the package, else `/work/shared/scans`;
-/// `None` when neither exists (tests then skip with a message).
-pub fn scans_dir() -> Option<PathBuf> {
-    let near = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans");
-    [near, PathBuf::from("/work/shared/scans")].into_iter().find(|p| p.is_dir())
-}
 
 /// Snaps every vertex to the mean of its cell in a grid of `cell` mm and drops the faces that
 /// collapse or repeat.

@@ -1,7 +1,8 @@
 //! GRBL 1.1: [`protocol`] parses every reply line and knows what each error and alarm code means;
 //! [`streamer`] is the pure flow-control state machine (character counting or send-response).
-//! Protocol facts: `shared/reference/GRBL.md`; the failures this guards against:
-//! `shared/reference/STREAMER_PITFALLS.md`.
+//! The GRBL 1.1 facts both rely on (character counting, buffer sizes, realtime bytes, status
+//! reports, alarms, laser mode, check mode, soft reset) are written up in the repository's
+//! `docs/GRBL.md`.
 
 pub mod protocol;
 pub mod streamer;

@@ -13,10 +13,8 @@
 //! margins (the tests check it against a brute-force bounding-box comparison).
 
 use crate::error::{Error, Result};
-use crate::output::write_atomic;
 use crate::profile::{fmt_num, Profile};
 use serde::Serialize;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// A polyline in mm.
@@ -375,65 +373,35 @@ impl CalibrationGrid {
         self.labels.iter().flat_map(|l| &l.strokes)
     }
 
-    /// An SVG of the work area with the grid on it: `width="Wmm" height="Hmm"` and a matching
-    /// `viewBox="0 0 W H"` (1 user unit = 1 mm), no transforms. The machine's Y points away from
-    /// the operator, SVG's down, so y is written as `H - y`. Cells in red (cut) or blue
-    /// (engrave), labels in blue.
+    /// The grid as a plate pattern in the work area's SVG frame (y down: the machine's Y points
+    /// away from the operator, so y becomes `H - y`): the cells are cut (cut mode) or engraved
+    /// (engrave mode), the labels engraved. The calibration SVG is this pattern written by the
+    /// pattern's own writer, so `edgelit gcode grid.svg` reads it back like any pattern.
+    pub fn to_pattern(&self) -> crate::pattern::Pattern {
+        use crate::pattern::{Pattern, Polyline as Line};
+        let h = self.work_area_mm[1];
+        let to_line = |l: &Polyline| Line::open(l.iter().map(|p| glam::DVec2::new(p[0], h - p[1])).collect());
+        let cells: Vec<Line> = self.cells.iter().flat_map(|c| &c.strokes).map(to_line).collect();
+        let mut engrave: Vec<Line> = self.label_strokes().map(to_line).collect();
+        let mut cut = Vec::new();
+        match self.mode {
+            CalibrationMode::Engrave => engrave.extend(cells),
+            CalibrationMode::Cut => cut = cells,
+        }
+        Pattern { engrave, cut }
+    }
+
+    /// An SVG of the work area with the grid on it ([`CalibrationGrid::to_pattern`] through
+    /// [`crate::pattern::write_svg`]): `width="Wmm" height="Hmm"` and a matching
+    /// `viewBox="0 0 W H"` (1 user unit = 1 mm), no transforms, groups `engrave` (blue) and `cut`
+    /// (red).
     pub fn to_svg(&self) -> String {
-        let [w, h] = self.work_area_mm;
-        let mut s = String::new();
-        let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{0}mm" height="{1}mm" viewBox="0 0 {0} {1}">"#,
-            svg_num(w),
-            svg_num(h)
-        );
-        let _ = writeln!(
-            s,
-            r##"<rect x="0" y="0" width="{}" height="{}" fill="none" stroke="#999999" stroke-width="0.2"/>"##,
-            svg_num(w),
-            svg_num(h)
-        );
-        let cell_colour = match self.mode {
-            CalibrationMode::Engrave => "#1565c0",
-            CalibrationMode::Cut => "#d32f2f",
-        };
-        let polyline = |s: &mut String, line: &Polyline, colour: &str| {
-            let points: Vec<String> = line.iter().map(|p| format!("{},{}", svg_num(p[0]), svg_num(h - p[1]))).collect();
-            let _ = writeln!(
-                s,
-                r#"<polyline fill="none" stroke="{colour}" stroke-width="0.1" points="{}"/>"#,
-                points.join(" ")
-            );
-        };
-        let _ = writeln!(s, r#"<g id="cells">"#);
-        for line in self.cells.iter().flat_map(|c| &c.strokes) {
-            polyline(&mut s, line, cell_colour);
-        }
-        let _ = writeln!(s, "</g>\n<g id=\"labels\">");
-        for line in self.label_strokes() {
-            polyline(&mut s, line, "#1565c0");
-        }
-        let _ = writeln!(s, "</g>\n</svg>");
-        s
+        crate::pattern::to_svg_string(&self.to_pattern(), self.work_area_mm)
     }
 
     /// Writes [`CalibrationGrid::to_svg`] to `path` atomically.
     pub fn write_svg(&self, path: &Path) -> Result<()> {
-        let svg = self.to_svg();
-        write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
-    }
-}
-
-/// A coordinate for SVG: at most 4 decimals, no exponent, no trailing zeros.
-fn svg_num(v: f64) -> String {
-    let s = format!("{:.4}", v);
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s == "-0" {
-        "0".into()
-    } else {
-        s.to_string()
+        crate::pattern::save_svg(path, &self.to_pattern(), self.work_area_mm)
     }
 }
 
@@ -1004,16 +972,14 @@ mod tests {
         assert!(svg.contains(r#"width="300mm" height="200mm" viewBox="0 0 300 200""#), "{svg}");
         assert!(!svg.contains("transform"));
         let strokes = g.cells.iter().map(|c| c.strokes.len()).sum::<usize>() + g.label_strokes().count();
-        assert_eq!(svg.matches("<polyline").count(), strokes);
+        assert_eq!(svg.matches("<path").count(), strokes);
+        // Read back by the pattern reader: the cut cells (y flipped) and the labels.
+        let back = crate::pattern::parse_svg(&svg).unwrap().pattern;
+        assert_eq!(back.cut.len(), g.cells.iter().map(|c| c.strokes.len()).sum::<usize>());
+        assert_eq!(back.engrave.len(), g.label_strokes().count());
         let line = &g.cells[0].strokes[0];
-        let expected = format!(
-            "points=\"{},{} {},{}\"",
-            svg_num(line[0][0]),
-            svg_num(200.0 - line[0][1]),
-            svg_num(line[1][0]),
-            svg_num(200.0 - line[1][1])
-        );
-        assert!(svg.contains(&expected), "{expected}");
+        let first = back.cut[0].points[0];
+        assert!((first.x - line[0][0]).abs() < 1e-3 && (first.y - (200.0 - line[0][1])).abs() < 1e-3, "{first}");
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("grid.svg");
         g.write_svg(&path).unwrap();

@@ -1,7 +1,7 @@
 //! edgelit: turns a 3D scan into the engraving and cut pattern of an edge-lit acrylic "3D illusion"
 //! lamp plate, and streams the job to a GRBL laser engraver.
 //!
-//! The pipeline (see DESIGN.md): [`mesh`] (read, weld, repair, simplify, quad) → view → plan →
+//! The pipeline (see docs/ARCHITECTURE.md): [`mesh`] (read, weld, repair, simplify, quad) → view → plan →
 //! G-code → device. Each stage is a library function with typed input, output and report; the
 //! [`cli`] module only parses arguments and prints reports.
 
@@ -18,6 +18,7 @@ pub mod pipeline;
 pub mod plan;
 pub mod preview;
 pub mod profile;
+pub mod svg_read;
 pub mod view;
 
 pub use error::{Error, ErrorKind, Result};

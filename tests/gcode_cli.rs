@@ -456,3 +456,88 @@ fn hand_edited_svg_by_colour_is_accepted() {
     // 4 + 4 sides, one outline side split where the cut starts nearest the engraving's end.
     assert_eq!(r.burned.len(), 9);
 }
+
+/// An SVG as Inkscape 1.x saves it (namespaces, sodipodi metadata, layers, a CSS class, nested
+/// transforms, an arc and a Bézier in relative path data, a circle): every burned point lies on
+/// the drawn curves within the tolerance, the cut circle is whole, and nothing else is burned.
+#[test]
+fn inkscape_svg_with_curves_classes_and_transforms_burns_on_the_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    let svg = dir.path().join("inkscape.svg");
+    let out = dir.path().join("out.gcode");
+    std::fs::write(
+        &svg,
+        r##"<?xml version="1.0" encoding="UTF-8" standalone="no"?>
+<!-- Created with Inkscape (http://www.inkscape.org/) -->
+<svg width="150mm" height="200mm" viewBox="0 0 300 400" version="1.1" id="svg1"
+   inkscape:version="1.3.2 (091e20e, 2023-11-25)" sodipodi:docname="lamp.svg"
+   xmlns:inkscape="http://www.inkscape.org/namespaces/inkscape"
+   xmlns:sodipodi="http://sodipodi.sourceforge.net/DTD/sodipodi-0.dtd"
+   xmlns="http://www.w3.org/2000/svg" xmlns:svg="http://www.w3.org/2000/svg">
+  <sodipodi:namedview id="namedview1" pagecolor="#ffffff" inkscape:document-units="mm"/>
+  <defs id="defs1"><style id="style1">.etch { stroke: #0000ff; stroke-width: 0.2 }</style></defs>
+  <g inkscape:label="Layer 1" inkscape:groupmode="layer" id="layer1" transform="translate(20,40)">
+    <g id="g5" transform="scale(2)">
+      <path class="etch" style="fill:none;stroke-width:0.5" id="path1"
+         d="m 10,10 a 20,20 0 0 1 40,0"/>
+      <path class="etch" style="fill:none" id="path2" d="M 10,60 c 0,20 40,20 40,0"/>
+    </g>
+  </g>
+  <g inkscape:label="cut" inkscape:groupmode="layer" id="layer2">
+    <circle style="fill:none;stroke:#000000" id="path3" cx="150" cy="200" r="100"/>
+  </g>
+</svg>
+"##,
+    )
+    .unwrap();
+    let tol = 0.01;
+    let o = edgelit(&["gcode", svg.to_str().unwrap(), "-o", out.to_str().unwrap(), "--json", "--tolerance", "0.01"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = replay(&std::fs::read_to_string(&out).unwrap());
+    // Plate mm: one user unit is 0.5 mm; the layer's translate(20,40) and scale(2) make a path
+    // unit 1 mm, offset by (10, 20) mm. Machine y = 200 - plate y.
+    let to_machine = |p: DVec2| DVec2::new(p.x, 200.0 - p.y);
+    let arc_centre = to_machine(DVec2::new(10.0 + 30.0, 20.0 + 10.0));
+    let cut_centre = to_machine(DVec2::new(75.0, 100.0));
+    let bezier = |t: f64| {
+        let u = 1.0 - t;
+        let (p0, p1, p2, p3) = (DVec2::new(10., 60.), DVec2::new(10., 80.), DVec2::new(50., 80.), DVec2::new(50., 60.));
+        to_machine(
+            DVec2::new(10.0, 20.0) + p0 * u * u * u + p1 * 3.0 * u * u * t + p2 * 3.0 * u * t * t + p3 * t * t * t,
+        )
+    };
+    let bezier_samples: Vec<DVec2> = (0..=4000).map(|i| bezier(i as f64 / 4000.0)).collect();
+    // Written at three decimals: allow the rounding on top of the tolerance.
+    let slack = tol + 0.002;
+    let (mut on_arc, mut on_bezier, mut on_cut) = (0, 0, 0);
+    for seg in &r.burned {
+        for p in [
+            DVec2::new(seg[0] as f64 / 1000.0, seg[1] as f64 / 1000.0),
+            DVec2::new(seg[2] as f64 / 1000.0, seg[3] as f64 / 1000.0),
+        ] {
+            if (p.distance(cut_centre) - 50.0).abs() <= slack {
+                on_cut += 1;
+            } else if (p.distance(arc_centre) - 20.0).abs() <= slack && p.y >= arc_centre.y - slack {
+                on_arc += 1;
+            } else if bezier_samples.iter().map(|q| q.distance(p)).fold(f64::INFINITY, f64::min) <= slack + 0.01 {
+                on_bezier += 1;
+            } else {
+                panic!("burned point {p} lies on none of the drawn curves");
+            }
+        }
+    }
+    assert!(on_arc > 20 && on_bezier > 10 && on_cut > 100, "{on_arc} {on_bezier} {on_cut}");
+    // The cut is the whole circle once per pass: its burned length is 2πr per pass, less the
+    // chords' shortfall (under 0.01% at this tolerance).
+    let pt = |x: i64, y: i64| DVec2::new(x as f64, y as f64) / 1000.0;
+    let on_circle = |p: DVec2| (p.distance(cut_centre) - 50.0).abs() <= slack;
+    let cut_len: f64 = r
+        .burned
+        .iter()
+        .filter(|s| on_circle(pt(s[0], s[1])) && on_circle(pt(s[2], s[3])))
+        .map(|s| pt(s[0], s[1]).distance(pt(s[2], s[3])))
+        .sum();
+    let circumference = std::f64::consts::TAU * 50.0;
+    let passes = (cut_len / circumference).round();
+    assert!(passes >= 1.0 && (cut_len / passes - circumference).abs() < 0.05, "{cut_len} for {passes} passes");
+}

@@ -328,7 +328,7 @@ impl Write for MockStream {
     }
 }
 
-/// The device's end of the in-process link. [`ChannelLink::connector`] hands out host streams;
+/// The device's end of the in-process link. Its [`Connector`] (from [`ChannelLink::new`]) hands out host streams;
 /// a new connection replaces the previous one.
 pub struct ChannelLink {
     pipes: Arc<Mutex<Pipes>>,

@@ -4,7 +4,7 @@ use super::Outcome;
 use crate::error::Result;
 use crate::gcode::{build_job, JobOptions, JobSettings};
 use crate::output::write_atomic;
-use crate::pattern::load_svg;
+use crate::pattern::{load_svg_with, SvgReadOptions};
 use crate::plan::PlanOptions;
 use std::io::Write;
 use std::path::PathBuf;
@@ -30,6 +30,10 @@ pub struct Args {
     /// Time budget of the stroke-order improvement in ms (deterministic for a given input; 0 = nearest neighbour only).
     #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
     pub plan_budget_ms: u64,
+    /// Largest distance (mm on the plate) between a curve of an SVG input and the straight
+    /// segments it is flattened into.
+    #[arg(long, value_name = "MM", default_value_t = crate::svg_read::DEFAULT_TOLERANCE_MM)]
+    pub tolerance: f64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -46,7 +50,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         let (pattern, _) = crate::view::pattern_from_file(&args.input, &load, &options)?;
         (pattern, Some(options.plate_mm[1]))
     } else {
-        let svg = load_svg(&args.input)?;
+        let svg = load_svg_with(&args.input, &SvgReadOptions { tolerance_mm: args.tolerance })?;
         let plate_height = svg.size_mm.map(|s| s[1]).or_else(|| svg.pattern.bounds().map(|b| b[3]));
         (svg.pattern, plate_height)
     };

@@ -6,7 +6,7 @@ use super::quad::parse_axis;
 use super::Outcome;
 use crate::error::{Error, Result};
 use crate::mesh::quad::AxisChoice;
-use crate::pattern::{load_svg, save_svg};
+use crate::pattern::{load_svg_with, save_svg, SvgReadOptions};
 use crate::preview::{save_lamp_png, LampOptions};
 use crate::view::orient::parse_view;
 use crate::view::outline::OutlineOptions;
@@ -94,6 +94,9 @@ pub struct Args {
     pub output: PathBuf,
     #[command(flatten)]
     pub pattern: PatternArgs,
+    /// For an SVG input: largest distance (mm) between a curve and its flattened segments.
+    #[arg(long, value_name = "MM", default_value_t = crate::svg_read::DEFAULT_TOLERANCE_MM)]
+    pub tolerance: f64,
     /// Also write the lit-lamp preview PNG here.
     #[arg(long, value_name = "PREVIEW.png")]
     pub png: Option<PathBuf>,
@@ -170,7 +173,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let is_svg = args.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if is_svg {
         // A pattern edited by hand: written back unchanged (normalised) and previewed.
-        let svg = load_svg(&args.input)?;
+        let svg = load_svg_with(&args.input, &SvgReadOptions { tolerance_mm: args.tolerance })?;
         let plate = svg.size_mm.unwrap_or(options.plate_mm);
         save_svg(&args.output, &svg.pattern, plate)?;
         if let Some(png) = &args.png {

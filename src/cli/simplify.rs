@@ -71,8 +71,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let load_seconds = start.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut repaired = loaded.mesh.clone();
-    // repair() recomputes normals at the end; clearing them first also sidesteps a mesh-core bug
-    // (normals not shrunk with the faces before the duplicate pass) on meshes with degenerates.
+    // repair() recomputes the normals at the end: the loaded ones need not be carried through it.
     repaired.normals.clear();
     let repair_report = repair(&mut repaired, &RepairOptions::default());
     let repair_seconds = t.elapsed().as_secs_f64();

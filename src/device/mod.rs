@@ -1,5 +1,5 @@
 //! Everything that talks to a machine: the GRBL engraver (protocol, streamer, byte links, job
-//! driver; see DESIGN.md) and the auxiliary peripherals over Modbus ([`modbus`]).
+//! driver; see docs/ARCHITECTURE.md) and the auxiliary peripherals over Modbus ([`modbus`]).
 
 pub mod grbl;
 pub mod interlock;

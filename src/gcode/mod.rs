@@ -5,6 +5,9 @@
 //! checks the pattern against the work area, plans it ([`crate::plan`]), writes the program
 //! ([`writer`]) and estimates its time ([`crate::plan::estimate`]).
 
+pub mod bounds;
+pub mod grammar;
+pub mod streamable;
 pub mod writer;
 
 use crate::error::{Error, Result};

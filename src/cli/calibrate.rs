@@ -135,6 +135,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         }
     }
     let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    // The job grammar and the work area, before the port opens (the check `send` makes).
+    let label = args.output.display().to_string();
+    let policy = crate::gcode::grammar::Policy::default();
+    crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let journal = default_journal_path(&args.output);
     let job_options = JobOptions {

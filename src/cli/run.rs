@@ -50,13 +50,16 @@ pub struct Args {
     #[arg(long)]
     pub measure_error: bool,
     /// Faces the scan is simplified to before the quad conversion.
-    #[arg(long, value_name = "N", default_value_t = 20_000)]
+    #[arg(long, value_name = "N", default_value_t = 20_000,
+          value_parser = super::limits::count::<usize, { super::limits::FACES }>)]
     pub faces: usize,
     /// Quads of the wireframe.
-    #[arg(long, value_name = "N", default_value_t = crate::view::DEFAULT_QUADS)]
+    #[arg(long, value_name = "N", default_value_t = crate::view::DEFAULT_QUADS,
+          value_parser = super::limits::count::<u32, { super::limits::QUADS }>)]
     pub quads: u32,
     /// Stroke-order improvement budget, ms.
-    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
+    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS,
+          value_parser = super::limits::count::<u64, { super::limits::PLAN_BUDGET_MS }>)]
     pub plan_budget_ms: u64,
     /// Flow control: character counting (default) or send-response.
     #[arg(long, value_enum, default_value_t = ModeArg::Count)]
@@ -102,6 +105,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let (scan, source) = match &args.scan {
         Some(path) => {
             let loaded = load_mesh(path, &args.mesh.load_options()?).context("load")?;
+            crate::mesh::load::require_triangles(path, &loaded).context("load")?;
             (loaded.mesh, path.display().to_string())
         }
         None => {
@@ -167,6 +171,11 @@ pub fn run(args: Args) -> Result<Outcome> {
         return Ok(Outcome::ok(json, human));
     }
 
+    let text = prepared.job.text();
+    // The job grammar and the work area, before the port opens (the check `send` makes).
+    let label = files.job.display().to_string();
+    let policy = crate::gcode::grammar::Policy::default();
+    crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let job_options = JobOptions {
@@ -177,7 +186,6 @@ pub fn run(args: Args) -> Result<Outcome> {
         welcome_timeout: welcome_timeout(&profile),
         ..JobOptions::default()
     };
-    let text = prepared.job.text();
     let stream = super::send::run_with_operator_controls(&text, &profile, link, job_options).context("send")?;
     if let Some(mock) = &stream.mock {
         let m = mock_material(&profile, material.thickness_mm, mock_device::render::Material::default().laser_watts);

@@ -8,7 +8,9 @@ use super::Outcome;
 use crate::device::grbl::Mode;
 use crate::device::job::{default_journal_path, run_job, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
 use crate::device::link::{Link, LinkSpec, SerialParams};
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::gcode::grammar::Policy;
+use crate::gcode::streamable::check_streamable;
 use crate::profile::{Profile, DEFAULT_PROFILE};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -68,9 +70,30 @@ pub struct Args {
     /// Resume the job after the last completed line of this journal.
     #[arg(long, value_name = "FILE")]
     pub resume: Option<PathBuf>,
+    /// Let `$` system commands (settings, `$H`, `$X`, `$J=`, reports) and EEPROM offsets (`G10
+    /// L2/L20`, `G28.1`, `G30.1`) through: for a technician's own scripts, never for a lamp job.
+    #[arg(long)]
+    pub allow_system_commands: bool,
+    /// With --allow-system-commands: also let `$RST=` (wipes settings or offsets) through.
+    #[arg(long, requires = "allow_system_commands")]
+    pub allow_settings_reset: bool,
+    /// With --allow-system-commands: also let `$N0=`/`$N1=` start-up blocks (run after every reset) through.
+    #[arg(long, requires = "allow_system_commands")]
+    pub allow_startup_blocks: bool,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+impl Args {
+    /// The job grammar's policy these flags ask for.
+    pub fn policy(&self) -> Policy {
+        Policy {
+            allow_system_commands: self.allow_system_commands,
+            allow_settings_reset: self.allow_settings_reset,
+            allow_startup_blocks: self.allow_startup_blocks,
+        }
+    }
 }
 
 static SIGINTS: AtomicUsize = AtomicUsize::new(0);
@@ -208,8 +231,11 @@ pub(crate) fn run_with_operator_controls(
 /// Runs `send`.
 pub fn run(args: Args) -> Result<Outcome> {
     let profile = Profile::load(args.profile.as_deref().unwrap_or(DEFAULT_PROFILE), args.profile_dir.as_deref())?;
-    let text = std::fs::read_to_string(&args.job)
-        .map_err(|e| Error::input(format!("{}: cannot read job: {e}", args.job.display())))?;
+    let bytes = crate::mesh::load::read_input_file(&args.job)?;
+    // Before the port opens: a job the grammar or the work area refuses never reaches the machine.
+    let label = args.job.display().to_string();
+    check_streamable(&label, &bytes, &args.policy(), profile.work_area_mm, &profile.name)?;
+    let text = String::from_utf8(bytes).expect("the job grammar admits ASCII only");
     let spec = LinkSpec::parse(&args.port)?;
     let resume = args.resume.as_deref().map(Journal::load).transpose()?;
     let journal =

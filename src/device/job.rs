@@ -805,7 +805,9 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
         reason: None,
     };
     let result = (|| -> Result<()> {
-        let pre = match preflight(&mut run, profile, model.bounds, &description) {
+        // [safety] the travel check sees arcs, offsets and relative moves (crate::gcode::bounds).
+        let bounds = crate::gcode::streamable::motion_bounds(job_text).or(model.bounds);
+        let pre = match preflight(&mut run, profile, bounds, &description) {
             Ok(p) => p,
             Err(reason) => {
                 refused(&mut run, reason);

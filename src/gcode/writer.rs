@@ -26,6 +26,45 @@ use glam::{DVec2, DVec3};
 /// Longest line written (GRBL's line buffer holds 79 characters after filtering; we stay under 80 raw).
 pub const MAX_LINE: usize = 79;
 
+/// The shortest burn segment written, mm. A real 8-bit controller parses a line in about a
+/// millisecond; a run of 0.015 mm segments at engraving speed asks for one every 0.5 ms and starves
+/// its planner (the head stutters and burns dots). Shorter segments are merged into their
+/// neighbours, which moves the path by less than this.
+pub const MIN_SEGMENT_MM: f64 = 0.05;
+
+/// `points` rounded to the program's 0.001 mm with every segment shorter than `min_mm` merged into
+/// its neighbours: an inner point closer than `min_mm` to the last kept one is dropped; when the
+/// end point is that close, kept points before it are dropped instead, so the polyline still ends
+/// where it ends. Every kept point is an input point, and every input point lies within `min_mm`
+/// of the result. A polyline shorter than `min_mm` from end to end comes back as its first point
+/// alone (nothing to burn).
+pub fn merge_short_segments(points: &[DVec2], min_mm: f64) -> Vec<DVec2> {
+    let rounded = |p: &DVec2| DVec2::new(round_mm(p.x), round_mm(p.y));
+    let Some((last, inner)) = points.split_last() else { return Vec::new() };
+    let mut out: Vec<DVec2> = Vec::with_capacity(points.len());
+    // Distances between rounded points are what the machine sees; a hair below `min_mm` from the
+    // rounding itself does not count.
+    let long_enough = |a: DVec2, b: DVec2| a.distance(b) >= min_mm - 1e-9;
+    for p in inner.iter().map(rounded) {
+        match out.last() {
+            None => out.push(p),
+            Some(&q) if long_enough(q, p) => out.push(p),
+            Some(_) => {}
+        }
+    }
+    let end = rounded(last);
+    let Some(&first) = out.first() else { return vec![end] };
+    while out.len() >= 2 && !long_enough(*out.last().expect("non-empty"), end) {
+        out.pop();
+    }
+    if long_enough(*out.last().expect("non-empty"), end) {
+        out.push(end);
+    } else {
+        out = vec![first];
+    }
+    out
+}
+
 /// A coordinate in mm with exactly 3 decimals; `-0.000` becomes `0.000`.
 pub fn fmt_mm(v: f64) -> String {
     let r = round_mm(v);
@@ -96,13 +135,16 @@ impl Emitter {
     }
 
     /// Burns a polyline starting where it starts (travelling there first); a laser-on run if any
-    /// segment survives rounding.
+    /// segment survives rounding and the merging of short segments ([`merge_short_segments`]).
     fn stroke(&mut self, points: &[DVec2], op: &OpWords) {
-        let Some(&first) = points.first() else { return };
-        self.rapid_to(first);
+        let kept = merge_short_segments(points, MIN_SEGMENT_MM);
+        if kept.len() < 2 {
+            return;
+        }
+        self.rapid_to(kept[0]);
         let mut burned = false;
-        for p in &points[1..] {
-            let to = DVec3::new(round_mm(p.x), round_mm(p.y), self.pos.z);
+        for p in &kept[1..] {
+            let to = DVec3::new(p.x, p.y, self.pos.z);
             if to == self.pos {
                 continue;
             }
@@ -308,9 +350,11 @@ pub fn header_lines(h: &Header<'_>) -> Vec<String> {
     lines
 }
 
-/// Printable ASCII only (others become `?`), at most [`MAX_LINE`] characters (the middle elided).
+/// Printable ASCII without GRBL's realtime characters `!`, `~`, `?` (others become `_`: the job
+/// grammar refuses them even in comments), at most [`MAX_LINE`] characters (the middle elided).
 fn comment_safe(l: &str) -> String {
-    let clean: String = l.chars().map(|c| if (' '..='~').contains(&c) { c } else { '?' }).collect();
+    let clean: String =
+        l.chars().map(|c| if (' '..='}').contains(&c) && !matches!(c, '!' | '?') { c } else { '_' }).collect();
     if clean.len() <= MAX_LINE {
         return clean;
     }
@@ -334,10 +378,68 @@ mod tests {
         assert_eq!(fmt_value(0.15), "0.150");
     }
 
+    fn dist_to_polyline(p: DVec2, line: &[DVec2]) -> f64 {
+        line.windows(2)
+            .map(|w| {
+                let d = w[1] - w[0];
+                let t = if d.length_squared() == 0.0 {
+                    0.0
+                } else {
+                    ((p - w[0]).dot(d) / d.length_squared()).clamp(0.0, 1.0)
+                };
+                p.distance(w[0] + d * t)
+            })
+            .fold(if line.len() == 1 { p.distance(line[0]) } else { f64::INFINITY }, f64::min)
+    }
+
+    #[test]
+    fn short_segments_merge_and_the_path_stays_within_the_minimum() {
+        // A deterministic wobbly path: runs of 0.005-0.04 mm steps between longer ones.
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for case in 0..50 {
+            let mut p = DVec2::new(50.0, 50.0);
+            let mut pts = vec![p];
+            let mut heading = 0.0f64;
+            for _ in 0..400 {
+                heading += (next() - 0.5) * 1.5;
+                let step = if next() < 0.7 { 0.005 + next() * 0.035 } else { 0.05 + next() * 0.5 };
+                p += DVec2::new(heading.cos(), heading.sin()) * step;
+                pts.push(p);
+            }
+            if case % 2 == 1 {
+                pts.push(pts[0]); // a closed contour
+            }
+            let kept = merge_short_segments(&pts, MIN_SEGMENT_MM);
+            let rounded: Vec<DVec2> = pts.iter().map(|p| DVec2::new(round_mm(p.x), round_mm(p.y))).collect();
+            assert_eq!(kept.first(), rounded.first());
+            assert_eq!(kept.last(), rounded.last(), "ends where it ends");
+            for w in kept.windows(2) {
+                assert!(w[0].distance(w[1]) >= MIN_SEGMENT_MM - 1e-9, "segment {:?}", w);
+            }
+            // Both ways within the minimum: kept points are input points, and every input point
+            // is within the minimum of the kept path.
+            assert!(kept.iter().all(|k| rounded.contains(k)));
+            let worst = rounded.iter().map(|&q| dist_to_polyline(q, &kept)).fold(0.0, f64::max);
+            assert!(worst <= MIN_SEGMENT_MM + 1e-9, "case {case}: {worst}");
+            assert!(kept.len() < rounded.len() / 2, "case {case}: most tiny segments merged");
+        }
+        // A stroke shorter than the minimum end to end is nothing to burn.
+        let dot = [DVec2::new(1.0, 1.0), DVec2::new(1.01, 1.0), DVec2::new(1.02, 1.01)];
+        assert_eq!(merge_short_segments(&dot, MIN_SEGMENT_MM).len(), 1);
+        // Long segments are untouched.
+        let l = [DVec2::new(0.0, 0.0), DVec2::new(1.0, 0.0), DVec2::new(1.0, 1.0)];
+        assert_eq!(merge_short_segments(&l, MIN_SEGMENT_MM), l.to_vec());
+    }
+
     #[test]
     fn long_header_values_are_elided_to_fit_a_grbl_line() {
         let l = comment_safe(&format!("; source: {}é.svg", "x".repeat(200)));
         assert_eq!(l.len(), MAX_LINE);
-        assert!(l.starts_with("; source: ") && l.ends_with("?.svg") && l.contains("..."));
+        assert!(l.starts_with("; source: ") && l.ends_with("_.svg") && l.contains("..."));
+        assert_eq!(comment_safe("; source: what?!~.stl"), "; source: what___.stl");
     }
 }

@@ -120,7 +120,9 @@ fn list(args: ListArgs) -> Result<Outcome> {
     let builtin = sources::builtin_dir();
     let mut human = String::new();
     for p in &profiles {
-        let status = if p.valid { "" } else { "  (INVALID: run `edgelit profile check`)" };
+        let first_problem = p.error.as_deref().and_then(|e| e.lines().next()).unwrap_or("");
+        let status =
+            if p.valid { String::new() } else { format!("  (INVALID: {first_problem}; run `edgelit profile check`)") };
         let firmware = p.firmware.as_deref().unwrap_or("?");
         let _ = writeln!(human, "{:<24} {:<9} {}{status}", p.name, firmware, p.path);
     }
@@ -189,14 +191,24 @@ fn show(args: NamedArgs) -> Result<Outcome> {
 fn check(args: NamedArgs) -> Result<Outcome> {
     let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
     let p = resolved.parse()?;
-    let human =
+    let mut human =
         format!("{}: ok ({} materials: {})", resolved.label(), p.materials.len(), p.material_names().join(", "));
+    // Valid, but maybe not runnable: the step rate the max rates ask for (warnings, exit 0).
+    let line = crate::profile::schema_key_line(&resolved.text, "steps_per_mm").unwrap_or(1);
+    let warnings: Vec<String> = crate::profile::step_rate::step_rate_warnings(&p)
+        .iter()
+        .map(|w| format!("{}:{line}: steps_per_mm: {}", resolved.label(), w.message(p.firmware)))
+        .collect();
+    for w in &warnings {
+        let _ = write!(human, "\nwarning: {w}");
+    }
     let json = json!({
         "path": resolved.label(),
         "name": p.name,
         "source": resolved.source,
         "ok": true,
         "materials": p.material_names(),
+        "warnings": warnings,
     });
     Ok(Outcome::ok(json, human))
 }

@@ -21,6 +21,7 @@
 //! dtr_on_open = false                # opening the port may reset the board
 //! power_command = "M4"               # M4 (dynamic power) | M3
 //! air_assist = "M8"                  # M8 | M7 | none
+//! steps_per_mm = [250, 250, 250]     # optional: $100, $101, $102 (for the step-rate check)
 //!
 //! [materials.acrylic-3mm-cast]
 //! thickness_mm = 3
@@ -50,8 +51,14 @@ pub mod edit;
 pub mod peripherals;
 mod schema;
 pub mod sources;
+pub mod step_rate;
 
 pub use schema::{check_text, Problem};
+
+/// 1-based line of the top-level `key` in profile text, if present (for messages).
+pub fn schema_key_line(text: &str, key: &str) -> Option<usize> {
+    schema::key_line(text, key)
+}
 pub use sources::{list_profiles, ListedProfile, ProfileSource, ResolvedProfile};
 
 use crate::error::{Error, Result};
@@ -181,6 +188,10 @@ pub struct Profile {
     pub power_command: PowerCommand,
     /// The air-assist-on command.
     pub air_assist: AirAssistCommand,
+    /// `$100`, `$101`, `$102`: steps per mm of X, Y and Z (optional; `profile check` uses them to
+    /// compare the step rate the max rates ask for with what the controller can pulse).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steps_per_mm: Option<[f64; 3]>,
     /// The calibrated materials, by name.
     pub materials: BTreeMap<String, Material>,
     /// The Modbus peripherals (air assist, exhaust, chiller, interlocks), when the machine has

@@ -26,6 +26,7 @@ pub(crate) const MACHINE_KEYS: &[&str] = &[
     "dtr_on_open",
     "power_command",
     "air_assist",
+    "steps_per_mm",
     "materials",
 ];
 /// Keys of a `[materials.NAME]` table.
@@ -86,6 +87,13 @@ pub(crate) fn parse_profile(text: &str, file_stem: Option<&str>) -> Result<Profi
     }
 }
 
+/// 1-based line of the top-level `key` in profile text, if the text parses and has it.
+pub(crate) fn key_line(text: &str, key: &str) -> Option<usize> {
+    let doc = toml_edit::Document::parse(text).ok()?;
+    let (k, item) = doc.as_table().get_key_value(key)?;
+    k.span().or_else(|| item.span()).map(|s| line_of(text, s.start))
+}
+
 /// 1-based line of a byte offset.
 pub(crate) fn line_of(text: &str, offset: usize) -> usize {
     let end = offset.min(text.len());
@@ -140,6 +148,7 @@ const POWER: Bounds = above(0.0, 100.0);
 const SPEED: Bounds = Bounds { lo: 0.0, lo_open: true, hi: None };
 const PASSES: Bounds = within(1.0, 100.0);
 const Z_STEP: Bounds = above(0.0, 100.0);
+const STEPS_PER_MM: Bounds = above(0.0, 100_000.0);
 
 /// A table being read: its dotted path (empty at the top level) and the line of its header.
 struct TableAt<'a> {
@@ -310,6 +319,34 @@ impl Reader<'_> {
         ok.then_some(out)
     }
 
+    /// An optional `[x, y, z]` triple of numbers, each within `bounds`; `Err` when present but wrong.
+    fn optional_triple(&mut self, t: &TableAt<'_>, key: &str, bounds: Bounds) -> Result<Option<[f64; 3]>, ()> {
+        let Some((item, line)) = self.entry(t, key, true) else { return Ok(None) };
+        let full = t.full_key(key);
+        let Some(array) = item.as_array() else {
+            self.wrong_type(line, full, "an array [x, y, z]", item);
+            return Err(());
+        };
+        if array.len() != 3 {
+            self.problem(line, full, format!("expected 3 values [x, y, z], found {}", array.len()));
+            return Err(());
+        }
+        let mut out = [0.0; 3];
+        let mut ok = true;
+        for (i, (axis, value)) in ["x", "y", "z"].iter().zip(array.iter()).enumerate() {
+            let as_item = Item::Value(value.clone());
+            match self.number_value(&as_item, line, &format!("{full}[{i}] ({axis})"), bounds) {
+                Some(v) => out[i] = v,
+                None => ok = false,
+            }
+        }
+        if ok {
+            Ok(Some(out))
+        } else {
+            Err(())
+        }
+    }
+
     /// A sub-table (standard, inline or dotted) at `key`.
     fn table<'a>(&mut self, t: &TableAt<'a>, key: &str) -> Option<TableAt<'a>> {
         let (item, line) = self.entry(t, key, false)?;
@@ -379,6 +416,7 @@ impl Reader<'_> {
             max_feed: max_rate_mm_min.map(|r| r[0].min(r[1])),
             has_air_assist: air_assist.map(|a| a != AirAssistCommand::None),
         };
+        let steps_per_mm = self.optional_triple(&t, "steps_per_mm", STEPS_PER_MM);
         let materials = self.materials(&t, &machine);
         let peripherals = self.peripherals(&t);
         Some(Profile {
@@ -398,6 +436,7 @@ impl Reader<'_> {
             dtr_on_open: dtr_on_open?,
             power_command: power_command?,
             air_assist: air_assist?,
+            steps_per_mm: steps_per_mm.ok()?,
             materials: materials?,
             peripherals: peripherals.ok()?,
         })

@@ -172,33 +172,47 @@ pub fn list_in(
     builtin: Option<&Path>,
     embedded: &[(&str, &str)],
 ) -> Result<Vec<ListedProfile>> {
-    let mut found: Vec<ResolvedProfile> = Vec::new();
-    let mut add = |r: ResolvedProfile| {
-        if !found.iter().any(|f| f.name == r.name) {
-            found.push(r);
+    // Each name once, the first found; a file that cannot be read is listed with its reason
+    // (and still hides the copies behind it, as it would for `resolve`).
+    let mut found: Vec<(ResolvedProfile, Option<String>)> = Vec::new();
+    let mut add = |r: ResolvedProfile, unreadable: Option<String>| {
+        if !found.iter().any(|(f, _)| f.name == r.name) {
+            found.push((r, unreadable));
         }
     };
-    if let Some(dir) = profile_dir {
-        check_dir(dir)?;
-        for path in toml_files(dir)? {
-            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            add(ResolvedProfile { name, source: ProfileSource::ProfileDir, text: read_text(&path)?, path: Some(path) });
+    let folders = [(profile_dir, ProfileSource::ProfileDir), (builtin, ProfileSource::Folder)];
+    for (dir, source) in folders {
+        let Some(dir) = dir else { continue };
+        if source == ProfileSource::ProfileDir {
+            check_dir(dir)?;
         }
-    }
-    if let Some(dir) = builtin {
         for path in toml_files(dir)? {
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            add(ResolvedProfile { name, source: ProfileSource::Folder, text: read_text(&path)?, path: Some(path) });
+            let (text, unreadable) = match read_text(&path) {
+                Ok(text) => (text, None),
+                Err(e) => (String::new(), Some(e.message)),
+            };
+            add(ResolvedProfile { name, source, text, path: Some(path) }, unreadable);
         }
     }
     for (name, text) in embedded {
         let (name, text) = (name.to_string(), text.to_string());
-        add(ResolvedProfile { name, source: ProfileSource::Embedded, path: None, text });
+        add(ResolvedProfile { name, source: ProfileSource::Embedded, path: None, text }, None);
     }
-    found.sort_by(|a, b| a.name.cmp(&b.name));
+    found.sort_by(|a, b| a.0.name.cmp(&b.0.name));
     Ok(found
         .into_iter()
-        .map(|r| {
+        .map(|(r, unreadable)| {
+            if let Some(error) = unreadable {
+                return ListedProfile {
+                    path: r.label(),
+                    name: r.name,
+                    firmware: None,
+                    source: r.source,
+                    valid: false,
+                    error: Some(error),
+                };
+            }
             let problems = schema::check_text(&r.text, Some(&r.name));
             let firmware = toml_edit::Document::parse(r.text.as_str())
                 .ok()
@@ -222,12 +236,28 @@ fn toml_files(dir: &Path) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| Error::input(format!("{}: cannot list: {e}", dir.display())))?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+        .filter(|p| !p.is_dir() && p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
     Ok(files)
 }
 
+/// A profile file's text. Errors (exit 2) name the file, and for text that is not UTF-8 the byte
+/// offset where it stops being so; devices, pipes and sockets are refused unread.
 fn read_text(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::input(format!("{}: cannot read profile: {e}", path.display())))
+    let cannot = |e: &dyn std::fmt::Display| Error::input(format!("{}: cannot read profile: {e}", path.display()));
+    let meta = std::fs::metadata(path).map_err(|e| cannot(&e))?;
+    if !meta.is_file() {
+        return Err(cannot(&"not a regular file"));
+    }
+    let bytes = std::fs::read(path).map_err(|e| cannot(&e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+        Error::input(format!(
+            "{}: line {line}, byte {at}: not UTF-8 text (byte 0x{:02X}); a profile is TOML, which is UTF-8",
+            path.display(),
+            e.as_bytes()[at]
+        ))
+    })
 }

@@ -489,7 +489,7 @@ fn set_refuses_invalid_results_unknown_keys_and_materials() {
         set("speed=5").message,
         "t.toml: speed: unknown key (expected one of the machine keys: name, firmware, baud, rx_buffer, \
          planner_blocks, laser_mode, s_max, s_min, work_area_mm, max_rate_mm_min, accel_mm_s2, \
-         junction_deviation_mm, origin, dtr_on_open, power_command, air_assist)"
+         junction_deviation_mm, origin, dtr_on_open, power_command, air_assist, steps_per_mm)"
     );
     assert_eq!(parse_assignment("power_pct").unwrap_err().message, "\"power_pct\": expected KEY=VALUE");
     let not_a_table =

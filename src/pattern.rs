@@ -171,7 +171,7 @@ pub struct SvgPattern {
 
 /// Reads a pattern SVG from `path`; errors name the path and the line.
 pub fn load_svg(path: &Path) -> Result<SvgPattern> {
-    let bytes = std::fs::read(path).map_err(|e| Error::input(format!("{}: cannot read: {e}", path.display())))?;
+    let bytes = crate::mesh::load::read_input_file(path)?;
     let text = String::from_utf8(bytes).map_err(|e| {
         Error::input(format!("{}: byte {}: not UTF-8 text", path.display(), e.utf8_error().valid_up_to()))
     })?;

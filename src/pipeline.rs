@@ -73,10 +73,21 @@ impl RunFiles {
 }
 
 impl RunFiles {
-    /// Removes the files of an earlier run that would otherwise pass for this run's result
-    /// (`job.gcode`, `report.json`, `journal.json`, `burn.png`); missing ones are fine.
+    /// Removes every file of an earlier run (each stage's output, the job, report, journal and
+    /// burn render), so that a run failing at any stage leaves none that could pass for its own
+    /// result; missing ones are fine.
     pub fn remove_stale(&self) {
-        for stale in [&self.job, &self.report, &self.journal, &self.burn] {
+        let every = [
+            &self.repaired,
+            &self.quads,
+            &self.pattern,
+            &self.preview,
+            &self.job,
+            &self.report,
+            &self.journal,
+            &self.burn,
+        ];
+        for stale in every {
             let _ = std::fs::remove_file(stale);
         }
     }

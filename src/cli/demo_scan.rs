@@ -14,7 +14,8 @@ pub struct Args {
     #[arg(short = 'o', long = "output", value_name = "OUT")]
     pub output: PathBuf,
     /// Approximate number of triangles (2,000 to 20,000,000).
-    #[arg(long, value_name = "N", default_value_t = 200_000)]
+    #[arg(long, value_name = "N", default_value_t = 200_000,
+          value_parser = super::limits::count::<usize, { super::limits::DEMO_TRIANGLES }>)]
     pub triangles: usize,
     /// Seed of the noise and defect placement (same seed, same file).
     #[arg(long, value_name = "S", default_value_t = 1)]

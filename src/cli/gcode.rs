@@ -28,7 +28,8 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub profile_dir: Option<PathBuf>,
     /// Time budget of the stroke-order improvement in ms (deterministic for a given input; 0 = nearest neighbour only).
-    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
+    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS,
+          value_parser = super::limits::count::<u64, { super::limits::PLAN_BUDGET_MS }>)]
     pub plan_budget_ms: u64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]

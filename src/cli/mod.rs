@@ -14,6 +14,7 @@ pub mod calibrate;
 pub mod demo_scan;
 pub mod gcode;
 pub mod inspect;
+pub mod limits;
 pub mod mesh_args;
 pub mod pattern;
 pub mod peripherals;
@@ -119,7 +120,10 @@ impl Command {
 
 /// Parses the process arguments, runs the subcommand, prints its outcome and returns the exit code.
 pub fn main() -> u8 {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e, std::env::args_os().any(|a| a == "--json")),
+    };
     let json = cli.command.wants_json();
     let result = cli.command.execute();
     let stdout = std::io::stdout();
@@ -143,4 +147,29 @@ pub fn main() -> u8 {
             e.exit_code()
         }
     }
+}
+
+/// Prints a clap error: help and version as clap does (exit 0); a usage error as clap's message on
+/// stderr, plus, when `--json` was among the arguments, the same `{"error", "exit_code"}` object
+/// every other error prints on stdout (exit 2).
+fn usage_error(e: clap::Error, json: bool) -> u8 {
+    let _ = e.print();
+    if e.exit_code() == 0 {
+        return 0;
+    }
+    let code = 2u8;
+    if json {
+        // clap's message comes first ("error: ...", maybe over several lines), then a blank line,
+        // the usage and hints.
+        let text = e.to_string();
+        let message: Vec<&str> = text
+            .lines()
+            .map(str::trim)
+            .take_while(|l| !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more information"))
+            .collect();
+        let message = message.join(" ").trim_start_matches("error: ").to_string();
+        let report = serde_json::json!({ "error": message, "exit_code": code });
+        let _ = writeln!(std::io::stdout().lock(), "{report}");
+    }
+    code
 }

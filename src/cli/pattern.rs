@@ -121,6 +121,10 @@ pub fn options(args: &PatternArgs) -> Result<PatternOptions> {
         AxisChoice::Auto => None,
         AxisChoice::Given(a) => Some(a),
     };
+    // Checked whatever the projection, so a bad value never waits for `--projection persp`.
+    if !(args.fov.is_finite() && args.fov > 0.0 && args.fov < 180.0) {
+        return Err(Error::input(format!("--fov must be between 0 and 180 degrees (exclusive), got {}", args.fov)));
+    }
     let plate = parse_size("plate", &args.plate)?;
     if plate[0] <= 0.0 || plate[1] <= 0.0 {
         return Err(Error::input(format!("--plate {}: width and height must be > 0 mm", args.plate)));

@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long, value_name = "UxV", conflicts_with = "target_quads")]
     pub grid: Option<String>,
     /// About this many quads (±20%), cells about square; default: a quarter of the face count.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::limits::count::<u32, { super::limits::QUADS }>)]
     pub target_quads: Option<u32>,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
@@ -93,6 +93,13 @@ pub fn parse_grid(text: &str) -> Result<(u32, u32)> {
     if u == 0 || v == 0 {
         return Err(Error::input(format!("--grid {text}: U and V must be at least 1 (got {u}x{v})")));
     }
+    if u as u64 * v as u64 > super::limits::QUADS {
+        return Err(Error::input(format!(
+            "--grid {text}: {} cells is above the upper bound of {} quads",
+            u as u64 * v as u64,
+            super::limits::QUADS
+        )));
+    }
     Ok((u, v))
 }
 
@@ -122,6 +129,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     }
     let load_options = args.mesh.load_options()?;
     let loaded = load_mesh(&args.input, &load_options)?;
+    crate::mesh::load::require_triangles(&args.input, &loaded)?;
     let options = QuadOptions { wrap, axis, grid, ..QuadOptions::default() };
     let result = quadrangulate(&loaded.mesh, &options).map_err(|e| e.context(args.input.display()))?;
     write_atomic(&args.output, |w| write_obj(w, &result.mesh.points, &result.mesh.quads))?;

@@ -21,7 +21,8 @@ pub struct Args {
     #[command(flatten)]
     pub degenerate: DegenerateArgs,
     /// Delete edge-connected pieces with fewer faces than this (scanner floaters); 0 keeps all.
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0,
+          value_parser = super::limits::count::<usize, { super::limits::FACES }>)]
     pub min_component_faces: usize,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
@@ -35,6 +36,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let load_options = args.mesh.load_options()?;
     let start = Instant::now();
     let mut loaded = load_mesh(&args.input, &load_options)?;
+    crate::mesh::load::require_triangles(&args.input, &loaded)?;
     let report = repair(&mut loaded.mesh, &options);
     save_mesh(&args.output, &loaded.mesh)?;
     let seconds = start.elapsed().as_secs_f64();

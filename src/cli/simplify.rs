@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub edge_threshold: Option<f64>,
     /// Simplify to about this many faces (merge: ±5%, qem: ±1%).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = super::limits::count::<usize, { super::limits::FACES }>)]
     pub target_faces: Option<usize>,
     /// The method.
     #[arg(long, value_enum, default_value = "merge")]
@@ -42,7 +42,8 @@ pub struct Args {
     #[arg(long)]
     pub keep_boundary: bool,
     /// Area-uniform sample points per mesh for the Hausdorff figure, on top of the vertices.
-    #[arg(long, value_name = "N", default_value_t = 100_000)]
+    #[arg(long, value_name = "N", default_value_t = 100_000,
+          value_parser = super::limits::count::<usize, { super::limits::HAUSDORFF_SAMPLES }>)]
     pub hausdorff_samples: usize,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
@@ -68,6 +69,7 @@ pub fn run(args: Args) -> Result<Outcome> {
 
     let start = Instant::now();
     let loaded = load_mesh(&args.input, &load_options)?;
+    crate::mesh::load::require_triangles(&args.input, &loaded)?;
     let load_seconds = start.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut repaired = loaded.mesh.clone();

@@ -39,6 +39,12 @@ impl LinkSpec {
             if !ok {
                 return Err(Error::input(format!("--port {p}: expected tcp://HOST:PORT")));
             }
+            // Port 0 means "any free port" to a listener: no controller can be there.
+            if addr.rsplit_once(':').is_some_and(|(_, port)| port.parse::<u16>() == Ok(0)) {
+                return Err(Error::input(format!(
+                    "--port {p}: TCP port 0 is not a port a controller listens on (1-65535)"
+                )));
+            }
             return Ok(LinkSpec::Tcp(addr.to_string()));
         }
         Ok(LinkSpec::Serial(p.to_string()))

@@ -67,7 +67,8 @@ pub struct LoadedMesh {
     pub triangles_in_file: usize,
 }
 
-/// Reads the whole file, with errors that say what the path is when it is not a readable file.
+/// Reads the whole file, with errors that say what the path is when it is not a readable regular
+/// file (directories, devices such as `/dev/zero`, pipes and sockets are refused, exit 2).
 pub fn read_input_file(path: &Path) -> Result<Vec<u8>> {
     let meta = std::fs::metadata(path).map_err(|e| match e.kind() {
         std::io::ErrorKind::NotFound => Error::input(format!("{}: no such file", path.display())),
@@ -75,6 +76,13 @@ pub fn read_input_file(path: &Path) -> Result<Vec<u8>> {
     })?;
     if meta.is_dir() {
         return Err(Error::input(format!("{}: is a directory, not a file", path.display())));
+    }
+    // A device, pipe or socket (`/dev/zero`, `/dev/stdin`) may never end: read only regular files.
+    if !meta.is_file() {
+        return Err(Error::input(format!(
+            "{}: not a regular file (a device, pipe or socket, whose input may never end): copy it into a file first",
+            path.display()
+        )));
     }
     std::fs::read(path).map_err(|e| Error::input(format!("{}: cannot read: {e}", path.display())))
 }
@@ -118,6 +126,21 @@ pub fn load_mesh(path: &Path, options: &LoadOptions) -> Result<LoadedMesh> {
     mesh.scale(units_assumed.mm_per_unit());
     let tolerance_merged = weld_tolerance(&mut mesh, options.weld_tolerance_mm);
     Ok(LoadedMesh { mesh, format, units_assumed, nonfinite_dropped, tolerance_merged, triangles_in_file })
+}
+
+/// Errors (exit 2, naming `path`) when the loaded mesh has no triangles: an empty file, or every
+/// triangle dropped as non-finite. The stages that transform a mesh call it; `inspect` reports
+/// such a file instead.
+pub fn require_triangles(path: &Path, loaded: &LoadedMesh) -> Result<()> {
+    if !loaded.mesh.faces.is_empty() {
+        return Ok(());
+    }
+    let why = if loaded.nonfinite_dropped > 0 {
+        format!("all {} triangles have non-finite coordinates", loaded.nonfinite_dropped)
+    } else {
+        "the file holds none".to_string()
+    };
+    Err(Error::input(format!("{}: the mesh has no triangles ({why})", path.display())))
 }
 
 /// Saves `mesh` atomically: OBJ when the path ends in `.obj`, binary STL otherwise (mm).

@@ -8,7 +8,7 @@ mod stream_support;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use stream_support::MockProc;
+use stream_support::{host_bytes, MockProc};
 
 /// Runs edgelit; returns the exit code, the JSON on stdout, stderr.
 fn edgelit(args: &[&str]) -> (i32, Value, String) {
@@ -65,36 +65,7 @@ fn mock_with_settings(settings: &str, args: &[&str]) -> (MockProc, tempfile::Tem
 /// The lines the host sent, from a mock transcript (`<wall> <sim> > <escaped bytes>`), with the
 /// realtime bytes `?`, `!`, `~` and 0x18 taken out (they are not lines).
 fn host_lines(transcript: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(transcript).unwrap();
-    let mut bytes = Vec::new();
-    for line in text.lines() {
-        let mut parts = line.splitn(4, ' ');
-        let (_, _, dir, body) = (parts.next(), parts.next(), parts.next(), parts.next().unwrap_or(""));
-        if dir != Some(">") {
-            continue;
-        }
-        let b = body.as_bytes();
-        let mut i = 0;
-        while i < b.len() {
-            if b[i] == b'\\' && i + 1 < b.len() {
-                match b[i + 1] {
-                    b'n' => bytes.push(b'\n'),
-                    b'r' => bytes.push(b'\r'),
-                    b't' => bytes.push(b'\t'),
-                    b'\\' => bytes.push(b'\\'),
-                    b'x' => {
-                        bytes.push(u8::from_str_radix(&body[i + 2..i + 4], 16).unwrap());
-                        i += 2;
-                    }
-                    other => panic!("unknown escape \\{}", other as char),
-                }
-                i += 2;
-            } else {
-                bytes.push(b[i]);
-                i += 1;
-            }
-        }
-    }
+    let mut bytes = host_bytes(transcript);
     bytes.retain(|b| !matches!(b, b'?' | b'!' | b'~' | 0x18));
     String::from_utf8(bytes).unwrap().split('\n').filter(|l| !l.trim().is_empty()).map(str::to_string).collect()
 }

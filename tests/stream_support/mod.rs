@@ -307,3 +307,40 @@ pub fn assert_burns_match(job_text: &str, burns: &[Burn], what: &str) {
         missing.first()
     );
 }
+
+/// Every byte the host sent, in order, from a mock transcript (`--transcript FILE`: lines
+/// `<wall> <sim> > <escaped bytes>` for host-to-device chunks); empty when the file is missing
+/// (the port was never opened).
+pub fn host_bytes(transcript: &Path) -> Vec<u8> {
+    let text = std::fs::read_to_string(transcript).unwrap_or_default();
+    let mut bytes = Vec::new();
+    for line in text.lines() {
+        let mut parts = line.splitn(4, ' ');
+        let (_, _, dir, body) = (parts.next(), parts.next(), parts.next(), parts.next().unwrap_or(""));
+        if dir != Some(">") {
+            continue;
+        }
+        let b = body.as_bytes();
+        let mut i = 0;
+        while i < b.len() {
+            if b[i] == b'\\' && i + 1 < b.len() {
+                match b[i + 1] {
+                    b'n' => bytes.push(b'\n'),
+                    b'r' => bytes.push(b'\r'),
+                    b't' => bytes.push(b'\t'),
+                    b'\\' => bytes.push(b'\\'),
+                    b'x' => {
+                        bytes.push(u8::from_str_radix(&body[i + 2..i + 4], 16).unwrap());
+                        i += 2;
+                    }
+                    other => panic!("unknown escape \\{}", other as char),
+                }
+                i += 2;
+            } else {
+                bytes.push(b[i]);
+                i += 1;
+            }
+        }
+    }
+    bytes
+}

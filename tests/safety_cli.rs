@@ -149,7 +149,7 @@ fn arcs_and_offsets_outside_the_work_area_are_refused_before_sending() {
 fn burn_segments(text: &str) -> Vec<([f64; 2], [f64; 2])> {
     let mut pos = [0.0f64; 2];
     let mut out = Vec::new();
-    for line in text.lines() {
+    for line in text.lines().filter(|l| !l.starts_with(';')) {
         let g1 = line.starts_with("G1 ");
         let mut to = pos;
         for w in line.split_whitespace() {
@@ -353,13 +353,13 @@ fn messages_name_the_byte_of_non_utf8_input_and_bad_ports_and_fov_exit_2() {
     let bad_path = write(dir.path(), "grbl-1.1-diode.toml", &bad);
     let (code, _, err) = run(&["profile", "check", bad_path.to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains(&format!("grbl-1.1-diode.toml: line ")) && err.contains(&format!("byte {at}:")), "{err}");
+    assert!(err.contains("grbl-1.1-diode.toml: line ") && err.contains(&format!("byte {at}:")), "{err}");
     let job = write(dir.path(), "j.gcode", GOOD.as_bytes());
     let (code, json, _) = send(&job, "tcp://127.0.0.1:0", &[]);
     assert_eq!(code, 2, "{json}");
     assert!(json["error"].as_str().unwrap().contains("port 0"), "{json}");
     for fov in ["0", "180", "-5", "nan"] {
-        let (code, _, err) = run(&["pattern", "in.stl", "-o", "p.svg", "--fov", fov]);
+        let (code, _, err) = run(&["pattern", "in.stl", "-o", "p.svg", &format!("--fov={fov}")]);
         assert_eq!(code, 2, "--fov {fov}: {err}");
         assert!(err.contains("--fov"), "{err}");
     }

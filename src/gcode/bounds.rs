@@ -504,7 +504,7 @@ mod tests {
         let long = bounds("G2 X10 Y0 R-10\n").motion_mm.unwrap();
         let want = sampled_arc([0.0, 0.0], [10.0, 0.0], [5.0, -cy], true);
         assert!(close(long, want, 1e-4), "{long:?} vs {want:?}");
-        assert!(long[1] < -9.0 || long[3] > 19.0, "{long:?}");
+        assert!((long[3] - (10.0 - cy)).abs() < 1e-9 && long[0] < -4.9, "the long way round the top: {long:?}");
         let e = job_bounds(&program("G2 X30 Y0 R10\n"), [0.0; 3]).unwrap_err();
         assert_eq!(e.line, 1);
         assert!(e.reason.contains("too small"), "{}", e.reason);

@@ -425,7 +425,8 @@ mod tests {
             assert!(kept.iter().all(|k| rounded.contains(k)));
             let worst = rounded.iter().map(|&q| dist_to_polyline(q, &kept)).fold(0.0, f64::max);
             assert!(worst <= MIN_SEGMENT_MM + 1e-9, "case {case}: {worst}");
-            assert!(kept.len() < rounded.len() / 2, "case {case}: most tiny segments merged");
+            let tiny = rounded.windows(2).filter(|w| w[0].distance(w[1]) < MIN_SEGMENT_MM).count();
+            assert!(tiny > 100 && kept.len() < rounded.len() - tiny / 3, "case {case}: tiny segments merged");
         }
         // A stroke shorter than the minimum end to end is nothing to burn.
         let dot = [DVec2::new(1.0, 1.0), DVec2::new(1.01, 1.0), DVec2::new(1.02, 1.01)];

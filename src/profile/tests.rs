@@ -192,7 +192,7 @@ fn unknown_top_level_key() {
         one_problem(&with_line(BASE, 17, "colour = \"red\"")),
         "t.toml:17: colour: unknown key (expected one of: name, firmware, baud, rx_buffer, planner_blocks, \
          laser_mode, s_max, s_min, work_area_mm, max_rate_mm_min, accel_mm_s2, junction_deviation_mm, origin, \
-         dtr_on_open, power_command, air_assist, materials)"
+         dtr_on_open, power_command, air_assist, steps_per_mm, materials)"
     );
 }
 

@@ -80,7 +80,7 @@ pub fn load_svg(path: &Path) -> Result<SvgPattern> {
 /// Reads a pattern SVG from `path`; errors name the path and the line (or the byte, for text that
 /// is not UTF-8).
 pub fn load_svg_with(path: &Path, options: &SvgReadOptions) -> Result<SvgPattern> {
-    let bytes = std::fs::read(path).map_err(|e| Error::input(format!("{}: cannot read: {e}", path.display())))?;
+    let bytes = crate::mesh::load::read_input_file(path)?;
     let text = String::from_utf8(bytes).map_err(|e| {
         Error::input(format!("{}: byte {}: not UTF-8 text", path.display(), e.utf8_error().valid_up_to()))
     })?;

@@ -18,6 +18,7 @@ pub mod pipeline;
 pub mod plan;
 pub mod preview;
 pub mod profile;
+pub mod serve;
 pub mod view;
 
 pub use error::{Error, ErrorKind, Result};

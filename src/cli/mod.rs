@@ -22,6 +22,7 @@ pub mod quad;
 pub mod repair;
 pub mod run;
 pub mod send;
+pub mod serve;
 pub mod simplify;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
@@ -60,6 +61,8 @@ pub enum Command {
     Send(send::Args),
     /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
     Pattern(pattern::Args),
+    /// The operator's page: a local web server from scan to burned plate (127.0.0.1; --token off loopback).
+    Serve(serve::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -96,6 +99,7 @@ impl Command {
             Command::Peripherals(a) => a.json(),
             Command::Send(a) => a.json,
             Command::Pattern(a) => a.json,
+            Command::Serve(_) => false,
         }
     }
 
@@ -113,6 +117,7 @@ impl Command {
             Command::Peripherals(a) => peripherals::run(a),
             Command::Send(a) => send::run(a),
             Command::Pattern(a) => pattern::run(a),
+            Command::Serve(a) => serve::run(a),
         }
     }
 }

@@ -124,6 +124,16 @@ impl Link {
         Link { reader, writer, description: description.to_string(), mock: None }
     }
 
+    /// The same link with its reader and writer replaced by `wrap(reader, writer)` (a tap that
+    /// watches the bytes going by); the description and the in-process mock are kept.
+    pub fn map_io(
+        self,
+        wrap: impl FnOnce(Box<dyn Read + Send>, Box<dyn Write + Send>) -> (Box<dyn Read + Send>, Box<dyn Write + Send>),
+    ) -> Link {
+        let (reader, writer) = wrap(self.reader, self.writer);
+        Link { reader, writer, description: self.description, mock: self.mock }
+    }
+
     /// What this link is (`serial /dev/ttyUSB0 at 115200 baud`).
     pub fn description(&self) -> &str {
         &self.description

@@ -1,0 +1,77 @@
+//! `edgelit serve` figures, through the real listening server (run with `cargo bench --bench
+//! serve`; release build):
+//! - a view change on the 20,000-face demo mesh: `timings.preview_ready` (pattern + preview PNG on
+//!   disk, server-side) and the whole request as the client sees it, over 12 changes;
+//! - how long job events take from the link to the page: each SSE event's `at_unix_ms` (when the
+//!   tap saw the change) against the time it was read, over a realtime mock job;
+//! - peak memory (VmHWM) of the server with the 1.9M-triangle Buddha scan loaded, when
+//!   ../shared/scans is there.
+
+#[path = "../tests/support/serve.rs"]
+mod serve;
+
+use serde_json::json;
+use std::time::{Duration, Instant};
+
+fn stats(name: &str, unit: &str, mut v: Vec<f64>) {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    println!("{name}: n={} median {:.3} {unit}, p90 {:.3}, max {:.3}", v.len(), q(0.5), q(0.9), q(1.0));
+}
+
+fn peak_rss_mib(pid: u32) -> f64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let kb: f64 =
+        status.lines().find(|l| l.starts_with("VmHWM:")).unwrap().split_whitespace().nth(1).unwrap().parse().unwrap();
+    kb / 1024.0
+}
+
+fn main() {
+    let server = serve::Server::start(&["--mock-speed", "realtime"]);
+    let (id, summary) = serve::upload_ready(&server, &serve::demo_scan(server.data.path()), "bust.stl");
+    println!("demo scan: {} faces after simplification", summary["report"]["simplify"]["faces_out"]);
+    let (mut ready, mut wall) = (Vec::new(), Vec::new());
+    let views = ["front", "30,10", "-30,10", "right", "15,-10", "left"];
+    for i in 0..12 {
+        let t = Instant::now();
+        let r = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"view": views[i % views.len()]}));
+        wall.push(t.elapsed().as_secs_f64());
+        assert_eq!(r.status, 200, "{}", r.text());
+        ready.push(r.json()["timings"]["preview_ready"].as_f64().unwrap());
+    }
+    stats("view change, preview on disk (server-side)", "s", ready);
+    stats("view change, whole request with the new plan", "s", wall);
+
+    let start = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": "mock"}));
+    assert_eq!(start.status, 201, "{}", start.text());
+    let job = start.json()["id"].as_u64().unwrap();
+    let events = serve::Events::open(&server, &format!("/api/jobs/{job}/events"));
+    let mut latency = Vec::new();
+    let began = Instant::now();
+    for (_, ev) in events {
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_secs_f64() * 1e3;
+        latency.push(now - ev["at_unix_ms"].as_f64().unwrap());
+        if latency.len() >= 200 || began.elapsed() > Duration::from_secs(60) {
+            break;
+        }
+    }
+    let _ = server.send_json("POST", &format!("/api/jobs/{job}/stop"), &json!({}));
+    stats("job event, link to client", "ms", latency);
+    drop(server);
+
+    let buddha =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans/happy-buddha-rawscans-1949k.stl");
+    if buddha.exists() {
+        let server = serve::Server::start(&[]);
+        let t = Instant::now();
+        let (_, s) = serve::upload_ready(&server, &buddha, "happy-buddha-rawscans-1949k.stl");
+        println!(
+            "Buddha (1.9M triangles): upload to ready {:.1} s, {} faces after simplification; serve peak RSS {:.0} MiB",
+            t.elapsed().as_secs_f64(),
+            s["report"]["simplify"]["faces_out"],
+            peak_rss_mib(server.pid())
+        );
+    } else {
+        println!("Buddha scan not found at {}: peak memory not measured", buddha.display());
+    }
+}

@@ -45,6 +45,8 @@ pub struct RunFiles {
     pub pattern: PathBuf,
     /// The lit-lamp preview.
     pub preview: PathBuf,
+    /// The sheet of candidate views.
+    pub views: PathBuf,
     /// The G-code program.
     pub job: PathBuf,
     /// Every stage's report.
@@ -64,6 +66,7 @@ impl RunFiles {
             quads: dir.join("quads.obj"),
             pattern: dir.join("pattern.svg"),
             preview: dir.join("preview.png"),
+            views: dir.join("views.png"),
             job: dir.join("job.gcode"),
             report: dir.join("report.json"),
             journal: dir.join("journal.json"),
@@ -120,9 +123,12 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         write_atomic(&files.quads, |w| write_obj(w, &stages.quads.points, &stages.quads.quads)).context("quads.obj")?;
         Ok(t.elapsed().as_secs_f64())
     };
+    // The subject's frame found by the mesh stages decides the view.
+    let mut pattern_options = options.pattern.clone();
+    pattern_options.subject.get_or_insert_with(|| stages.frame.clone());
     let pattern_stage = || {
         let t = Instant::now();
-        make_pattern(&stages.quads, &stages.triangles, &options.pattern)
+        make_pattern(&stages.quads, &stages.triangles, &pattern_options)
             .context("pattern")
             .map(|r| (r, t.elapsed().as_secs_f64()))
     };
@@ -153,7 +159,18 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         };
         build_job(&pattern, &options.settings, &job_options).context("gcode").map(|j| (j, t.elapsed().as_secs_f64()))
     };
-    let (pattern_written, planned) = rayon::join(write_pattern, plan_stage);
+    // The candidate views for the operator, drawn beside the plan.
+    let views_stage = || -> Result<f64> {
+        let t = Instant::now();
+        let views = crate::view::candidates::candidate_views(&stages.quads, &stages.triangles, &pattern_options)
+            .context("views")?;
+        crate::view::candidates::save_views_sheet(&files.views, &views, options.pattern.plate_mm)
+            .context("views.png")?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let ((pattern_written, planned), views_written) =
+        rayon::join(|| rayon::join(write_pattern, plan_stage), views_stage);
+    timings.insert("views".into(), json!(views_written?));
     timings.insert("write_pattern".into(), json!(pattern_written?));
     let (job, plan_secs) = planned?;
     timings.insert("plan_gcode".into(), json!(plan_secs));
@@ -175,12 +192,19 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
             "quads": files.quads.display().to_string(),
             "pattern": files.pattern.display().to_string(),
             "preview": files.preview.display().to_string(),
+            "views": files.views.display().to_string(),
             "job": files.job.display().to_string(),
         },
         "repair": stages.repair,
         "simplify": stages.simplify,
         "quad": stages.quad,
         "pattern": pattern_report,
+        "view_dir": pattern_report.view_dir,
+        "up_dir": pattern_report.up_dir,
+        "front_source": pattern_report.front_source,
+        "up_source": pattern_report.up_source,
+        "symmetry_error": pattern_report.symmetry_error,
+        "confidence": pattern_report.confidence,
         "gcode": job.report,
         "timings": Value::Object(timings),
     });

@@ -161,6 +161,107 @@ pub fn save_lamp_png(
     write_atomic(path, |w| w.write_all(&bytes))
 }
 
+/// One picture of the views sheet: a pattern and the lines of its label.
+#[derive(Debug, Clone, Copy)]
+pub struct SheetCell<'a> {
+    /// The pattern as it would be engraved from this view.
+    pub pattern: &'a Pattern,
+    /// Its base tab on the plate (mm), as [`render_lamp`] takes it.
+    pub tab: Option<[f64; 4]>,
+    /// Label lines under the picture (ASCII; the first is the `--view` value).
+    pub label: [&'a str; 2],
+    /// The automatic choice: drawn with a bright frame.
+    pub chosen: bool,
+}
+
+/// Pixels per plate mm of each small lamp of the views sheet.
+const SHEET_PX_PER_MM: f64 = 1.3;
+/// Text scale of the sheet's labels (pixels per font pixel).
+const SHEET_TEXT_SCALE: u32 = 1;
+
+/// Renders the views sheet: the small lit-lamp previews of `cells` (ranked by the caller) in a
+/// grid of up to four columns, each labelled with its `--view` value and score, the automatic
+/// choice framed, on a plate of `plate_mm`.
+pub fn render_views_sheet(cells: &[SheetCell<'_>], plate_mm: [f64; 2]) -> Result<Pixmap> {
+    if cells.is_empty() {
+        return Err(Error::input("views: no views to draw"));
+    }
+    let options = LampOptions { px_per_mm: SHEET_PX_PER_MM, ..LampOptions::default() };
+    let lamps: Vec<Pixmap> =
+        cells.iter().map(|c| render_lamp(c.pattern, plate_mm, c.tab, &options)).collect::<Result<_>>()?;
+    let cell_w = lamps.iter().map(Pixmap::width).max().unwrap_or(1);
+    let cell_h = lamps.iter().map(Pixmap::height).max().unwrap_or(1);
+    let line_h = 8 * SHEET_TEXT_SCALE + 6;
+    let (pad, label_h) = (10u32, 2 * line_h + 6);
+    let columns = cells.len().min(4) as u32;
+    let rows = (cells.len() as u32).div_ceil(columns);
+    let (w, h) = (columns * (cell_w + pad) + pad, rows * (cell_h + label_h + pad) + pad);
+    let mut sheet = Pixmap::new(w, h).ok_or_else(|| Error::other("views: cannot allocate the sheet"))?;
+    sheet.fill(Color::from_rgba8(10, 12, 16, 255));
+    for (i, (cell, lamp)) in cells.iter().zip(&lamps).enumerate() {
+        let (col, row) = (i as u32 % columns, i as u32 / columns);
+        let (x, y) = (pad + col * (cell_w + pad), pad + row * (cell_h + label_h + pad));
+        sheet.draw_pixmap(
+            x as i32,
+            y as i32,
+            lamp.as_ref(),
+            &tiny_skia::PixmapPaint::default(),
+            Transform::identity(),
+            None,
+        );
+        if cell.chosen {
+            let frame =
+                Rect::from_xywh(x as f32 - 3.0, y as f32 - 3.0, cell_w as f32 + 6.0, (cell_h + label_h) as f32 + 3.0);
+            if let Some(r) = frame {
+                let path = PathBuilder::from_rect(r);
+                let stroke = Stroke { width: 3.0, ..Stroke::default() };
+                sheet.stroke_path(&path, &solid(0.55, 0.85, 1.0, 1.0), &stroke, Transform::identity(), None);
+            }
+        }
+        let colour = if cell.chosen { [170, 225, 255] } else { [200, 200, 205] };
+        for (k, text) in cell.label.iter().enumerate() {
+            draw_text(&mut sheet, x + 4, y + cell_h + 4 + k as u32 * line_h, text, colour);
+        }
+    }
+    Ok(sheet)
+}
+
+/// Writes the views sheet PNG atomically (see [`render_views_sheet`]).
+pub fn save_views_png(path: &Path, cells: &[SheetCell<'_>], plate_mm: [f64; 2]) -> Result<()> {
+    let pixmap = render_views_sheet(cells, plate_mm)?;
+    let bytes = encode_png(&pixmap).map_err(|e| Error::other(format!("views: PNG encoding failed: {e}")))?;
+    write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// Draws ASCII `text` with the 8×8 bitmap font at pixel `(x, y)` (top-left), scaled by
+/// [`SHEET_TEXT_SCALE`]; characters outside ASCII are drawn as `?`, text past the edge is cut.
+fn draw_text(pixmap: &mut Pixmap, x: u32, y: u32, text: &str, rgb: [u8; 3]) {
+    let (w, h) = (pixmap.width(), pixmap.height());
+    let k = SHEET_TEXT_SCALE;
+    let colour = tiny_skia::PremultipliedColorU8::from_rgba(rgb[0], rgb[1], rgb[2], 255).expect("opaque");
+    let pixels = pixmap.pixels_mut();
+    for (i, ch) in text.chars().enumerate() {
+        let code = if ch.is_ascii() { ch as usize } else { b'?' as usize };
+        let glyph = font8x8::legacy::BASIC_LEGACY[code];
+        for (gy, bits) in glyph.iter().enumerate() {
+            for gx in 0..8u32 {
+                if bits & (1 << gx) == 0 {
+                    continue;
+                }
+                for dy in 0..k {
+                    for dx in 0..k {
+                        let px = x + (i as u32 * 8 + gx) * k + dx;
+                        let py = y + gy as u32 * k + dy;
+                        if px < w && py < h {
+                            pixels[(py * w + px) as usize] = colour;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Steps of the engraving's brightness in the preview.
 const BRIGHTNESS_LEVELS: usize = 48;
 

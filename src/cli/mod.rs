@@ -23,6 +23,7 @@ pub mod repair;
 pub mod run;
 pub mod send;
 pub mod simplify;
+pub mod views;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -60,6 +61,8 @@ pub enum Command {
     Send(send::Args),
     /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
     Pattern(pattern::Args),
+    /// The sheet of candidate views of a scan (front, three-quarters, profiles, back, top), ranked, auto choice marked (PNG).
+    Views(views::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -96,6 +99,7 @@ impl Command {
             Command::Peripherals(a) => a.json(),
             Command::Send(a) => a.json,
             Command::Pattern(a) => a.json,
+            Command::Views(a) => a.json,
         }
     }
 
@@ -113,6 +117,7 @@ impl Command {
             Command::Peripherals(a) => peripherals::run(a),
             Command::Send(a) => send::run(a),
             Command::Pattern(a) => pattern::run(a),
+            Command::Views(a) => views::run(a),
         }
     }
 }

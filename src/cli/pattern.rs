@@ -36,7 +36,8 @@ pub enum HiddenArg {
 /// The view, hidden-line, outline and plate options, shared by `pattern`, `gcode` and `run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PatternArgs {
-    /// View: auto, front, back, left, right, top, bottom, or AZ,EL in degrees.
+    /// View: auto (the subject's front), front, three-quarter-left, three-quarter-right, left, right,
+    /// back, top, bottom (relative to the subject), or AZ,EL in degrees on the file's axes.
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     pub view: String,
     /// Turn the picture counter-clockwise on the plate by this many degrees.

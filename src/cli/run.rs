@@ -142,7 +142,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let target = args.port.clone().unwrap_or_else(|| "the embedded simulated engraver".to_string());
     let mut human = format!(
         "{source}: {} faces -> {} quads; engrave {:.0} mm, cut {:.0} mm in {} strokes; about {} on {} / {}\n\
-         plate {}x{} mm at scale {:.3}; preview {}\nfiles in {}",
+         plate {}x{} mm at scale {:.3}; preview {}; views {}\nfiles in {}",
         prepared.stages.triangles.faces.len(),
         prepared.stages.quads.quads.len(),
         job.engrave_mm,
@@ -155,6 +155,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         pattern.plate_mm[1],
         pattern.scale,
         files.preview.display(),
+        files.views.display(),
         files.dir.display(),
     );
     if let Some(why) = refusal_to_stream(args.yes, &human, &target)? {

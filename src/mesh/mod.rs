@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod demo;
+pub mod frame;
 pub mod inspect;
 pub mod load;
 pub mod obj;

@@ -9,6 +9,7 @@
 //! Plate coordinates are those of [`crate::pattern`]: mm, x right, y down, origin at the plate's
 //! top-left corner; the tab is at the bottom.
 
+pub mod candidates;
 pub mod orient;
 pub mod outline;
 pub mod project;
@@ -17,9 +18,10 @@ use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, V
 use self::outline::{clip_to_region, outline, silhouette, OutlineOptions};
 use self::project::{project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, Projection, Projector};
 use crate::error::{Context, Error, Result};
+use crate::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
 use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
-use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport};
+use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport, WrapKind};
 use crate::mesh::repair::{repair_without_normals, RepairOptions, RepairReport};
 use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
 use crate::mesh::{Mesh, QuadMesh};
@@ -59,6 +61,9 @@ pub struct PatternOptions {
     pub scale: Option<f64>,
     /// Mirror in x, for engraving the back face.
     pub mirror: bool,
+    /// The subject's frame when the mesh stages found it already (`None`: [`make_pattern`]
+    /// finds it on the triangle mesh).
+    pub subject: Option<SubjectFrame>,
 }
 
 impl Default for PatternOptions {
@@ -77,6 +82,7 @@ impl Default for PatternOptions {
             margin_mm: 5.0,
             scale: None,
             mirror: false,
+            subject: None,
         }
     }
 }
@@ -190,6 +196,20 @@ pub struct PatternReport {
     pub bridges: usize,
     /// The guide axis (model), vertical on the plate.
     pub up_axis: [f64; 3],
+    /// Unit direction from the subject toward the viewer (file coordinates).
+    pub view_dir: [f64; 3],
+    /// Unit direction that is up on the plate (file coordinates; turned by `--roll`).
+    pub up_dir: [f64; 3],
+    /// How the subject's front was found ([`SubjectFrame::front_source`]).
+    pub front_source: &'static str,
+    /// How the subject's up was found ([`SubjectFrame::up_source`]; `given` for `--axis`).
+    pub up_source: &'static str,
+    /// Mean mirror distance of the subject's best mirror plane over its diagonal.
+    pub symmetry_error: f64,
+    /// How clear the frame was, 0 to 1.
+    pub confidence: f64,
+    /// What the operator should know about the view (e.g. a scan without a front).
+    pub warnings: Vec<String>,
     /// Depth-buffer size in pixels `[w, h]` (`[0, 0]` with hidden lines kept).
     pub depth_pixels: [usize; 2],
     /// Wall time of the stage (s).
@@ -210,11 +230,12 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
     if quads.quads.is_empty() {
         return Err(Error::input("pattern: the wireframe has no quads"));
     }
-    let frame = ModelFrame::of_mesh(triangles, options.up, options.axis_tie_fraction)?;
-    let mut view = match options.view {
-        ViewChoice::Auto => auto_view(quads, &frame, &options.auto_view),
-        ViewChoice::Angles { az, el } => ViewAngles { az, el, roll: 0.0 },
+    let base = ModelFrame::of_mesh(triangles, options.up, options.axis_tie_fraction)?;
+    let subject = match &options.subject {
+        Some(s) => s.clone(),
+        None => find_frame(triangles, &FrameOptions::default()),
     };
+    let (frame, mut view) = choose_view(quads, &base, &subject, options);
     view.roll = options.roll_deg;
     let camera = Camera::new(&frame, view);
     let unit = Projector::new(camera, options.projection, 1.0)?;
@@ -316,11 +337,40 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
         dropped_pieces: sil.dropped,
         bridges: outl.bridges,
         up_axis: frame.up.to_array(),
+        view_dir: camera.eye.to_array(),
+        up_dir: camera.up.to_array(),
+        front_source: subject.front_source,
+        up_source: if options.up.is_some() { "given" } else { subject.up_source },
+        symmetry_error: subject.symmetry_error,
+        confidence: subject.confidence,
+        warnings: subject.warning.iter().cloned().collect(),
         depth_pixels: [depth.0, depth.1],
         seconds: start.elapsed().as_secs_f64(),
         transform,
     };
     Ok((pattern, report))
+}
+
+/// The frame and the view (roll 0) of `options.view`: a named view or `auto` in the subject's
+/// frame, `AZ,EL` in the file-axis frame; `auto` on a scan without a front searches the file-axis
+/// frame for the view that shows most surface ([`auto_view`]).
+pub fn choose_view(
+    quads: &QuadMesh,
+    base: &ModelFrame,
+    subject: &SubjectFrame,
+    options: &PatternOptions,
+) -> (ModelFrame, ViewAngles) {
+    let at = |az, el| ViewAngles { az, el, roll: 0.0 };
+    match options.view {
+        ViewChoice::Auto if subject.warning.is_some() => {
+            let frame = ModelFrame::file_axes(base, subject, options.up);
+            let view = auto_view(quads, &frame, &options.auto_view);
+            (frame, view)
+        }
+        ViewChoice::Auto => (ModelFrame::of_subject(base, subject, options.up), at(0.0, 0.0)),
+        ViewChoice::Subject { az, el } => (ModelFrame::of_subject(base, subject, options.up), at(az, el)),
+        ViewChoice::Angles { az, el } => (ModelFrame::file_axes(base, subject, options.up), at(az, el)),
+    }
 }
 
 /// Options of [`mesh_stages`].
@@ -365,7 +415,9 @@ pub struct MeshStages {
     pub simplify: Option<SimplifyReport>,
     /// What the quad conversion did.
     pub quad: QuadReport,
-    /// Wall time of each stage, seconds: `repair`, `simplify`, `quad`.
+    /// The subject's up and front, found on the simplified mesh.
+    pub frame: SubjectFrame,
+    /// Wall time of each stage, seconds: `repair`, `simplify`, `frame`, `quad`.
     pub seconds: Vec<(&'static str, f64)>,
 }
 
@@ -391,8 +443,16 @@ pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshSta
         None => (scan, None),
     };
     seconds.push(("simplify", t.elapsed().as_secs_f64()));
+    // The subject's frame: its up is the quad stage's guide axis unless one was given.
     let t = Instant::now();
-    let quad = quadrangulate(&mesh, &options.quad).context("quad")?;
+    let frame = find_frame(&mesh, &FrameOptions::default());
+    let mut quad_options = options.quad.clone();
+    if quad_options.axis == AxisChoice::Auto && quad_options.wrap != WrapKind::Plane && frame.warning.is_none() {
+        quad_options.axis = AxisChoice::Given(frame.up);
+    }
+    seconds.push(("frame", t.elapsed().as_secs_f64()));
+    let t = Instant::now();
+    let quad = quadrangulate(&mesh, &quad_options).context("quad")?;
     seconds.push(("quad", t.elapsed().as_secs_f64()));
     Ok(MeshStages {
         triangles: mesh,
@@ -400,6 +460,7 @@ pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshSta
         repair: repair_report,
         simplify: simplify_report,
         quad: quad.report,
+        frame,
         seconds,
     })
 }
@@ -423,6 +484,8 @@ pub struct PatternInput {
     pub kind: &'static str,
     /// The mesh stages' reports, for a scan.
     pub stages: Option<(RepairReport, QuadReport)>,
+    /// The subject's frame the mesh stages found, for a scan.
+    pub frame: Option<SubjectFrame>,
 }
 
 /// Reads `path` for [`make_pattern`]: an OBJ with quad faces is the wireframe (its faces split into
@@ -446,12 +509,18 @@ pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOpt
             }
             let quads = QuadMesh { points: data.points.clone(), quads: data.quads.clone() };
             let triangles = data.into_mesh();
-            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None });
+            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None, frame: None });
         }
     }
     let loaded = load_mesh(path, load)?;
     let s = mesh_stages(loaded.mesh, stages).context(path.display())?;
-    Ok(PatternInput { quads: s.quads, triangles: s.triangles, kind: "scan", stages: Some((s.repair, s.quad)) })
+    Ok(PatternInput {
+        quads: s.quads,
+        triangles: s.triangles,
+        kind: "scan",
+        stages: Some((s.repair, s.quad)),
+        frame: Some(s.frame),
+    })
 }
 
 /// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
@@ -470,6 +539,9 @@ pub fn pattern_from_file(
     let mut options = options.clone();
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;
+    }
+    if options.subject.is_none() {
+        options.subject = input.frame.clone();
     }
     make_pattern(&input.quads, &input.triangles, &options).context(path.display())
 }

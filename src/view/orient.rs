@@ -1,22 +1,25 @@
 //! The view: from which direction the object is seen on the plate, and which way is up.
 //!
-//! Everything is relative to the object's **model frame** ([`ModelFrame`]): `up` is the guide axis
-//! (the same principal axis the quad stage wraps around, [`crate::mesh::quad::axis::auto_axis`]),
-//! `front` is the horizontal direction a viewer of the "front" view stands in, and
-//! `right = up × front`. Scans carry no notion of "front", so `front` follows the two usual file
-//! conventions: a Y-up file (most scanners, Stanford, OBJ) faces +Z, a Z-up file (CAD, Blender)
-//! faces −Y; an X-up file faces +Z. "Upright" means the guide axis points the way of the positive
-//! world axis it is closest to ([`crate::mesh::quad::axis::canonical_sign`]); `--roll 180` turns a
-//! scan that was stored upside down.
+//! Named views are relative to the **subject** ([`crate::mesh::frame`]): its own up (a bust's flat
+//! base, its mirror plane, its long axis) and its front (the side that carries the face), found
+//! from the geometry, so a scan turned any way in its file gives the same plate. The numeric
+//! `AZ,EL` form is a **file-axis** view: up is the world axis (±X, ±Y or ±Z) nearest to the
+//! subject's up, and `front` follows the two usual file conventions: a Y-up file (most scanners,
+//! Stanford, OBJ) faces +Z, a Z-up file (CAD, Blender) faces −Y, an X-up file faces +Z. `--axis`
+//! replaces up in both forms (the front is then the subject's, made perpendicular to it).
 //!
-//! A view is azimuth, elevation and roll in degrees ([`ViewAngles`]): the viewer stands in the
-//! direction `cos el (cos az · front + sin az · right) + sin el · up` from the object's centre, the
-//! guide axis stays vertical on the plate (its projection points up), and roll turns the picture
-//! counter-clockwise on the plate. Named views: front (0, 0), right (90, 0), back (180, 0),
-//! left (−90, 0), top (0, 90), bottom (0, −90). `auto` searches azimuth and a small range of
-//! elevation for the direction that shows most surface ([`auto_view`]).
+//! Both are a [`ModelFrame`] (`up`, `front`, `right = up × front`) and a view is azimuth,
+//! elevation and roll in degrees ([`ViewAngles`]): the viewer stands in the direction
+//! `cos el (cos az · front + sin az · right) + sin el · up` from the object's centre, up stays
+//! vertical on the plate (its projection points up), and roll turns the picture counter-clockwise
+//! on the plate. Named views ([`NAMED_VIEWS`]): front (0, 0), three-quarter-right (35, 0), right
+//! (90, 0), back (180, 0), left (−90, 0), three-quarter-left (−35, 0), top (0, 90), bottom
+//! (0, −90); `right` is the viewer's right as they face the front. `auto` is the subject's front;
+//! for a scan without one (flat, a line) it falls back to the file-axis search of [`auto_view`]
+//! for the direction that shows most surface.
 
 use crate::error::{Error, Result};
+use crate::mesh::frame::SubjectFrame;
 use crate::mesh::quad::axis::{auto_axis, canonical_sign, principal_frame};
 use crate::mesh::{Mesh, QuadMesh};
 use glam::DVec3;
@@ -24,9 +27,16 @@ use glam::DVec3;
 /// How the view direction is chosen (`--view`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ViewChoice {
-    /// The direction that shows most of the surface ([`auto_view`]).
+    /// The subject's front (without one, the direction that shows most surface, [`auto_view`]).
     Auto,
-    /// Azimuth and elevation in degrees.
+    /// A named view: azimuth and elevation in degrees relative to the subject's frame.
+    Subject {
+        /// Degrees around the subject's up from its front, towards the viewer's right.
+        az: f64,
+        /// Degrees above the subject's horizontal plane.
+        el: f64,
+    },
+    /// The numeric `AZ,EL` form: azimuth and elevation in degrees in the file-axis frame.
     Angles {
         /// Degrees around the guide axis from the front, towards the right.
         az: f64,
@@ -36,8 +46,10 @@ pub enum ViewChoice {
 }
 
 /// `--view` names and their (azimuth, elevation) in degrees.
-pub const NAMED_VIEWS: [(&str, f64, f64); 6] = [
+pub const NAMED_VIEWS: [(&str, f64, f64); 8] = [
     ("front", 0.0, 0.0),
+    ("three-quarter-left", -35.0, 0.0),
+    ("three-quarter-right", 35.0, 0.0),
     ("right", 90.0, 0.0),
     ("back", 180.0, 0.0),
     ("left", -90.0, 0.0),
@@ -45,19 +57,20 @@ pub const NAMED_VIEWS: [(&str, f64, f64); 6] = [
     ("bottom", 0.0, -90.0),
 ];
 
-/// Parses `--view`: `auto`, a name of [`NAMED_VIEWS`], or `AZ,EL` in degrees (EL within ±90).
+/// Parses `--view`: `auto`, a name of [`NAMED_VIEWS`] (relative to the subject), or `AZ,EL` in
+/// degrees (EL within ±90; file axes).
 pub fn parse_view(text: &str) -> Result<ViewChoice> {
     let t = text.trim().to_ascii_lowercase();
     if t == "auto" {
         return Ok(ViewChoice::Auto);
     }
     if let Some(&(_, az, el)) = NAMED_VIEWS.iter().find(|(name, _, _)| *name == t) {
-        return Ok(ViewChoice::Angles { az, el });
+        return Ok(ViewChoice::Subject { az, el });
     }
     let names: Vec<&str> = NAMED_VIEWS.iter().map(|v| v.0).collect();
     let bad = || {
         Error::input(format!(
-            "--view {text:?}: unknown view; expected auto, {}, or AZ,EL in degrees (e.g. 30,10)",
+            "--view {text:?}: unknown view; expected auto, {}, or AZ,EL in degrees on the file's axes (e.g. 30,10)",
             names.join(", ")
         ))
     };
@@ -110,6 +123,26 @@ impl ModelFrame {
         Ok(Self::with_up(center, radius, up))
     }
 
+    /// The frame of the subject `subject` around the centre and radius of `base` (from
+    /// [`ModelFrame::of_mesh`]): its up, or `up` when given, and its front made perpendicular to
+    /// that up (the file convention when they are parallel).
+    pub fn of_subject(base: &ModelFrame, subject: &SubjectFrame, up: Option<DVec3>) -> ModelFrame {
+        let up = up.map(DVec3::normalize).unwrap_or(subject.up);
+        let front = subject.front - up * up.dot(subject.front);
+        if front.length() < 1e-6 {
+            return Self::with_up(base.center, base.radius, up);
+        }
+        let front = front.normalize();
+        ModelFrame { center: base.center, radius: base.radius, up, front, right: up.cross(front) }
+    }
+
+    /// The file-axis frame of `base` for the numeric `AZ,EL` view: up is `up` when given, else
+    /// the signed world axis nearest to the subject's up; front by the file conventions.
+    pub fn file_axes(base: &ModelFrame, subject: &SubjectFrame, up: Option<DVec3>) -> ModelFrame {
+        let up = up.map(DVec3::normalize).unwrap_or_else(|| nearest_world_axis(subject.up));
+        Self::with_up(base.center, base.radius, up)
+    }
+
     /// The frame with this centre, radius and unit `up`; `front` from the file conventions of the
     /// module docs.
     pub fn with_up(center: DVec3, radius: f64, up: DVec3) -> ModelFrame {
@@ -122,6 +155,21 @@ impl ModelFrame {
         let front = front.normalize();
         ModelFrame { center, radius, up, front, right: up.cross(front) }
     }
+}
+
+/// The signed world axis (±X, ±Y, ±Z) nearest to unit `v` (first of x, y, z on a tie).
+pub fn nearest_world_axis(v: DVec3) -> DVec3 {
+    let a = v.abs();
+    let k = if a.x >= a.y && a.x >= a.z {
+        0
+    } else if a.y >= a.z {
+        1
+    } else {
+        2
+    };
+    let mut axis = DVec3::ZERO;
+    axis[k] = v[k].signum();
+    axis
 }
 
 /// A view in degrees (the JSON `view` is `[az, el, roll]`).
@@ -246,7 +294,7 @@ mod tests {
         let f = ModelFrame::with_up(DVec3::ZERO, 1.0, DVec3::Y);
         assert!(close(f.front, DVec3::Z) && close(f.right, DVec3::X));
         let at = |name: &str| {
-            let ViewChoice::Angles { az, el } = parse_view(name).unwrap() else { panic!() };
+            let ViewChoice::Subject { az, el } = parse_view(name).unwrap() else { panic!() };
             Camera::new(&f, ViewAngles { az, el, roll: 0.0 })
         };
         let front = at("front");
@@ -279,7 +327,8 @@ mod tests {
     #[test]
     fn view_syntax_and_errors() {
         assert_eq!(parse_view("auto").unwrap(), ViewChoice::Auto);
-        assert_eq!(parse_view(" Left ").unwrap(), ViewChoice::Angles { az: -90.0, el: 0.0 });
+        assert_eq!(parse_view(" Left ").unwrap(), ViewChoice::Subject { az: -90.0, el: 0.0 });
+        assert_eq!(parse_view("three-quarter-right").unwrap(), ViewChoice::Subject { az: 35.0, el: 0.0 });
         assert_eq!(parse_view("30,-10").unwrap(), ViewChoice::Angles { az: 30.0, el: -10.0 });
         assert!(parse_view("sideways").unwrap_err().message.contains("unknown view"));
         assert!(parse_view("10,95").unwrap_err().message.contains("elevation"));

@@ -1,0 +1,505 @@
+//! The subject's own frame: which way is up and which side is the front of a scanned head, bust or
+//! figure, from its geometry alone (the paper, §III intro: rotate the mesh "to a better visual
+//! orientation according to the visual attributes of the object").
+//!
+//! [`find_frame`] works on an area-weighted sample of the surface (about 3,000 points with their
+//! face normals, so a densely scanned patch does not outweigh the rest) in three steps:
+//!
+//! 1. **Mirror plane.** People, animals and most figures are left-right symmetric. Candidate plane
+//!    normals (the principal axes and a spread of directions over the sphere) through the centroid
+//!    are scored by how far the mirrored samples land from the surface (nearest sample, R*-tree;
+//!    a mirrored normal that disagrees with its match counts as a miss); the best few are refined
+//!    ICP-style: each sample is paired with the nearest sample to its mirror image, and the plane
+//!    becomes the one that bisects the pairs. `symmetry_error` is the mean mirror distance over
+//!    the diagonal of the bounding box; under [`FrameOptions::symmetry_max_error`] the plane is
+//!    used (up and front then lie in it).
+//! 2. **Up.** Its line first: for a one-sided scan, across the direction it was scanned from (in
+//!    the mirror plane); else the flat cut base of a bust or pedestal when there is one — the
+//!    direction whose end slab holds the largest flat area facing outward
+//!    ([`FrameOptions::base_min_fraction`] of the surface at least), taken only at an end of the
+//!    long axis in the mirror plane (a flat back or side is not a base) — refined to the base's
+//!    mean normal (`up_source` `base`); else the long axis of the subject, in the mirror plane
+//!    (`symmetry`) or the principal axis (`pca`). Scanners store their subject along a world
+//!    axis, so a line within 25° of one becomes that axis and its positive direction is up
+//!    (`+file` in `up_source`: the file's convention decides the sign, because the flat-end cue
+//!    is fooled by flat tops — Nefertiti's crown, the cut top of Igea's head — as often as it
+//!    finds a base). A line far from every world axis (a turned scan) is signed by the base, or
+//!    by the flatter end.
+//! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
+//!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
+//!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
+//!    horizontal directions), chosen by **surface detail**: the area-weighted local curvature of
+//!    the surface that faces the viewer, per unit of that surface (`detail`). A face (nose, brow,
+//!    eye sockets, lips) is more curved than the back of a head, a robe or a shell; the measure is
+//!    per visible area so that the larger side does not win by size alone.
+//!
+//! `confidence` in [0, 1] says how clear each decision was (the margin of the winning cue over
+//! the runner-up, and the symmetry). A scan without volume (a plane, a line, one triangle) has no
+//! front: the file's axes are returned with a `warning`.
+
+use crate::mesh::quad::axis::{principal_frame, symmetric_eigen};
+use crate::mesh::{triangle_area, Mesh};
+use crate::view::orient::nearest_world_axis;
+use glam::DVec3;
+use rayon::prelude::*;
+use rstar::primitives::GeomWithData;
+use rstar::RTree;
+
+/// What [`find_frame`] may use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameOptions {
+    /// Surface samples (area-weighted).
+    pub samples: usize,
+    /// A mirror plane is used when its mean mirror distance is under this fraction of the
+    /// bounding-box diagonal.
+    pub symmetry_max_error: f64,
+    /// A flat base must hold at least this fraction of the surface area.
+    pub base_min_fraction: f64,
+    /// A scan is one-sided when its mean unit normal (area-weighted) is at least this long.
+    pub one_sided_min: f64,
+}
+
+impl Default for FrameOptions {
+    fn default() -> Self {
+        Self { samples: 2_000, symmetry_max_error: 0.025, base_min_fraction: 0.012, one_sided_min: 0.3 }
+    }
+}
+
+/// The subject's frame in the mesh's own (file) coordinates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubjectFrame {
+    /// Area-weighted centroid of the surface.
+    pub center: DVec3,
+    /// Unit up of the subject.
+    pub up: DVec3,
+    /// Unit direction from the subject toward a viewer who sees its front (perpendicular to up).
+    pub front: DVec3,
+    /// `up × front`: the front viewer's right.
+    pub right: DVec3,
+    /// Unit normal of the mirror plane, when one was found.
+    pub symmetry_normal: Option<DVec3>,
+    /// Mean mirror distance over the bounding-box diagonal of the best plane found.
+    pub symmetry_error: f64,
+    /// How up was found: `base`, `symmetry`, `pca`, `file`.
+    pub up_source: &'static str,
+    /// How the front was found: `normals`, `symmetry+detail`, `detail`, `file`.
+    pub front_source: &'static str,
+    /// How clear the decisions were, 0 (a guess) to 1.
+    pub confidence: f64,
+    /// Why the file's axes were used, for a scan without a front.
+    pub warning: Option<String>,
+    /// The measured cues, for reports and tuning.
+    pub cues: FrameCues,
+}
+
+/// The numbers behind a [`SubjectFrame`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct FrameCues {
+    /// Flat-base area fraction at the chosen bottom.
+    pub base_fraction: f64,
+    /// Flat-base area fraction at the opposite end.
+    pub top_fraction: f64,
+    /// Length of the area-weighted mean unit normal (0 for a closed surface).
+    pub mean_normal: f64,
+    /// Surface detail seen from the front.
+    pub front_detail: f64,
+    /// Surface detail seen from the back.
+    pub back_detail: f64,
+}
+
+/// The frame of `mesh` (see the module docs). Never fails: a mesh without volume gets the
+/// file's axes and a warning.
+pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
+    let Some(pf) = principal_frame(mesh) else {
+        return file_frame(DVec3::ZERO, "the mesh has no area (no triangles, or all degenerate)");
+    };
+    let [v0, v1, v2] = pf.variances;
+    if v0 <= 0.0 || v1 < 1e-6 * v0 {
+        return file_frame(pf.centroid, "the mesh is a line: it has no front");
+    }
+    if v2 < 1e-5 * v0 {
+        return file_frame(pf.centroid, "the mesh is flat: it has no front");
+    }
+    let diag = (pf.bounds.1 - pf.bounds.0).length();
+    let s = Samples::of(mesh, options.samples.max(100));
+    let tree = s.tree();
+
+    // 1. The mirror plane.
+    let (_plane_o, plane_n, symmetry_error) = mirror_plane(&s, &tree, &pf.axes, diag);
+    let symmetric = symmetry_error <= options.symmetry_max_error;
+
+    // 2. Up: its line, then its sign.
+    let mean_normal = s.normals.iter().sum::<DVec3>() / s.len() as f64;
+    let one_sided = mean_normal.length() >= options.one_sided_min;
+    let mut cues = FrameCues { mean_normal: mean_normal.length(), ..FrameCues::default() };
+    let cos_flat = 25f64.to_radians().cos();
+    let (line, mut up_source, line_margin) = if one_sided {
+        // A range map: up lies across the direction it was scanned from.
+        let toward = mean_normal.normalize();
+        let line = if symmetric { plane_n.cross(toward) } else { pf.axes[0] - toward * pf.axes[0].dot(toward) };
+        (line.normalize_or(pf.axes[0]), "normals", 0.8)
+    } else {
+        let axis = if symmetric { s.long_axis_in_plane(plane_n) } else { pf.axes[0] };
+        let candidates: Vec<DVec3> = if symmetric {
+            let a = perpendicular_to(plane_n);
+            let b = plane_n.cross(a);
+            (0..72).map(|k| (k as f64 * std::f64::consts::TAU / 72.0).sin_cos()).map(|(s, c)| a * c + b * s).collect()
+        } else {
+            fibonacci_sphere(300)
+        };
+        let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
+        let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
+        let u = candidates[k];
+        // A flat base counts when it is at an end of the long axis in the mirror plane (not a flat
+        // back or side); without a plane, the largest flat region is the base.
+        if best >= options.base_min_fraction && (!symmetric || u.dot(axis).abs() >= 35f64.to_radians().cos()) {
+            let down = s.base_mean_normal(-u, 0.05, cos_flat).unwrap_or(-u);
+            let mut up = -down;
+            if symmetric {
+                up = (up - plane_n * up.dot(plane_n)).normalize_or(u);
+            }
+            cues.base_fraction = best;
+            cues.top_fraction = s.base_fraction(up, 0.05, cos_flat);
+            (up, "base", 0.8)
+        } else {
+            (axis, if symmetric { "symmetry" } else { "pca" }, 0.5)
+        }
+    };
+    // Scans are stored with the subject along a world axis: a line within 25° of one is that axis.
+    let nearest = nearest_world_axis(line);
+    let snapped = line.dot(nearest).abs() >= 25f64.to_radians().cos();
+    let line = if snapped { nearest * line.dot(nearest).signum() } else { line.normalize() };
+    // The sign: the file's convention (a positive world axis is up) for an axis-aligned subject,
+    // else the flat base when there is one, else the flatter end.
+    let (mut up, sign_margin) = if snapped {
+        up_source = match up_source {
+            "base" => "base+file",
+            "normals" => "normals+file",
+            "symmetry" => "symmetry+file",
+            _ => "pca+file",
+        };
+        (if nearest.max_element() > 0.0 { nearest } else { -nearest }, 0.5)
+    } else if up_source == "base" {
+        (line, 0.6)
+    } else {
+        let lo = s.base_fraction(-line, 0.08, 45f64.to_radians().cos());
+        let hi = s.base_fraction(line, 0.08, 45f64.to_radians().cos());
+        let margin = (lo - hi).abs() / lo.max(hi).max(1e-12);
+        (if lo >= hi { line } else { -line }, 0.5 * margin.min(1.0))
+    };
+    up = up.normalize();
+    let up_margin = line_margin * sign_margin * 2.0;
+
+    // 3. Front.
+    let horizontal = |v: DVec3| (v - up * up.dot(v)).normalize_or_zero();
+    let m_h = mean_normal - up * up.dot(mean_normal);
+    let (front, front_source, front_margin) = if one_sided && m_h.length() > 1e-9 {
+        (m_h.normalize(), "normals", (m_h.length()).min(1.0))
+    } else if symmetric {
+        let detail = s.detail(mesh);
+        let f = horizontal(up.cross(plane_n));
+        let (df, db) = (s.facing_detail(&detail, f), s.facing_detail(&detail, -f));
+        cues.front_detail = df.max(db);
+        cues.back_detail = df.min(db);
+        let margin = (df - db).abs() / df.max(db).max(1e-12);
+        (if df >= db { f } else { -f }, "symmetry+detail", margin)
+    } else {
+        let detail = s.detail(mesh);
+        let a = perpendicular_to(up);
+        let b = up.cross(a);
+        let dirs: Vec<DVec3> =
+            (0..72).map(|k| (k as f64 * std::f64::consts::TAU / 72.0).sin_cos()).map(|(s, c)| a * c + b * s).collect();
+        let scores: Vec<f64> = dirs.iter().map(|&f| s.facing_detail(&detail, f)).collect();
+        let (k, &best) = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("directions");
+        let back = scores[(k + 36) % 72];
+        cues.front_detail = best;
+        cues.back_detail = back;
+        (dirs[k], "detail", (best - back) / best.max(1e-12))
+    };
+    let right = up.cross(front).normalize();
+    let sym_conf = if symmetric { 1.0 - symmetry_error / options.symmetry_max_error } else { 0.3 };
+    let confidence =
+        (0.4 * up_margin.clamp(0.0, 1.0) + 0.4 * (3.0 * front_margin).clamp(0.0, 1.0) + 0.2 * sym_conf.clamp(0.0, 1.0))
+            .clamp(0.0, 1.0);
+    SubjectFrame {
+        center: pf.centroid,
+        up,
+        front,
+        right,
+        symmetry_normal: symmetric.then_some(plane_n),
+        symmetry_error,
+        up_source,
+        front_source,
+        confidence,
+        warning: None,
+        cues,
+    }
+}
+
+/// The file's own axes (+Y up, seen from +Z), for a mesh that has no front.
+fn file_frame(center: DVec3, why: &str) -> SubjectFrame {
+    SubjectFrame {
+        center,
+        up: DVec3::Y,
+        front: DVec3::Z,
+        right: DVec3::X,
+        symmetry_normal: None,
+        symmetry_error: 0.0,
+        up_source: "file",
+        front_source: "file",
+        confidence: 0.0,
+        warning: Some(format!("frame: {why}; the file's axes are used (+Y up, seen from +Z)")),
+        cues: FrameCues::default(),
+    }
+}
+
+/// A unit vector perpendicular to unit `n`.
+fn perpendicular_to(n: DVec3) -> DVec3 {
+    crate::mesh::quad::axis::perpendicular(n)
+}
+
+/// `n` directions spread evenly over the unit sphere (a Fibonacci lattice).
+fn fibonacci_sphere(n: usize) -> Vec<DVec3> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let (s, c) = (golden * i as f64).sin_cos();
+            DVec3::new(r * c, r * s, z)
+        })
+        .collect()
+}
+
+/// Area-weighted surface samples: points, their faces' unit normals and face ids.
+struct Samples {
+    points: Vec<DVec3>,
+    normals: Vec<DVec3>,
+    faces: Vec<u32>,
+}
+
+type Indexed = GeomWithData<[f64; 3], u32>;
+
+impl Samples {
+    /// `n` points spread over the surface in proportion to area: stratified along the faces'
+    /// cumulative area, each inside its triangle at a low-discrepancy (R2 sequence) position.
+    fn of(mesh: &Mesh, n: usize) -> Samples {
+        let mut cumulative = Vec::with_capacity(mesh.faces.len());
+        let mut total = 0.0;
+        for i in 0..mesh.faces.len() {
+            let [a, b, c] = mesh.corners(i);
+            total += triangle_area(a, b, c);
+            cumulative.push(total);
+        }
+        let mut s = Samples { points: Vec::with_capacity(n), normals: Vec::with_capacity(n), faces: Vec::new() };
+        for k in 0..n {
+            let t = (k as f64 + 0.5) / n as f64 * total;
+            let i = cumulative.partition_point(|&c| c < t).min(mesh.faces.len() - 1);
+            let [a, b, c] = mesh.corners(i).map(|p| p.as_dvec3());
+            let (mut u, mut v) = ((0.5 + k as f64 * 0.754_877_666).fract(), (0.5 + k as f64 * 0.569_840_291).fract());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            s.points.push(a + (b - a) * u + (c - a) * v);
+            s.normals.push(mesh.normals[i].as_dvec3());
+            s.faces.push(i as u32);
+        }
+        s
+    }
+
+    fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    fn tree(&self) -> RTree<Indexed> {
+        RTree::bulk_load(self.points.iter().enumerate().map(|(i, p)| Indexed::new(p.to_array(), i as u32)).collect())
+    }
+
+    /// Mirror cost of the plane through `o` with unit normal `n` over every `step`-th sample:
+    /// `(trimmed, mean)`, the mean of distances capped at `cap` (a mirrored normal that disagrees
+    /// with its match counts as `cap`) and the plain mean distance.
+    fn mirror_cost(&self, tree: &RTree<Indexed>, o: DVec3, n: DVec3, step: usize, cap: f64) -> (f64, f64) {
+        let (mut trimmed, mut mean, mut count) = (0.0, 0.0, 0usize);
+        for i in (0..self.len()).step_by(step.max(1)) {
+            let p = self.points[i];
+            let r = p - n * (2.0 * (p - o).dot(n));
+            let rn = self.normals[i] - n * (2.0 * self.normals[i].dot(n));
+            let Some(q) = tree.nearest_neighbor(r.to_array()) else { continue };
+            let d = r.distance(DVec3::from_array(*q.geom()));
+            let agree = self.normals[q.data as usize].dot(rn) > 0.0;
+            trimmed += if agree { d.min(cap) } else { cap };
+            mean += d;
+            count += 1;
+        }
+        let c = count.max(1) as f64;
+        (trimmed / c, mean / c)
+    }
+
+    /// One ICP step of the mirror plane: pairs each sample with the nearest sample to its mirror
+    /// image (within `cap`, normals agreeing) and returns the plane bisecting the pairs.
+    fn refine_plane(&self, tree: &RTree<Indexed>, o: DVec3, n: DVec3, step: usize, cap: f64) -> (DVec3, DVec3) {
+        let mut m = [[0.0f64; 3]; 3];
+        let (mut mid, mut count) = (DVec3::ZERO, 0usize);
+        for i in (0..self.len()).step_by(step.max(1)) {
+            let p = self.points[i];
+            let r = p - n * (2.0 * (p - o).dot(n));
+            let rn = self.normals[i] - n * (2.0 * self.normals[i].dot(n));
+            let Some(q) = tree.nearest_neighbor(r.to_array()) else { continue };
+            let qp = DVec3::from_array(*q.geom());
+            if r.distance(qp) > cap || self.normals[q.data as usize].dot(rn) <= 0.0 {
+                continue;
+            }
+            let v = p - qp;
+            for (a, row) in m.iter_mut().enumerate() {
+                for (b, x) in row.iter_mut().enumerate() {
+                    *x += v[a] * v[b];
+                }
+            }
+            mid += (p + qp) / 2.0;
+            count += 1;
+        }
+        if count < 10 {
+            return (o, n);
+        }
+        let (values, vectors) = symmetric_eigen(m);
+        let k = (0..3).max_by(|&a, &b| values[a].total_cmp(&values[b])).expect("three");
+        let mut n2 = vectors[k];
+        if n2.dot(n) < 0.0 {
+            n2 = -n2;
+        }
+        // A pair's midpoint lies on the plane; their mean fixes the offset.
+        (mid / count as f64, n2)
+    }
+
+    /// Fraction of the samples (of the surface area) that form a flat region facing `down` at the
+    /// end of the subject in direction `down`: within `slab` of the extent from that end, with a
+    /// normal within `cos_max` of `down`.
+    fn base_fraction(&self, down: DVec3, slab: f64, cos_max: f64) -> f64 {
+        self.base_members(down, slab, cos_max).count() as f64 / self.len() as f64
+    }
+
+    fn base_members(&self, down: DVec3, slab: f64, cos_max: f64) -> impl Iterator<Item = usize> + '_ {
+        let (lo, hi) = self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = p.dot(down);
+            (lo.min(t), hi.max(t))
+        });
+        let limit = hi - slab * (hi - lo);
+        (0..self.len()).filter(move |&i| self.points[i].dot(down) >= limit && self.normals[i].dot(down) >= cos_max)
+    }
+
+    /// The mean normal of the base samples of [`Self::base_fraction`].
+    fn base_mean_normal(&self, down: DVec3, slab: f64, cos_max: f64) -> Option<DVec3> {
+        let sum: DVec3 = self.base_members(down, slab, cos_max).map(|i| self.normals[i]).sum();
+        (sum.length() > 0.0).then(|| sum.normalize())
+    }
+
+    /// The direction of the largest spread of the samples within the plane of normal `n`.
+    fn long_axis_in_plane(&self, n: DVec3) -> DVec3 {
+        let a = perpendicular_to(n);
+        let b = n.cross(a);
+        let mean = self.points.iter().sum::<DVec3>() / self.len() as f64;
+        let (mut saa, mut sab, mut sbb) = (0.0, 0.0, 0.0);
+        for p in &self.points {
+            let d = *p - mean;
+            let (x, y) = (d.dot(a), d.dot(b));
+            saa += x * x;
+            sab += x * y;
+            sbb += y * y;
+        }
+        let angle = 0.5 * (2.0 * sab).atan2(saa - sbb);
+        (a * angle.cos() + b * angle.sin()).normalize()
+    }
+
+    /// Local curvature of each sample's face: one minus the cosine between the face's normal and
+    /// the mean normal of the faces around its corners (0 on a flat region, larger where the
+    /// surface bends: a nose, an eye socket, a lip).
+    fn detail(&self, mesh: &Mesh) -> Vec<f64> {
+        let mut vertex = vec![DVec3::ZERO; mesh.points.len()];
+        for (i, f) in mesh.faces.iter().enumerate() {
+            let [a, b, c] = mesh.corners(i);
+            let w = triangle_area(a, b, c);
+            for &v in f {
+                vertex[v as usize] += mesh.normals[i].as_dvec3() * w;
+            }
+        }
+        self.faces
+            .iter()
+            .map(|&f| {
+                let n = mesh.normals[f as usize].as_dvec3();
+                let around: DVec3 =
+                    mesh.faces[f as usize].iter().map(|&v| vertex[v as usize].normalize_or_zero()).sum();
+                1.0 - n.dot(around.normalize_or(n))
+            })
+            .collect()
+    }
+
+    /// The view-quality measure of a viewer in direction `f`: the surface detail it sees per unit
+    /// of surface it sees, `Σ detail · max(0, n·f) / Σ max(0, n·f)` over the samples.
+    fn facing_detail(&self, detail: &[f64], f: DVec3) -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for (i, n) in self.normals.iter().enumerate() {
+            let w = n.dot(f).max(0.0);
+            num += detail[i] * w;
+            den += w;
+        }
+        if den > 0.0 {
+            num / den
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The best mirror plane: `(point, unit normal, mean mirror distance / diagonal)`.
+fn mirror_plane(s: &Samples, tree: &RTree<Indexed>, axes: &[DVec3; 3], diag: f64) -> (DVec3, DVec3, f64) {
+    let o = s.points.iter().sum::<DVec3>() / s.len() as f64;
+    let cap = 0.05 * diag;
+    let mut candidates: Vec<DVec3> = axes.to_vec();
+    candidates.extend(fibonacci_sphere(128).into_iter().filter(|d| d.z >= 0.0));
+    let coarse_step = (s.len() / 250).max(1);
+    let mut scored: Vec<(f64, DVec3)> =
+        candidates.par_iter().map(|&n| (s.mirror_cost(tree, o, n, coarse_step, cap).0, n)).collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The best few distinct directions, each refined.
+    let mut starts: Vec<DVec3> = Vec::new();
+    for (_, n) in &scored {
+        if starts.iter().all(|m| m.dot(*n).abs() < 20f64.to_radians().cos()) {
+            starts.push(*n);
+        }
+        if starts.len() == 3 {
+            break;
+        }
+    }
+    let fine_step = (s.len() / 600).max(1);
+    let refined: Vec<(f64, DVec3, DVec3, f64)> = starts
+        .par_iter()
+        .map(|&n0| {
+            let (mut po, mut pn) = (o, n0);
+            for it in 0..8 {
+                let c = cap * (0.5f64).powi(it.min(3));
+                let (o2, n2) = s.refine_plane(tree, po, pn, fine_step, c);
+                let moved = n2.angle_between(pn);
+                (po, pn) = (o2, n2);
+                if moved < 1e-4 {
+                    break;
+                }
+            }
+            let (trimmed, mean) = s.mirror_cost(tree, po, pn, 2, cap);
+            (trimmed, po, pn, mean)
+        })
+        .collect();
+    let best = refined.into_iter().min_by(|a, b| a.0.total_cmp(&b.0)).unwrap_or((0.0, o, DVec3::X, f64::INFINITY));
+    (best.1, best.2, best.3 / diag)
+}
+
+/// The view-quality measure of the front choice for each viewer direction in `dirs` (unit, from
+/// the subject toward the viewer): the surface detail it sees per unit of the surface it sees (see
+/// the module docs). Higher is a more telling view; 0 for a mesh without area.
+pub fn view_scores(mesh: &Mesh, dirs: &[DVec3], options: &FrameOptions) -> Vec<f64> {
+    if mesh.faces.is_empty() || mesh.surface_area() <= 0.0 {
+        return vec![0.0; dirs.len()];
+    }
+    let s = Samples::of(mesh, options.samples.max(100));
+    let detail = s.detail(mesh);
+    dirs.iter().map(|&d| s.facing_detail(&detail, d)).collect()
+}

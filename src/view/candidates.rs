@@ -1,0 +1,158 @@
+//! The candidate views of a subject, for the operator to compare before anything is cut: the
+//! plate of each named view ([`SHEET_VIEWS`]) made with the same options as the real one, scored
+//! with the frame's view-quality measure (their hidden lines with a coarser depth buffer, as
+//! the pictures are small) ([`crate::mesh::frame::view_scores`]), ranked, and the
+//! automatic choice marked. `edgelit views` draws them as a sheet; `run` writes that sheet beside
+//! its preview.
+
+use super::orient::{Camera, ModelFrame, ViewChoice, NAMED_VIEWS};
+use super::{choose_view, make_pattern, PatternOptions};
+use crate::error::{Context, Result};
+use crate::mesh::frame::{find_frame, view_scores, FrameOptions};
+use crate::mesh::{Mesh, QuadMesh};
+use crate::pattern::Pattern;
+use crate::preview::{save_views_png, SheetCell};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// The named views on the sheet, each its `--view` value.
+pub const SHEET_VIEWS: [&str; 7] =
+    ["front", "three-quarter-left", "three-quarter-right", "left", "right", "back", "top"];
+
+/// The depth-buffer pixel of the sheet's patterns (mm); the sheet draws them at about 1.3 px/mm.
+const SHEET_PIXEL_MM: f64 = 0.8;
+
+/// One candidate view; serialises to an entry of the `views` JSON.
+#[derive(Debug, Clone, Serialize)]
+pub struct CandidateView {
+    /// The `--view` value that reproduces it.
+    pub name: String,
+    /// Unit direction from the subject toward the viewer (file coordinates).
+    pub view_dir: [f64; 3],
+    /// Unit direction that is up on the plate (file coordinates).
+    pub up_dir: [f64; 3],
+    /// The view-quality score (surface detail seen per unit of surface seen; higher is better).
+    pub score: f64,
+    /// Whether `--view auto` picks this view.
+    pub chosen: bool,
+    /// Its plate pattern.
+    #[serde(skip)]
+    pub pattern: Pattern,
+    /// Its base tab on the plate (mm).
+    #[serde(skip)]
+    pub tab_mm: Option<[f64; 4]>,
+}
+
+/// The candidate views of `quads` / `triangles` under `options` (whose `view` is ignored; its
+/// `roll` and `--axis` apply to every view), best score first. When `auto` is not one of the
+/// named views (a scan without a front), it is added as `auto`. Errors as [`make_pattern`].
+pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<Vec<CandidateView>> {
+    let mut options = options.clone();
+    let subject = match options.subject.take() {
+        Some(s) => s,
+        None => find_frame(triangles, &FrameOptions::default()),
+    };
+    options.subject = Some(subject.clone());
+    let base = ModelFrame::of_mesh(triangles, options.up, options.axis_tie_fraction)?;
+    let auto = {
+        let mut o = options.clone();
+        o.view = ViewChoice::Auto;
+        let (frame, view) = choose_view(quads, &base, &subject, &o);
+        Camera::new(&frame, view).eye
+    };
+    let mut views: Vec<(String, ViewChoice)> = SHEET_VIEWS
+        .iter()
+        .map(|&name| {
+            let &(_, az, el) = NAMED_VIEWS.iter().find(|v| v.0 == name).expect("a named view");
+            (name.to_string(), ViewChoice::Subject { az, el })
+        })
+        .collect();
+    let named_eye = |choice: ViewChoice| {
+        let mut o = options.clone();
+        o.view = choice;
+        let (frame, view) = choose_view(quads, &base, &subject, &o);
+        Camera::new(&frame, view).eye
+    };
+    if views.iter().all(|(_, c)| named_eye(*c).dot(auto) < 1.0 - 1e-9) {
+        views.insert(0, ("auto".to_string(), ViewChoice::Auto));
+    }
+    let made: Vec<Result<(String, Pattern, super::PatternReport)>> = views
+        .par_iter()
+        .map(|(name, choice)| {
+            let mut o = options.clone();
+            o.view = *choice;
+            // Small pictures: a coarser depth buffer is enough and much faster.
+            o.hidden.pixel_mm = o.hidden.pixel_mm.max(SHEET_PIXEL_MM);
+            make_pattern(quads, triangles, &o).map(|(p, r)| (name.clone(), p, r)).context(format!("view {name}"))
+        })
+        .collect();
+    let made: Vec<_> = made.into_iter().collect::<Result<_>>()?;
+    let dirs: Vec<glam::DVec3> = made.iter().map(|(_, _, r)| glam::DVec3::from_array(r.view_dir)).collect();
+    let scores = view_scores(triangles, &dirs, &FrameOptions::default());
+    let mut chosen_taken = false;
+    let mut out: Vec<CandidateView> = made
+        .into_iter()
+        .zip(scores)
+        .map(|((name, pattern, report), score)| {
+            let chosen = !chosen_taken && glam::DVec3::from_array(report.view_dir).dot(auto) > 1.0 - 1e-6;
+            chosen_taken |= chosen;
+            CandidateView {
+                name,
+                view_dir: report.view_dir,
+                up_dir: report.up_dir,
+                score,
+                chosen,
+                pattern,
+                tab_mm: report.tab_mm,
+            }
+        })
+        .collect();
+    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    Ok(out)
+}
+
+/// Writes the sheet of `views` (in their order) to `path` as PNG on a plate of `plate_mm`.
+pub fn save_views_sheet(path: &Path, views: &[CandidateView], plate_mm: [f64; 2]) -> Result<()> {
+    let labels: Vec<(String, String)> = views
+        .iter()
+        .enumerate()
+        .map(|(rank, v)| {
+            let second = format!("#{} score {:.4}{}", rank + 1, v.score, if v.chosen { " AUTO" } else { "" });
+            (v.name.clone(), second)
+        })
+        .collect();
+    let cells: Vec<SheetCell<'_>> = views
+        .iter()
+        .zip(&labels)
+        .map(|(v, (a, b))| SheetCell {
+            pattern: &v.pattern,
+            tab: v.tab_mm,
+            label: [a.as_str(), b.as_str()],
+            chosen: v.chosen,
+        })
+        .collect();
+    save_views_png(path, &cells, plate_mm)
+}
+
+/// The candidate views of a mesh file: [`super::load_pattern_input`] (a scan goes through the
+/// mesh stages, which find its frame), then [`candidate_views`].
+pub fn views_from_file(
+    path: &Path,
+    load: &crate::mesh::load::LoadOptions,
+    options: &PatternOptions,
+) -> Result<Vec<CandidateView>> {
+    let mut stages = super::MeshStageOptions::default();
+    if let Some(up) = options.up {
+        stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
+    }
+    let input = super::load_pattern_input(path, load, &stages)?;
+    let mut options = options.clone();
+    if input.kind == "quad-obj" {
+        options.hidden.chord_factor = 0.0;
+    }
+    if options.subject.is_none() {
+        options.subject = input.frame.clone();
+    }
+    candidate_views(&input.quads, &input.triangles, &options).context(path.display())
+}

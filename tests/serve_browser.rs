@@ -206,7 +206,7 @@ fn the_page_takes_the_demo_scan_to_a_burned_plate_in_headless_chromium() {
     eprintln!("screenshot: {}", path.display());
     let decoder = png::Decoder::new(std::io::Cursor::new(&shot));
     let mut reader = decoder.read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
+    let mut buf = vec![0; reader.output_buffer_size().expect("the screenshot fits in memory")];
     let info = reader.next_frame(&mut buf).unwrap();
     let px = info.color_type.samples();
     let pixels: Vec<&[u8]> = buf[..info.buffer_size()].chunks(px).map(|p| &p[..3]).collect();

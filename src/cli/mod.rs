@@ -25,6 +25,7 @@ pub mod run;
 pub mod send;
 pub mod serve;
 pub mod simplify;
+pub mod views;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -64,6 +65,8 @@ pub enum Command {
     Pattern(pattern::Args),
     /// The operator's page: a local web server from scan to burned plate (127.0.0.1; --token off loopback).
     Serve(serve::Args),
+    /// The sheet of candidate views of a scan (front, three-quarters, profiles, back, top), ranked, auto choice marked (PNG).
+    Views(views::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -101,6 +104,7 @@ impl Command {
             Command::Send(a) => a.json,
             Command::Pattern(a) => a.json,
             Command::Serve(_) => false,
+            Command::Views(a) => a.json,
         }
     }
 
@@ -119,6 +123,7 @@ impl Command {
             Command::Send(a) => send::run(a),
             Command::Pattern(a) => pattern::run(a),
             Command::Serve(a) => serve::run(a),
+            Command::Views(a) => views::run(a),
         }
     }
 }

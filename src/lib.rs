@@ -16,6 +16,7 @@ pub mod output;
 pub mod pattern;
 pub mod pipeline;
 pub mod plan;
+pub mod plate_quality;
 pub mod preview;
 pub mod profile;
 pub mod view;

@@ -13,6 +13,7 @@ use crate::mesh::obj::write_obj;
 use crate::mesh::Mesh;
 use crate::output::write_atomic;
 use crate::pattern::{save_svg, Pattern};
+use crate::plate_quality::{plate_quality, PlateQuality};
 use crate::view::{make_pattern, mesh_stages, MeshStageOptions, MeshStages, PatternOptions, PatternReport};
 use serde_json::{json, Value};
 use std::io::Write;
@@ -91,6 +92,8 @@ pub struct Prepared {
     pub pattern: (Pattern, PatternReport),
     /// The program and its report.
     pub job: Job,
+    /// How the plate will look ([`crate::plate_quality`]).
+    pub quality: PlateQuality,
     /// The report of every stage (`report.json` before streaming), with `timings` in seconds.
     pub report: Value,
 }
@@ -130,6 +133,8 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     timings.insert("write_meshes".into(), json!(meshes_written?));
     let ((pattern, pattern_report), pattern_secs) = patterned?;
     timings.insert("pattern".into(), json!(pattern_secs));
+    let o = &options.pattern.outline;
+    let quality = plate_quality(&pattern, pattern_report.tab_mm, o.offset_mm, o.kerf_mm);
 
     let write_pattern = || -> Result<f64> {
         let t = Instant::now();
@@ -177,6 +182,9 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
             "preview": files.preview.display().to_string(),
             "job": files.job.display().to_string(),
         },
+        "fuse": stages.fuse,
+        "fuse_auto": stages.fuse_need,
+        "plate_quality": quality,
         "repair": stages.repair,
         "simplify": stages.simplify,
         "quad": stages.quad,
@@ -185,7 +193,7 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         "timings": Value::Object(timings),
     });
     write_report(&files.report, &report)?;
-    Ok(Prepared { stages, pattern: (pattern, pattern_report), job, report })
+    Ok(Prepared { stages, pattern: (pattern, pattern_report), job, quality, report })
 }
 
 /// Writes `report.json` (pretty, atomically).

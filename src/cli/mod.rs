@@ -12,6 +12,7 @@ use std::io::Write;
 
 pub mod calibrate;
 pub mod demo_scan;
+pub mod fuse;
 pub mod gcode;
 pub mod inspect;
 pub mod mesh_args;
@@ -58,6 +59,8 @@ pub enum Command {
     Peripherals(peripherals::Args),
     /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
     Send(send::Args),
+    /// Fuse a raw scan's overlapping passes, holes and floaters into one surface (volumetric).
+    Fuse(fuse::Args),
     /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
     Pattern(pattern::Args),
 }
@@ -96,6 +99,7 @@ impl Command {
             Command::Peripherals(a) => a.json(),
             Command::Send(a) => a.json,
             Command::Pattern(a) => a.json,
+            Command::Fuse(a) => a.json,
         }
     }
 
@@ -113,6 +117,7 @@ impl Command {
             Command::Peripherals(a) => peripherals::run(a),
             Command::Send(a) => send::run(a),
             Command::Pattern(a) => pattern::run(a),
+            Command::Fuse(a) => fuse::run(a),
         }
     }
 }

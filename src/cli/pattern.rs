@@ -11,7 +11,7 @@ use crate::preview::{save_lamp_png, LampOptions};
 use crate::view::orient::parse_view;
 use crate::view::outline::OutlineOptions;
 use crate::view::project::{HiddenMode, HiddenOptions, Projection};
-use crate::view::{pattern_from_file, PatternOptions};
+use crate::view::{pattern_from_file_fused, FuseMode, PatternOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -99,6 +99,10 @@ pub struct Args {
     pub png: Option<PathBuf>,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
+    /// Fuse a scan's overlapping passes, holes and floaters into one surface first: auto (when
+    /// the scan needs it), on, off.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub fuse: FuseMode,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -203,7 +207,13 @@ pub fn run(args: Args) -> Result<Outcome> {
         );
         return Ok(Outcome::ok(json, human));
     }
-    let (pattern, report) = pattern_from_file(&args.input, &load, &options)?;
+    let (pattern, report, fuse) = pattern_from_file_fused(&args.input, &load, &options, args.fuse)?;
+    let quality = crate::plate_quality::plate_quality(
+        &pattern,
+        report.tab_mm,
+        options.outline.offset_mm,
+        options.outline.kerf_mm,
+    );
     save_svg(&args.output, &pattern, options.plate_mm)?;
     if let Some(png) = &args.png {
         save_lamp_png(png, &pattern, options.plate_mm, report.tab_mm, &LampOptions::default())?;
@@ -212,8 +222,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     let mut json = serde_json::to_value(&report).expect("report serialises");
     json["seconds"] = seconds.into();
     json["stage_seconds"] = report.seconds.into();
+    json["plate_quality"] = serde_json::to_value(&quality).expect("report serialises");
+    json["fuse"] = serde_json::to_value(&fuse).expect("report serialises");
     let r = &report;
-    let human = format!(
+    let mut human = format!(
         "{} -> {}: view az {:.0} el {:.0} roll {:.0} ({}), {} quads, {} edges\n\
          engrave {} segments, {:.1} mm ({:.1} mm hidden removed); cut {} contour, {:.1} mm; \
          scale {:.4} on a {}x{} mm plate, bounds [{:.1}, {:.1}, {:.1}, {:.1}]; {} piece(s) dropped, {} bridge(s) ({:.2} s)",
@@ -241,6 +253,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         r.bridges,
         seconds,
     );
+    human.push_str(&super::fuse::quality_lines(&quality, fuse.as_ref()));
     Ok(Outcome::ok(json, human))
 }
 

@@ -65,6 +65,10 @@ pub struct Args {
     pub pattern: PatternArgs,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
+    /// Fuse the scan's overlapping passes, holes and floaters into one surface first: auto (when
+    /// the scan needs it), on, off.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub fuse: crate::view::FuseMode,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -117,6 +121,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         s.goal = crate::mesh::simplify::Goal::TargetFaces(args.faces);
     }
     mesh.quad.grid = crate::mesh::quad::GridChoice::TargetQuads(args.quads);
+    mesh.fuse = args.fuse;
+    mesh.fuse_options.plate_mm = pattern_options.plate_mm;
+    mesh.fuse_options.quads = args.quads;
     if let Some(up) = pattern_options.up {
         mesh.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }
@@ -157,6 +164,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         files.preview.display(),
         files.dir.display(),
     );
+    human.push_str(&super::fuse::quality_lines(&prepared.quality, prepared.stages.fuse.as_ref()));
     if let Some(why) = refusal_to_stream(args.yes, &human, &target)? {
         human.push_str(&format!(
             "\nnot streamed: {why}; job.gcode is ready (edgelit send {} --port ...)",

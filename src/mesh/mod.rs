@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod demo;
+pub mod fuse;
 pub mod inspect;
 pub mod load;
 pub mod obj;

@@ -92,6 +92,31 @@ pub fn grid(nx: u32, ny: u32, spacing: f32) -> Mesh {
     Mesh::new(points, faces)
 }
 
+/// A closed torus around the z axis: tube of radius `tube` at distance `ring` from the axis,
+/// `nu` segments around the axis and `nv` around the tube, two triangles per segment pair:
+/// `2·nu·nv` faces, `nu·nv` points, Euler characteristic 0 (genus 1), wound outward.
+pub fn torus(nu: u32, nv: u32, ring: f32, tube: f32) -> Mesh {
+    use std::f32::consts::TAU;
+    let mut points = Vec::with_capacity((nu * nv) as usize);
+    for i in 0..nu {
+        let u = TAU * i as f32 / nu as f32;
+        for j in 0..nv {
+            let v = TAU * j as f32 / nv as f32;
+            let r = ring + tube * v.cos();
+            points.push(Vec3::new(r * u.cos(), r * u.sin(), tube * v.sin()));
+        }
+    }
+    let id = |i: u32, j: u32| (i % nu) * nv + (j % nv);
+    let mut faces = Vec::with_capacity((2 * nu * nv) as usize);
+    for i in 0..nu {
+        for j in 0..nv {
+            faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Mesh::new(points, faces)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,6 +17,7 @@ use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, V
 use self::outline::{clip_to_region, outline, silhouette, OutlineOptions};
 use self::project::{project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, Projection, Projector};
 use crate::error::{Context, Error, Result};
+use crate::mesh::fuse::{fuse, needs_fusion, FuseNeed, FuseOptions, FuseReport};
 use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
 use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport};
@@ -333,6 +334,22 @@ pub struct MeshStageOptions {
     pub simplify: Option<SimplifyOptions>,
     /// Quad conversion: default wrap, [`DEFAULT_QUADS`] quads.
     pub quad: QuadOptions,
+    /// Volumetric fusion before repair (`--fuse`, default auto) and its options.
+    pub fuse: FuseMode,
+    /// Voxel, hole size and budget of the fusion.
+    pub fuse_options: FuseOptions,
+}
+
+/// When [`mesh_stages`] fuses the scan first (`--fuse on|off|auto`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum FuseMode {
+    /// Fuse when [`needs_fusion`] says the scan needs it (pieces or holes).
+    #[default]
+    Auto,
+    /// Always fuse.
+    On,
+    /// Never fuse.
+    Off,
 }
 
 /// Quads the scan-to-pattern path aims for (the issue: 2,500).
@@ -347,6 +364,8 @@ impl Default for MeshStageOptions {
             repair: RepairOptions::default(),
             simplify: Some(SimplifyOptions::new(Method::Merge, Goal::TargetFaces(DEFAULT_FACES))),
             quad: QuadOptions { grid: GridChoice::TargetQuads(DEFAULT_QUADS), ..QuadOptions::default() },
+            fuse: FuseMode::Auto,
+            fuse_options: FuseOptions::default(),
         }
     }
 }
@@ -365,14 +384,29 @@ pub struct MeshStages {
     pub simplify: Option<SimplifyReport>,
     /// What the quad conversion did.
     pub quad: QuadReport,
-    /// Wall time of each stage, seconds: `repair`, `simplify`, `quad`.
+    /// What the fusion did (`None` when it did not run).
+    pub fuse: Option<FuseReport>,
+    /// The auto-mode verdict (`None` with `--fuse on|off`).
+    pub fuse_need: Option<FuseNeed>,
+    /// Wall time of each stage, seconds: `fuse`, `repair`, `simplify`, `quad`.
     pub seconds: Vec<(&'static str, f64)>,
 }
 
-/// The mesh stages a scan goes through before [`make_pattern`]: repair, simplification to about
+/// The mesh stages a scan goes through before [`make_pattern`]: fusion (by `options.fuse`; see
+/// [`crate::mesh::fuse`]), repair, simplification to about
 /// [`DEFAULT_FACES`] faces (skipped when the repaired scan is no larger), then the quad conversion
 /// to about [`DEFAULT_QUADS`] quads. Errors name the stage.
-pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
+pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
+    let t = Instant::now();
+    let fuse_need = (options.fuse == FuseMode::Auto).then(|| needs_fusion(&scan));
+    let (mut scan, fuse_report) = match (options.fuse, &fuse_need) {
+        (FuseMode::On, _) | (FuseMode::Auto, Some(FuseNeed { fuse: true, .. })) => {
+            let (fused, report) = fuse(&scan, &options.fuse_options).context("fuse")?;
+            (fused, Some(report))
+        }
+        _ => (scan, None),
+    };
+    let fuse_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
     // The simplification makes a new mesh with its own normals: the repaired scan's are only
     // computed when it goes on unsimplified.
@@ -381,7 +415,7 @@ pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshSta
     if simplify_options.is_none() {
         scan.recompute_normals();
     }
-    let mut seconds = vec![("repair", t.elapsed().as_secs_f64())];
+    let mut seconds = vec![("fuse", fuse_seconds), ("repair", t.elapsed().as_secs_f64())];
     let t = Instant::now();
     let (mesh, simplify_report) = match simplify_options {
         Some(opts) => {
@@ -400,6 +434,8 @@ pub fn mesh_stages(mut scan: Mesh, options: &MeshStageOptions) -> Result<MeshSta
         repair: repair_report,
         simplify: simplify_report,
         quad: quad.report,
+        fuse: fuse_report,
+        fuse_need,
         seconds,
     })
 }
@@ -423,6 +459,8 @@ pub struct PatternInput {
     pub kind: &'static str,
     /// The mesh stages' reports, for a scan.
     pub stages: Option<(RepairReport, QuadReport)>,
+    /// What the fusion did, for a scan that was fused.
+    pub fuse: Option<FuseReport>,
 }
 
 /// Reads `path` for [`make_pattern`]: an OBJ with quad faces is the wireframe (its faces split into
@@ -446,12 +484,18 @@ pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOpt
             }
             let quads = QuadMesh { points: data.points.clone(), quads: data.quads.clone() };
             let triangles = data.into_mesh();
-            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None });
+            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None, fuse: None });
         }
     }
     let loaded = load_mesh(path, load)?;
     let s = mesh_stages(loaded.mesh, stages).context(path.display())?;
-    Ok(PatternInput { quads: s.quads, triangles: s.triangles, kind: "scan", stages: Some((s.repair, s.quad)) })
+    Ok(PatternInput {
+        quads: s.quads,
+        triangles: s.triangles,
+        kind: "scan",
+        stages: Some((s.repair, s.quad)),
+        fuse: s.fuse,
+    })
 }
 
 /// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
@@ -462,7 +506,19 @@ pub fn pattern_from_file(
     load: &LoadOptions,
     options: &PatternOptions,
 ) -> Result<(Pattern, PatternReport)> {
-    let mut stages = MeshStageOptions::default();
+    pattern_from_file_fused(path, load, options, FuseMode::Auto).map(|(pattern, report, _)| (pattern, report))
+}
+
+/// [`pattern_from_file`] with the fusion of a scan chosen by `fuse` (its default voxel from the
+/// plate of `options`); also returns the fusion's report when it ran.
+pub fn pattern_from_file_fused(
+    path: &Path,
+    load: &LoadOptions,
+    options: &PatternOptions,
+    fuse: FuseMode,
+) -> Result<(Pattern, PatternReport, Option<FuseReport>)> {
+    let mut stages = MeshStageOptions { fuse, ..MeshStageOptions::default() };
+    stages.fuse_options.plate_mm = options.plate_mm;
     if let Some(up) = options.up {
         stages.quad.axis = AxisChoice::Given(up);
     }
@@ -471,5 +527,6 @@ pub fn pattern_from_file(
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;
     }
-    make_pattern(&input.quads, &input.triangles, &options).context(path.display())
+    let (pattern, report) = make_pattern(&input.quads, &input.triangles, &options).context(path.display())?;
+    Ok((pattern, report, input.fuse))
 }

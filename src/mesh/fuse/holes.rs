@@ -1,0 +1,191 @@
+//! Closing the holes of a mesh up to a size: boundary loops traced from the half-edges no face
+//! pairs, and each small loop capped by a smooth membrane.
+//!
+//! The cap is a polar grid: rings from the loop in towards its centroid (one ring per voxel of
+//! radius), triangulated ring to ring, then relaxed by Laplacian smoothing with the loop held
+//! fixed, which settles it into a membrane (a discrete minimal surface) spanning the hole, the
+//! smooth fill the scan lacks, with no new boundary. Loops through a vertex with two boundary
+//! exits (pinched borders) are left open: their cap would not be manifold.
+
+use glam::Vec3;
+
+/// What [`close_holes`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct HoleReport {
+    /// Loops capped.
+    pub closed: usize,
+    /// Loops left open (larger than the limit, or pinched).
+    pub left_open: usize,
+}
+
+/// The boundary loops of `faces`: each a list of point ids in the direction the faces run along
+/// them (face edge `l[i] → l[i+1]`). Loops through a pinched vertex are not returned.
+pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
+    let directed = sorted_half_edges(faces);
+    let mut next = vec![u32::MAX; point_count];
+    let mut pinched = vec![false; point_count];
+    for &e in directed.iter().filter(|&&e| is_open(&directed, e)) {
+        let (a, b) = ((e >> 32) as u32, e as u32);
+        if next[a as usize] != u32::MAX {
+            pinched[a as usize] = true;
+        }
+        next[a as usize] = b;
+    }
+    let mut visited = vec![false; point_count];
+    let mut loops = Vec::new();
+    for start in 0..point_count {
+        if next[start] == u32::MAX || visited[start] {
+            continue;
+        }
+        let mut lp = Vec::new();
+        let mut v = start;
+        let mut clean = true;
+        while !visited[v] {
+            visited[v] = true;
+            clean &= !pinched[v];
+            lp.push(v as u32);
+            v = next[v] as usize;
+            if v == u32::MAX as usize {
+                clean = false;
+                break;
+            }
+        }
+        if clean && v == start && lp.len() >= 3 {
+            loops.push(lp);
+        }
+    }
+    loops
+}
+
+/// Half-edges that no face runs the other way along (holes, open borders).
+pub fn boundary_edge_count(faces: &[[u32; 3]]) -> usize {
+    let directed = sorted_half_edges(faces);
+    directed.iter().filter(|&&e| is_open(&directed, e)).count()
+}
+
+/// Every face's half-edges `a → b` as `a << 32 | b`, sorted (parallel).
+fn sorted_half_edges(faces: &[[u32; 3]]) -> Vec<u64> {
+    use rayon::prelude::*;
+    let mut directed: Vec<u64> = faces
+        .par_iter()
+        .flat_map_iter(|f| (0..3).map(move |e| (f[e], f[(e + 1) % 3])))
+        .filter(|(a, b)| a != b)
+        .map(|(a, b)| (u64::from(a) << 32) | u64::from(b))
+        .collect();
+    directed.par_sort_unstable();
+    directed
+}
+
+/// Whether half-edge `e` of the sorted list `directed` has no reverse in it.
+fn is_open(directed: &[u64], e: u64) -> bool {
+    let reverse = (e << 32) | (e >> 32);
+    directed.binary_search(&reverse).is_err()
+}
+
+/// Caps every boundary loop of the mesh `(points, faces)` whose diameter (twice the largest
+/// distance of a loop point from the loop's centroid) is at most `max_diameter` mm, adding points
+/// and faces; `step` (mm, > 0) is the ring spacing. Returns the report and the number of faces
+/// that were there before (the caps are the faces after it).
+pub fn close_holes(points: &mut Vec<Vec3>, faces: &mut Vec<[u32; 3]>, max_diameter: f64, step: f32) -> HoleReport {
+    let mut report = HoleReport::default();
+    for lp in boundary_loops(faces, points.len()) {
+        let centroid = lp.iter().map(|&v| points[v as usize]).sum::<Vec3>() / lp.len() as f32;
+        let radius = lp.iter().map(|&v| points[v as usize].distance(centroid)).fold(0.0f32, f32::max);
+        if f64::from(2.0 * radius) > max_diameter {
+            report.left_open += 1;
+            continue;
+        }
+        cap(points, faces, &lp, centroid, radius, step);
+        report.closed += 1;
+    }
+    report
+}
+
+/// The membrane cap of one loop (see the module docs).
+fn cap(points: &mut Vec<Vec3>, faces: &mut Vec<[u32; 3]>, lp: &[u32], centroid: Vec3, radius: f32, step: f32) {
+    let n = lp.len();
+    let rings = ((radius / step).ceil() as usize).clamp(1, 64);
+    // ring[0] is the loop itself; rings 1..rings are new points; the centre closes the cap.
+    let first_new = points.len() as u32;
+    let ring_id = |r: usize, i: usize| -> u32 {
+        if r == 0 {
+            lp[i % n]
+        } else {
+            first_new + ((r - 1) * n + i % n) as u32
+        }
+    };
+    for r in 1..rings {
+        let t = r as f32 / rings as f32;
+        for &v in lp {
+            points.push(points[v as usize].lerp(centroid, t));
+        }
+    }
+    let centre = points.len() as u32;
+    points.push(centroid);
+    for r in 0..rings - 1 {
+        for i in 0..n {
+            let (a0, a1, b0, b1) = (ring_id(r, i), ring_id(r, i + 1), ring_id(r + 1, i), ring_id(r + 1, i + 1));
+            faces.push([a1, a0, b0]);
+            faces.push([a1, b0, b1]);
+        }
+    }
+    for i in 0..n {
+        faces.push([ring_id(rings - 1, i + 1), ring_id(rings - 1, i), centre]);
+    }
+    // Laplacian relaxation of the new points (Jacobi), the loop fixed: enough sweeps for the
+    // loop's shape to reach the centre.
+    let sweeps = 4 * rings * rings + 8;
+    let mut next = points[first_new as usize..].to_vec();
+    for _ in 0..sweeps {
+        for r in 1..rings {
+            for i in 0..n {
+                let inner = if r + 1 < rings { points[ring_id(r + 1, i) as usize] } else { points[centre as usize] };
+                let sum = points[ring_id(r, i + n - 1) as usize]
+                    + points[ring_id(r, i + 1) as usize]
+                    + points[ring_id(r - 1, i) as usize]
+                    + inner;
+                next[(r - 1) * n + i] = sum / 4.0;
+            }
+        }
+        let last = (0..n).map(|i| points[ring_id(rings - 1, i) as usize]).sum::<Vec3>() / n as f32;
+        next[(rings - 1) * n] = last;
+        points[first_new as usize..].copy_from_slice(&next);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::shapes::grid;
+    use crate::mesh::topology::analyze;
+    use crate::mesh::Mesh;
+
+    #[test]
+    fn a_square_hole_in_a_plane_is_capped_flat_and_the_border_stays_open() {
+        // A 10 × 10 grid with its middle 2 × 2 squares (8 faces) removed.
+        let m = grid(10, 10, 1.0);
+        let faces: Vec<[u32; 3]> = m
+            .faces
+            .iter()
+            .copied()
+            .filter(|f| {
+                let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
+                !(c.x > 4.0 && c.x < 6.0 && c.y > 4.0 && c.y < 6.0)
+            })
+            .collect();
+        assert_eq!(faces.len(), 200 - 8);
+        let (mut points, mut faces) = (m.points.clone(), faces);
+        assert_eq!(boundary_loops(&faces, points.len()).len(), 2);
+        let report = close_holes(&mut points, &mut faces, 4.0, 0.5);
+        assert_eq!(report, HoleReport { closed: 1, left_open: 1 });
+        let capped = Mesh::new(points, faces);
+        let t = analyze(&capped);
+        assert_eq!(t.boundary_edges, 40, "only the outer border is open");
+        assert_eq!(t.nonmanifold_edges, 0);
+        assert!(capped.points.iter().all(|p| p.z.abs() < 1e-6), "a flat hole gets a flat cap");
+        // Area: the grid's 100 mm² again (the cap lies in the hole, folded nowhere).
+        assert!((capped.surface_area() - 100.0).abs() < 1e-3, "{}", capped.surface_area());
+        // Consistent winding: every cap normal points +z as the grid's.
+        assert!(capped.normals.iter().all(|n| n.z > 0.99));
+    }
+}

@@ -1,0 +1,210 @@
+//! Fusion on meshes the project builds itself: each behaviour of the issue checked against an
+//! independent count (areas, Euler characteristic from a fresh edge set, boundary edges).
+
+use super::*;
+use crate::mesh::shapes::{icosphere, torus};
+use crate::mesh::topology::analyze;
+use std::collections::HashSet;
+
+/// V − E + F with the edges counted from scratch.
+fn euler_characteristic(m: &Mesh) -> i64 {
+    let mut edges = HashSet::new();
+    let mut used = HashSet::new();
+    for f in &m.faces {
+        for e in 0..3 {
+            let (a, b) = (f[e], f[(e + 1) % 3]);
+            edges.insert((a.min(b), a.max(b)));
+            used.insert(a);
+        }
+    }
+    used.len() as i64 - edges.len() as i64 + m.faces.len() as i64
+}
+
+/// The faces of `m` whose centroid direction from the origin is within `deg` of +z.
+fn cap_of(m: &Mesh, deg: f32, keep_inside: bool) -> Mesh {
+    let cos = deg.to_radians().cos();
+    let faces = m
+        .faces
+        .iter()
+        .copied()
+        .filter(|f| {
+            let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>().normalize();
+            (c.z >= cos) == keep_inside
+        })
+        .collect();
+    pieces::compact(&m.points, faces)
+}
+
+/// The union of two meshes as one (separate pieces).
+fn join(a: &Mesh, b: &Mesh) -> Mesh {
+    let offset = a.points.len() as u32;
+    let mut points = a.points.clone();
+    points.extend_from_slice(&b.points);
+    let mut faces = a.faces.clone();
+    faces.extend(b.faces.iter().map(|f| f.map(|v| v + offset)));
+    Mesh::new(points, faces)
+}
+
+fn options(voxel: f64) -> FuseOptions {
+    FuseOptions { voxel_mm: Some(voxel), ..FuseOptions::default() }
+}
+
+#[test]
+fn two_overlapping_offset_copies_of_a_sphere_patch_fuse_into_one_sheet() {
+    let sphere = icosphere(5, 40.0);
+    let patch = cap_of(&sphere, 35.0, true);
+    // The second pass: the same patch shifted 0.3 mm outward and 0.7 mm sideways, and turned a little.
+    let mut second = patch.clone();
+    let (s, c) = 0.02f32.sin_cos();
+    for p in &mut second.points {
+        *p = Vec3::new(c * p.x - s * p.y, s * p.x + c * p.y, p.z) * (40.3 / 40.0) + Vec3::new(0.7, 0.0, 0.0);
+    }
+    let input = join(&patch, &second);
+    assert_eq!(pieces::pieces(&input).count(), 2);
+    let (fused, report) = fuse(&input, &options(1.0)).unwrap();
+    assert_eq!(report.pieces_in, 2);
+    assert_eq!(report.pieces_out, 1, "{report:?}");
+    assert_eq!(pieces::pieces(&fused).count(), 1);
+    // One layer: the fused area is about one patch's (two layers would be twice).
+    let ratio = fused.surface_area() / patch.surface_area();
+    assert!((0.9..1.15).contains(&ratio), "area ratio {ratio}");
+    assert!((1.8..2.2).contains(&report.layers), "{}", report.layers);
+    // A sheet, not a blob: its border is open (one loop), every point near radius 40.15.
+    let t = analyze(&fused);
+    assert!(t.boundary_edges > 0);
+    assert_eq!(holes::boundary_loops(&fused.faces, fused.points.len()).len(), 1);
+    for p in &fused.points {
+        assert!((p.length() - 40.15).abs() < 0.75, "point at radius {}", p.length());
+    }
+    // Outward, as the passes.
+    let outward = (0..fused.faces.len()).filter(|&i| fused.normals[i].dot(fused.corners(i)[0]) > 0.0).count();
+    assert!(outward as f64 > 0.99 * fused.faces.len() as f64);
+    assert!(report.hausdorff_mm.unwrap() < 1.5 * report.voxel_mm, "{report:?}");
+}
+
+#[test]
+fn a_sphere_with_a_punched_hole_closes() {
+    let sphere = icosphere(5, 20.0);
+    // A hole about 10 mm across at the top.
+    let punched = cap_of(&sphere, 14.0, false);
+    assert!(analyze(&punched).boundary_edges > 20);
+    let (fused, report) = fuse(&punched, &FuseOptions { close_holes_mm: Some(15.0), ..options(0.8) }).unwrap();
+    // The punched hole, and any pinholes the ragged rim of the sampled surface leaves.
+    assert!(report.holes_closed >= 1, "{report:?}");
+    let t = analyze(&fused);
+    assert_eq!(t.boundary_edges, 0);
+    assert_eq!(t.components, 1);
+    assert_eq!(euler_characteristic(&fused), 2);
+    // The cap is smooth and near the missing sphere: nothing closer than 19 mm or beyond 21 mm.
+    for p in &fused.points {
+        assert!((p.length() - 20.0).abs() < 1.0, "point at radius {}", p.length());
+    }
+    // Close-holes 0 leaves it open.
+    let (open, r) = fuse(&punched, &FuseOptions { close_holes_mm: Some(0.0), ..options(0.8) }).unwrap();
+    assert_eq!(r.holes_closed, 0);
+    assert!(analyze(&open).boundary_edges > 0);
+}
+
+#[test]
+fn a_floater_disappears() {
+    let sphere = icosphere(4, 20.0);
+    let mut crumb = icosphere(1, 1.2);
+    for p in &mut crumb.points {
+        *p += Vec3::new(40.0, 0.0, 0.0);
+    }
+    let input = join(&sphere, &crumb);
+    let (fused, report) = fuse(&input, &options(0.8)).unwrap();
+    assert_eq!(report.pieces_in, 2);
+    assert_eq!(report.pieces_out, 1);
+    assert_eq!(report.floaters_dropped, 1);
+    assert!(fused.points.iter().all(|p| p.x < 25.0), "nothing left of the crumb");
+    assert_eq!(euler_characteristic(&fused), 2);
+}
+
+#[test]
+fn a_torus_keeps_its_hole() {
+    let t = torus(96, 48, 20.0, 7.0);
+    assert_eq!(euler_characteristic(&t), 0);
+    let (fused, report) = fuse(&t, &options(0.8)).unwrap();
+    let topo = analyze(&fused);
+    assert_eq!(topo.boundary_edges, 0);
+    assert_eq!(topo.components, 1);
+    assert_eq!(euler_characteristic(&fused), 0, "genus 1: V − E + F = 0");
+    assert_eq!(report.holes_closed, 0);
+    assert!(report.hausdorff_mm.unwrap() < 1.5 * report.voxel_mm, "{report:?}");
+}
+
+#[test]
+fn an_open_one_sided_sheet_stays_one_sheet() {
+    let sphere = icosphere(5, 40.0);
+    let front = cap_of(&sphere, 50.0, true);
+    let (fused, report) = fuse(&front, &options(1.0)).unwrap();
+    assert_eq!(report.pieces_out, 1);
+    let ratio = fused.surface_area() / front.surface_area();
+    assert!((0.9..1.1).contains(&ratio), "not inflated: area ratio {ratio}");
+    assert!(fused.points.iter().all(|p| (p.length() - 40.0).abs() < 0.75));
+    assert_eq!(report.holes_closed, 0, "the open border is not a hole to cap");
+}
+
+#[test]
+fn a_voxel_over_the_budget_is_refused_naming_the_limit_and_a_size_that_fits() {
+    let sphere = icosphere(3, 20.0);
+    let err = fuse(&sphere, &options(0.001)).unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    assert!(err.message.contains(&format!("limit of {MAX_VOXELS} voxels")), "{}", err.message);
+    let fits: f64 = err.message.split("--voxel ").nth(2).unwrap().split(' ').next().unwrap().parse().unwrap();
+    // The size it names does fit.
+    assert!(fuse(&sphere, &options(fits)).is_ok(), "{}", err.message);
+}
+
+#[test]
+fn nan_and_non_positive_sizes_are_refused() {
+    let sphere = icosphere(2, 20.0);
+    for v in [f64::NAN, 0.0, -1.0, f64::INFINITY] {
+        let err = fuse(&sphere, &options(v)).unwrap_err();
+        assert_eq!(err.exit_code(), 2);
+        assert!(err.message.contains("--voxel"), "{}", err.message);
+    }
+    let err = fuse(&sphere, &FuseOptions { close_holes_mm: Some(f64::NAN), ..options(1.0) }).unwrap_err();
+    assert!(err.message.contains("--close-holes"));
+}
+
+#[test]
+fn a_scan_of_nothing_but_floaters_fails_naming_the_stage() {
+    // Crumbs 1 mm across, 20 mm apart, at a 1 mm voxel: each under 4 voxels.
+    let mut crumbs = Mesh::default();
+    for i in 0..5 {
+        let mut c = icosphere(1, 0.5);
+        for p in &mut c.points {
+            p.x += 20.0 * i as f32;
+        }
+        crumbs = join(&crumbs, &c);
+    }
+    let err = fuse(&crumbs, &options(1.0)).unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    assert!(err.message.starts_with("fuse: every piece is a floater"), "{}", err.message);
+}
+
+#[test]
+fn auto_mode_fuses_pieces_and_open_scans_and_leaves_closed_ones() {
+    let sphere = icosphere(4, 20.0);
+    assert!(!needs_fusion(&sphere).fuse);
+    let punched = cap_of(&sphere, 40.0, false);
+    assert!(needs_fusion(&punched).fuse);
+    let mut other = sphere.clone();
+    for p in &mut other.points {
+        p.x += 30.0;
+    }
+    let two = join(&sphere, &other);
+    let need = needs_fusion(&two);
+    assert!(need.fuse);
+    assert_eq!(need.pieces, 2);
+}
+
+#[test]
+fn the_default_voxel_is_a_quarter_of_the_line_spacing_mapped_to_the_model() {
+    // A 100 × 200 × 50 mm box on the 150 × 200 plate: scale 1 (200/200 and 150/100 → 1), spacing
+    // √(150·200/2500) = 3.46 mm, a quarter: 0.866 mm.
+    let v = default_voxel_mm(Vec3::ZERO, Vec3::new(100.0, 200.0, 50.0), [150.0, 200.0], 2500);
+    assert!((v - 0.25 * 12f64.sqrt()).abs() < 1e-9, "{v}");
+}

@@ -1,0 +1,573 @@
+//! How good a plate will look, from its 2D pattern alone, before anything is cut.
+//!
+//! [`plate_quality`] measures what a customer sees on the lit plate:
+//! - `fill`: how much of the figure the wireframe covers. The outer cut contour is rasterised at
+//!   [`PIXEL_MM`], the base tab left out, and the shape shrunk inward by the outline offset plus
+//!   half the kerf (back to the silhouette). A square grid of cells twice the median engraved
+//!   segment long is laid over it; fill is the share of the cells lying wholly inside the shrunk
+//!   shape that an engraved line passes through, averaged over 4 grid offsets (0 and half a cell
+//!   in x and y).
+//! - `pieces`: connected components of the engraved line graph, segment end points within
+//!   [`JOIN_MM`] joined and duplicate segments merged; `largest_share` is the largest piece's
+//!   share of the engraved length, `specks` the pieces shorter than [`SPECK_MM`], `lone_quads`
+//!   the pieces that are one closed loop of 4 corners (a single floating quad).
+//! - `warnings`: each figure past its documented threshold ([`FILL_WARN`], [`LARGEST_SHARE_WARN`],
+//!   [`LONE_QUADS_WARN`], [`SPECKS_WARN`]), in words.
+
+use crate::mesh::topology::UnionFind;
+use crate::pattern::{Pattern, Polyline};
+use glam::DVec2;
+use serde::Serialize;
+use std::collections::HashMap;
+
+/// Raster resolution of the silhouette (mm per pixel).
+pub const PIXEL_MM: f64 = 0.5;
+/// End points closer than this are one node of the line graph (mm).
+pub const JOIN_MM: f64 = 0.05;
+/// A piece shorter than this is a speck (mm of engraving).
+pub const SPECK_MM: f64 = 20.0;
+/// Warn when the wireframe covers less than this share of the figure.
+pub const FILL_WARN: f64 = 0.85;
+/// Warn when the largest piece holds less than this share of the engraving.
+pub const LARGEST_SHARE_WARN: f64 = 0.9;
+/// Warn when there are more lone quads than this.
+pub const LONE_QUADS_WARN: usize = 3;
+/// Warn when there are more specks than this.
+pub const SPECKS_WARN: usize = 10;
+
+/// The plate-quality report (`plate_quality` in `pattern --json`, `run --json`, report.json).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlateQuality {
+    /// Share of the figure's cells the engraving passes through (0–1).
+    pub fill: f64,
+    /// Connected pieces of the engraving.
+    pub pieces: usize,
+    /// The largest piece's share of the engraved length (0–1).
+    pub largest_share: f64,
+    /// Pieces under [`SPECK_MM`] of engraving.
+    pub specks: usize,
+    /// Pieces that are a single closed 4-corner loop.
+    pub lone_quads: usize,
+    /// The fill grid's cell (mm): twice the median engraved segment.
+    pub cell_mm: f64,
+    /// Thresholds passed, in words (empty for a good plate).
+    pub warnings: Vec<String>,
+}
+
+impl PlateQuality {
+    /// The summary line: "wireframe covers 96% of the figure in 1 piece".
+    pub fn summary(&self) -> String {
+        format!(
+            "wireframe covers {:.0}% of the figure in {} piece{}",
+            100.0 * self.fill,
+            self.pieces,
+            if self.pieces == 1 { "" } else { "s" }
+        )
+    }
+}
+
+/// The quality of `pattern` (plate mm), whose base tab is the box `tab_mm` (`[xmin, ymin, xmax,
+/// ymax]`, if any) and whose cut outline lies `outline_offset_mm` outside the silhouette plus half
+/// of `kerf_mm`. See the module docs. A pattern without engraving has fill 0 and no pieces; one
+/// without a cut contour has fill 0.
+pub fn plate_quality(
+    pattern: &Pattern,
+    tab_mm: Option<[f64; 4]>,
+    outline_offset_mm: f64,
+    kerf_mm: f64,
+) -> PlateQuality {
+    let segments: Vec<[DVec2; 2]> = pattern.engrave.iter().flat_map(Polyline::segments).collect();
+    let graph = line_pieces(&segments);
+    let mut lengths: Vec<f64> = segments.iter().map(|[a, b]| a.distance(*b)).filter(|l| *l > 0.0).collect();
+    lengths.sort_by(f64::total_cmp);
+    let median = lengths.get(lengths.len() / 2).copied().unwrap_or(0.0);
+    let cell = 2.0 * median;
+    let shrink = outline_offset_mm.max(0.0) + 0.5 * kerf_mm.max(0.0);
+    let fill = match outer_contour(pattern) {
+        Some(contour) if cell > 0.0 => {
+            let mask = Mask::silhouette(contour, tab_mm, shrink);
+            mask.fill(&segments, cell)
+        }
+        _ => 0.0,
+    };
+    let mut q = PlateQuality {
+        fill,
+        pieces: graph.pieces,
+        largest_share: graph.largest_share,
+        specks: graph.specks,
+        lone_quads: graph.lone_quads,
+        cell_mm: cell,
+        warnings: Vec::new(),
+    };
+    if q.fill < FILL_WARN {
+        q.warnings.push(format!(
+            "the wireframe covers only {:.0}% of the figure (under {:.0}%): parts of the subject will be dark",
+            100.0 * q.fill,
+            100.0 * FILL_WARN
+        ));
+    }
+    if q.pieces > 0 && q.largest_share < LARGEST_SHARE_WARN {
+        q.warnings.push(format!(
+            "the engraving is in {} pieces and the largest holds only {:.0}% of it (under {:.0}%): scattered lines",
+            q.pieces,
+            100.0 * q.largest_share,
+            100.0 * LARGEST_SHARE_WARN
+        ));
+    }
+    if q.lone_quads > LONE_QUADS_WARN {
+        q.warnings.push(format!("{} lone single quads (over {LONE_QUADS_WARN}): squares floating apart", q.lone_quads));
+    }
+    if q.specks > SPECKS_WARN {
+        q.warnings.push(format!("{} specks under {SPECK_MM} mm (over {SPECKS_WARN})", q.specks));
+    }
+    q
+}
+
+/// The closed cut polyline with the largest area.
+fn outer_contour(pattern: &Pattern) -> Option<&[DVec2]> {
+    pattern
+        .cut
+        .iter()
+        .filter(|c| c.points.len() >= 3)
+        .max_by(|a, b| polygon_area(&a.points).total_cmp(&polygon_area(&b.points)))
+        .map(|c| c.points.as_slice())
+}
+
+fn polygon_area(p: &[DVec2]) -> f64 {
+    let n = p.len();
+    (0..n).map(|i| p[i].perp_dot(p[(i + 1) % n])).sum::<f64>().abs() / 2.0
+}
+
+/// The line-graph figures.
+struct Graph {
+    pieces: usize,
+    largest_share: f64,
+    specks: usize,
+    lone_quads: usize,
+}
+
+/// Components of the segments' graph (end points within [`JOIN_MM`] joined, duplicates merged).
+fn line_pieces(segments: &[[DVec2; 2]]) -> Graph {
+    // Nodes: end points joined through a hash of JOIN_MM cells (each point checks the 3 × 3 cells
+    // around its own).
+    let ends: Vec<DVec2> = segments.iter().flat_map(|s| [s[0], s[1]]).collect();
+    let key = |p: DVec2| ((p.x / JOIN_MM).floor() as i64, (p.y / JOIN_MM).floor() as i64);
+    let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+    for (i, &p) in ends.iter().enumerate() {
+        cells.entry(key(p)).or_default().push(i as u32);
+    }
+    let mut uf = UnionFind::new(ends.len());
+    for (i, &p) in ends.iter().enumerate() {
+        let (cx, cy) = key(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for &j in cells.get(&(cx + dx, cy + dy)).into_iter().flatten() {
+                    if (j as usize) < i && ends[j as usize].distance(p) <= JOIN_MM {
+                        uf.union(i as u32, j);
+                    }
+                }
+            }
+        }
+    }
+    // Edges between nodes, duplicates (same two nodes) merged, zero-length ones dropped.
+    let mut edges: Vec<(u32, u32, f64)> = segments
+        .iter()
+        .enumerate()
+        .filter_map(|(s, seg)| {
+            let (a, b) = (uf.find(2 * s as u32), uf.find(2 * s as u32 + 1));
+            (a != b).then(|| (a.min(b), a.max(b), seg[0].distance(seg[1])))
+        })
+        .collect();
+    edges.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+    edges.dedup_by(|x, y| (x.0, x.1) == (y.0, y.1));
+    let mut pieces_uf = UnionFind::new(ends.len());
+    for &(a, b, _) in &edges {
+        pieces_uf.union(a, b);
+    }
+    #[derive(Default, Clone, Copy)]
+    struct Piece {
+        length: f64,
+        edges: usize,
+    }
+    let mut by_root: HashMap<u32, Piece> = HashMap::new();
+    let mut degree: HashMap<u32, u32> = HashMap::new();
+    for &(a, b, len) in &edges {
+        let p = by_root.entry(pieces_uf.find(a)).or_default();
+        p.length += len;
+        p.edges += 1;
+        *degree.entry(a).or_default() += 1;
+        *degree.entry(b).or_default() += 1;
+    }
+    let mut nodes_of: HashMap<u32, Vec<u32>> = HashMap::new();
+    for &n in degree.keys() {
+        nodes_of.entry(pieces_uf.find(n)).or_default().push(n);
+    }
+    let total: f64 = by_root.values().map(|p| p.length).sum();
+    let largest = by_root.values().map(|p| p.length).fold(0.0, f64::max);
+    let specks = by_root.values().filter(|p| p.length < SPECK_MM).count();
+    let lone_quads = by_root
+        .iter()
+        .filter(|(root, p)| {
+            let nodes = &nodes_of[root];
+            p.edges == 4 && nodes.len() == 4 && nodes.iter().all(|n| degree[n] == 2)
+        })
+        .count();
+    Graph { pieces: by_root.len(), largest_share: if total > 0.0 { largest / total } else { 0.0 }, specks, lone_quads }
+}
+
+/// The shrunk silhouette as a pixel mask with a summed-area table.
+struct Mask {
+    origin: DVec2,
+    width: usize,
+    height: usize,
+    /// `(width + 1) × (height + 1)` prefix sums of inside pixels.
+    integral: Vec<u32>,
+}
+
+impl Mask {
+    /// Rasterises `contour` (even-odd, pixel centres), clears the tab box, erodes by `shrink` mm.
+    fn silhouette(contour: &[DVec2], tab: Option<[f64; 4]>, shrink: f64) -> Self {
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for &p in contour {
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        let origin = lo - DVec2::splat(2.0 * PIXEL_MM);
+        let width = ((hi.x - origin.x) / PIXEL_MM).ceil() as usize + 2;
+        let height = ((hi.y - origin.y) / PIXEL_MM).ceil() as usize + 2;
+        let mut inside = vec![false; width * height];
+        let n = contour.len();
+        let mut xs = Vec::new();
+        for row in 0..height {
+            let y = origin.y + (row as f64 + 0.5) * PIXEL_MM;
+            xs.clear();
+            for i in 0..n {
+                let (a, b) = (contour[i], contour[(i + 1) % n]);
+                if (a.y <= y) != (b.y <= y) {
+                    xs.push(a.x + (y - a.y) / (b.y - a.y) * (b.x - a.x));
+                }
+            }
+            xs.sort_by(f64::total_cmp);
+            for pair in xs.chunks_exact(2) {
+                let c0 = ((pair[0] - origin.x) / PIXEL_MM - 0.5).ceil().max(0.0) as usize;
+                let c1 = ((pair[1] - origin.x) / PIXEL_MM - 0.5).floor();
+                if c1 < 0.0 {
+                    continue;
+                }
+                for c in c0..=(c1 as usize).min(width - 1) {
+                    inside[row * width + c] = true;
+                }
+            }
+        }
+        if let Some([x0, y0, x1, y1]) = tab {
+            for row in 0..height {
+                let y = origin.y + (row as f64 + 0.5) * PIXEL_MM;
+                for col in 0..width {
+                    let x = origin.x + (col as f64 + 0.5) * PIXEL_MM;
+                    if x >= x0 && x <= x1 && y >= y0 && y <= y1 {
+                        inside[row * width + col] = false;
+                    }
+                }
+            }
+        }
+        // Erosion: a pixel stays when its distance to the nearest outside pixel exceeds `shrink`.
+        let d2 = squared_distance_to_outside(&inside, width, height);
+        let limit = (shrink / PIXEL_MM).powi(2);
+        let mut integral = vec![0u32; (width + 1) * (height + 1)];
+        for row in 0..height {
+            let mut run = 0u32;
+            for col in 0..width {
+                run += u32::from(inside[row * width + col] && d2[row * width + col] > limit);
+                integral[(row + 1) * (width + 1) + col + 1] = integral[row * (width + 1) + col + 1] + run;
+            }
+        }
+        Self { origin, width, height, integral }
+    }
+
+    /// Inside pixels in columns `c0..c1`, rows `r0..r1` (clamped to the mask).
+    fn count(&self, c0: i64, r0: i64, c1: i64, r1: i64) -> u32 {
+        let cl = |v: i64, m: usize| v.clamp(0, m as i64) as usize;
+        let (c0, c1, r0, r1) = (cl(c0, self.width), cl(c1, self.width), cl(r0, self.height), cl(r1, self.height));
+        let w = self.width + 1;
+        self.integral[r1 * w + c1] + self.integral[r0 * w + c0]
+            - self.integral[r0 * w + c1]
+            - self.integral[r1 * w + c0]
+    }
+
+    /// The mean over 4 grid offsets of (cells wholly inside with engraving) ÷ (cells wholly inside).
+    fn fill(&self, segments: &[[DVec2; 2]], cell: f64) -> f64 {
+        let extent = DVec2::new(self.width as f64, self.height as f64) * PIXEL_MM;
+        let mut shares = Vec::new();
+        for offset in [DVec2::ZERO, DVec2::new(0.5, 0.0), DVec2::new(0.0, 0.5), DVec2::new(0.5, 0.5)] {
+            let start = self.origin - offset * cell;
+            let nx = ((extent.x + cell) / cell).ceil() as usize + 1;
+            let ny = ((extent.y + cell) / cell).ceil() as usize + 1;
+            let mut lit = vec![false; nx * ny];
+            for s in segments {
+                mark_cells(&mut lit, nx, ny, (s[0] - start) / cell, (s[1] - start) / cell);
+            }
+            let (mut whole, mut engraved) = (0usize, 0usize);
+            for cy in 0..ny {
+                for cx in 0..nx {
+                    // The pixels any part of the cell overlaps.
+                    let x0 = start.x + cx as f64 * cell;
+                    let y0 = start.y + cy as f64 * cell;
+                    let c0 = ((x0 - self.origin.x) / PIXEL_MM).floor() as i64;
+                    let c1 = ((x0 + cell - self.origin.x) / PIXEL_MM).ceil() as i64;
+                    let r0 = ((y0 - self.origin.y) / PIXEL_MM).floor() as i64;
+                    let r1 = ((y0 + cell - self.origin.y) / PIXEL_MM).ceil() as i64;
+                    if c0 < 0 || r0 < 0 || c1 > self.width as i64 || r1 > self.height as i64 {
+                        continue;
+                    }
+                    if self.count(c0, r0, c1, r1) as i64 == (c1 - c0) * (r1 - r0) {
+                        whole += 1;
+                        engraved += usize::from(lit[cy * nx + cx]);
+                    }
+                }
+            }
+            if whole > 0 {
+                shares.push(engraved as f64 / whole as f64);
+            }
+        }
+        if shares.is_empty() {
+            0.0
+        } else {
+            shares.iter().sum::<f64>() / shares.len() as f64
+        }
+    }
+}
+
+/// Marks every cell of an `nx × ny` grid (unit cells) that the segment `a → b` (cell units)
+/// passes through (Amanatides–Woo traversal).
+fn mark_cells(lit: &mut [bool], nx: usize, ny: usize, a: DVec2, b: DVec2) {
+    let (mut cx, mut cy) = (a.x.floor() as i64, a.y.floor() as i64);
+    let (ex, ey) = (b.x.floor() as i64, b.y.floor() as i64);
+    let d = b - a;
+    let step_x = if d.x > 0.0 { 1 } else { -1 };
+    let step_y = if d.y > 0.0 { 1 } else { -1 };
+    let t_delta_x = if d.x != 0.0 { (1.0 / d.x).abs() } else { f64::INFINITY };
+    let t_delta_y = if d.y != 0.0 { (1.0 / d.y).abs() } else { f64::INFINITY };
+    let next_edge = |c: i64, s: i64| if s > 0 { (c + 1) as f64 } else { c as f64 };
+    let mut t_max_x = if d.x != 0.0 { (next_edge(cx, step_x) - a.x) / d.x } else { f64::INFINITY };
+    let mut t_max_y = if d.y != 0.0 { (next_edge(cy, step_y) - a.y) / d.y } else { f64::INFINITY };
+    let steps = (ex - cx).abs() + (ey - cy).abs();
+    for _ in 0..=steps {
+        if cx >= 0 && cy >= 0 && (cx as usize) < nx && (cy as usize) < ny {
+            lit[cy as usize * nx + cx as usize] = true;
+        }
+        if cx == ex && cy == ey {
+            break;
+        }
+        if t_max_x < t_max_y {
+            t_max_x += t_delta_x;
+            cx += step_x;
+        } else {
+            t_max_y += t_delta_y;
+            cy += step_y;
+        }
+    }
+}
+
+/// Exact squared Euclidean distance (pixels²) from each pixel to the nearest outside pixel
+/// (Felzenszwalb–Huttenlocher, separable); pixels beyond the mask count as outside.
+fn squared_distance_to_outside(inside: &[bool], width: usize, height: usize) -> Vec<f64> {
+    let big = 1e18;
+    let mut g = vec![0.0f64; width * height];
+    // Columns first, with the outside beyond the mask border.
+    let mut f = vec![0.0; height + 2];
+    let mut out = vec![0.0; height + 2];
+    for col in 0..width {
+        f[0] = 0.0;
+        f[height + 1] = 0.0;
+        for row in 0..height {
+            f[row + 1] = if inside[row * width + col] { big } else { 0.0 };
+        }
+        distance_1d(&f, &mut out);
+        for row in 0..height {
+            g[row * width + col] = out[row + 1];
+        }
+    }
+    let mut f = vec![0.0; width + 2];
+    let mut out = vec![0.0; width + 2];
+    let mut result = vec![0.0; width * height];
+    for row in 0..height {
+        f[0] = 0.0;
+        f[width + 1] = 0.0;
+        f[1..=width].copy_from_slice(&g[row * width..(row + 1) * width]);
+        distance_1d(&f, &mut out);
+        result[row * width..(row + 1) * width].copy_from_slice(&out[1..=width]);
+    }
+    result
+}
+
+/// The 1D squared distance transform of sampled function `f` (lower envelope of parabolas).
+fn distance_1d(f: &[f64], out: &mut [f64]) {
+    let n = f.len();
+    let mut v = vec![0usize; n];
+    let mut z = vec![0.0f64; n + 1];
+    let mut k = 0usize;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        loop {
+            let p = v[k];
+            let s = ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            if s <= z[k] && k > 0 {
+                k -= 1;
+                continue;
+            }
+            if s <= z[k] {
+                // k == 0 and the new parabola is lower everywhere: replace.
+                v[0] = q;
+                z[0] = f64::NEG_INFINITY;
+                z[1] = f64::INFINITY;
+                break;
+            }
+            k += 1;
+            v[k] = q;
+            z[k] = s;
+            z[k + 1] = f64::INFINITY;
+            break;
+        }
+    }
+    let mut k = 0;
+    for (q, o) in out.iter_mut().enumerate().take(n) {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let d = q as f64 - v[k] as f64;
+        *o = d * d + f[v[k]];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(x0: f64, y0: f64, s: f64) -> Polyline {
+        Polyline::closed(vec![
+            DVec2::new(x0, y0),
+            DVec2::new(x0 + s, y0),
+            DVec2::new(x0 + s, y0 + s),
+            DVec2::new(x0, y0 + s),
+        ])
+    }
+
+    /// A wireframe of `n × n` squares of side `s` from `(x0, y0)`, as separate open segments.
+    fn wire_grid(x0: f64, y0: f64, n: usize, s: f64) -> Vec<Polyline> {
+        let mut out = Vec::new();
+        for i in 0..=n {
+            let t = i as f64 * s;
+            out.push(Polyline::open(vec![DVec2::new(x0, y0 + t), DVec2::new(x0 + n as f64 * s, y0 + t)]));
+            out.push(Polyline::open(vec![DVec2::new(x0 + t, y0), DVec2::new(x0 + t, y0 + n as f64 * s)]));
+        }
+        // Split into unit segments so the median segment is `s`.
+        out.iter()
+            .flat_map(|p| {
+                let (a, b) = (p.points[0], p.points[1]);
+                (0..n).map(move |k| {
+                    Polyline::open(vec![a.lerp(b, k as f64 / n as f64), a.lerp(b, (k + 1) as f64 / n as f64)])
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_full_grid_fills_its_outline_in_one_piece() {
+        // 100 mm square of 5 mm squares; the cut 4.1 mm outside it.
+        let pattern = Pattern { engrave: wire_grid(10.0, 10.0, 20, 5.0), cut: vec![square(5.9, 5.9, 108.2)] };
+        let q = plate_quality(&pattern, None, 4.0, 0.2);
+        assert!(q.fill > 0.99, "{q:?}");
+        assert_eq!(q.pieces, 1);
+        assert!((q.largest_share - 1.0).abs() < 1e-12);
+        assert_eq!((q.specks, q.lone_quads), (0, 0));
+        assert!((q.cell_mm - 10.0).abs() < 1e-12);
+        assert!(q.warnings.is_empty());
+        assert_eq!(q.summary(), "wireframe covers 100% of the figure in 1 piece");
+    }
+
+    #[test]
+    fn half_a_figure_engraved_fills_half_and_lone_quads_are_counted() {
+        // The wireframe covers the left half of a 100 × 100 figure; three lone 5 mm squares float
+        // in the right half (each 20 mm of line: not specks, but lone quads); one duplicated segment.
+        let mut engrave = wire_grid(10.0, 10.0, 10, 5.0);
+        for k in 0..10 {
+            let x = 10.0 + 5.0 * k as f64;
+            engrave.push(Polyline::open(vec![DVec2::new(x, 60.0), DVec2::new(x + 5.0, 60.0)]));
+        }
+        engrave.push(engrave[0].clone());
+        let mut grid_lower = wire_grid(10.0, 60.0, 10, 5.0);
+        engrave.append(&mut grid_lower);
+        for k in 0..3 {
+            engrave.push(square(75.0, 20.0 + 25.0 * k as f64, 5.0));
+        }
+        let pattern = Pattern { engrave, cut: vec![square(5.9, 5.9, 108.2)] };
+        let q = plate_quality(&pattern, None, 4.0, 0.2);
+        assert_eq!(q.pieces, 4);
+        assert_eq!(q.lone_quads, 3);
+        assert_eq!(q.specks, 0);
+        // Lengths: the 50 × 100 grid has 21 lines of 50 + 11 of 100 = 2150 mm (the shared row at
+        // y = 60 and the repeated segment once), and 3 × 20 mm lone quads.
+        assert!((q.largest_share - 2150.0 / 2210.0).abs() < 1e-9, "{}", q.largest_share);
+        // Fill: the left half lit plus the lone quads' cells, over the whole 100 × 100.
+        assert!((0.5..0.67).contains(&q.fill), "{q:?}");
+        assert!(q.warnings.iter().any(|w| w.contains("covers only")));
+    }
+
+    #[test]
+    fn the_base_tab_is_left_out_of_the_figure() {
+        // A 100 × 100 figure fully engraved, plus a 60 × 40 tab below it with no engraving.
+        let cut = Polyline::closed(vec![
+            DVec2::new(5.9, 5.9),
+            DVec2::new(114.1, 5.9),
+            DVec2::new(114.1, 114.1),
+            DVec2::new(90.0, 114.1),
+            DVec2::new(90.0, 154.1),
+            DVec2::new(30.0, 154.1),
+            DVec2::new(30.0, 114.1),
+            DVec2::new(5.9, 114.1),
+        ]);
+        let pattern = Pattern { engrave: wire_grid(10.0, 10.0, 20, 5.0), cut: vec![cut] };
+        let with_tab = plate_quality(&pattern, Some([30.0, 110.0, 90.0, 154.1]), 4.0, 0.2);
+        assert!(with_tab.fill > 0.99, "{with_tab:?}");
+        let without = plate_quality(&pattern, None, 4.0, 0.2);
+        assert!(without.fill < 0.95, "{without:?}");
+    }
+
+    #[test]
+    fn end_points_within_the_join_distance_are_one_node() {
+        let engrave = vec![
+            Polyline::open(vec![DVec2::new(0.0, 0.0), DVec2::new(10.0, 0.0)]),
+            Polyline::open(vec![DVec2::new(10.04, 0.0), DVec2::new(20.0, 0.0)]),
+            Polyline::open(vec![DVec2::new(20.2, 0.0), DVec2::new(30.0, 0.0)]),
+        ];
+        let g = line_pieces(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>());
+        assert_eq!(g.pieces, 2);
+        assert_eq!(g.specks, 1);
+    }
+
+    #[test]
+    fn the_distance_transform_matches_brute_force() {
+        let (w, h) = (13, 9);
+        let inside: Vec<bool> = (0..w * h).map(|i| (i * 7 + i / 5) % 11 != 0 && i % w != 0).collect();
+        let d = squared_distance_to_outside(&inside, w, h);
+        for r in 0..h as i64 {
+            for c in 0..w as i64 {
+                let mut best = f64::INFINITY;
+                for rr in -1..=h as i64 {
+                    for cc in -1..=w as i64 {
+                        let out = rr < 0
+                            || cc < 0
+                            || rr >= h as i64
+                            || cc >= w as i64
+                            || !inside[(rr * w as i64 + cc) as usize];
+                        if out {
+                            best = best.min(((rr - r).pow(2) + (cc - c).pow(2)) as f64);
+                        }
+                    }
+                }
+                assert_eq!(d[(r * w as i64 + c) as usize], best, "pixel {r},{c}");
+            }
+        }
+    }
+}

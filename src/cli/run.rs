@@ -124,6 +124,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     mesh.fuse = args.fuse;
     mesh.fuse_options.plate_mm = pattern_options.plate_mm;
     mesh.fuse_options.quads = args.quads;
+    // The fusion's Hausdorff measurement reads the whole scan again: only with --measure-error.
+    if !args.measure_error {
+        mesh.fuse_options.hausdorff_samples = 0;
+    }
     if let Some(up) = pattern_options.up {
         mesh.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }

@@ -510,7 +510,7 @@ pub fn pattern_from_file(
 }
 
 /// [`pattern_from_file`] with the fusion of a scan chosen by `fuse` (its default voxel from the
-/// plate of `options`); also returns the fusion's report when it ran.
+/// plate of `options`, no Hausdorff measurement); also returns the fusion's report when it ran.
 pub fn pattern_from_file_fused(
     path: &Path,
     load: &LoadOptions,
@@ -519,6 +519,7 @@ pub fn pattern_from_file_fused(
 ) -> Result<(Pattern, PatternReport, Option<FuseReport>)> {
     let mut stages = MeshStageOptions { fuse, ..MeshStageOptions::default() };
     stages.fuse_options.plate_mm = options.plate_mm;
+    stages.fuse_options.hausdorff_samples = 0;
     if let Some(up) = options.up {
         stages.quad.axis = AxisChoice::Given(up);
     }

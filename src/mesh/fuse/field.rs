@@ -1,7 +1,7 @@
 //! The signed distance of the scan's surface, voxel by voxel (Curless–Levoy / VRIP style).
 //!
 //! Every pass of the scan deposits area-weighted surface samples (position and outward normal)
-//! into the cell they fall in ([`splat`]); a triangle larger than half a voxel is split into a
+//! into the cell they fall in ([`splat`]); a triangle larger than a voxel is split into a
 //! barycentric grid of samples first. Each cell thus holds one tangent plane: the weighted mean
 //! of every pass that saw that bit of surface — overlapping passes are averaged into one layer,
 //! their noise with them. The distance at a grid point ([`distances`]) is the weighted mean of the
@@ -15,23 +15,58 @@ use crate::mesh::Mesh;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Deposits the samples of every face of `mesh` into `grid` (allocating the blocks they touch).
+/// Deposits the samples of every face of `mesh` into `grid` (allocating the blocks they touch),
+/// in parallel: each thread fills its own grid from a contiguous run of faces (a scan's passes
+/// are stored one after another, so the runs overlap little) and the grids are then added up.
 /// Stops once more than `max_voxels` are allocated, returning how many faces were done then.
 pub fn splat(mesh: &Mesh, grid: &mut BlockGrid, max_voxels: usize) -> Result<(), usize> {
-    let half = 0.5 * grid.voxel;
+    let threads = rayon::current_num_threads().clamp(1, 8);
+    let chunk = mesh.faces.len().div_ceil(threads).max(1);
+    let parts: Vec<(BlockGrid, Result<(), usize>)> = mesh
+        .faces
+        .par_chunks(chunk)
+        .map(|faces| {
+            let mut part = grid.empty_like();
+            let done = splat_faces(&mesh.points, faces, &mut part, max_voxels / threads);
+            (part, done)
+        })
+        .collect();
+    let mut done_total = 0;
+    let mut failed = false;
+    for (part, done) in parts {
+        match done {
+            Ok(()) => done_total += chunk,
+            Err(n) => {
+                done_total += n;
+                failed = true;
+            }
+        }
+        grid.add(&part);
+    }
+    if failed {
+        return Err(done_total.min(mesh.faces.len()));
+    }
+    Ok(())
+}
+
+/// [`splat`] of `faces` (over `points`) into `grid` on this thread.
+fn splat_faces(points: &[Vec3], faces: &[[u32; 3]], grid: &mut BlockGrid, max_voxels: usize) -> Result<(), usize> {
+    // Samples one voxel apart at most: every cell a face passes through, or one next to it,
+    // gets a sample, which is all the 8-cell corner estimate needs.
+    let spacing = grid.voxel;
     let dims = grid.dims();
-    for (fi, f) in mesh.faces.iter().enumerate() {
+    for (fi, f) in faces.iter().enumerate() {
         if fi % 4096 == 0 && grid.allocated_voxels() > max_voxels {
             return Err(fi);
         }
-        let [a, b, c] = [f[0], f[1], f[2]].map(|v| mesh.points[v as usize]);
+        let [a, b, c] = [f[0], f[1], f[2]].map(|v| points[v as usize]);
         let n2 = (b - a).cross(c - a);
         let area2 = n2.length();
         if !(area2 > 0.0) || !area2.is_finite() {
             continue;
         }
         let longest = (b - a).length_squared().max((c - b).length_squared()).max((a - c).length_squared()).sqrt();
-        let steps = ((longest / half).ceil() as usize).clamp(1, 64);
+        let steps = ((longest / spacing).ceil() as usize).clamp(1, 64);
         // n²  sub-triangles of equal area: their centroids are the samples.
         let share = 1.0 / (steps * steps) as f32;
         let weighted_normal = n2 * (0.5 * share);

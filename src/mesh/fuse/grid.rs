@@ -66,6 +66,36 @@ impl BlockGrid {
         }
     }
 
+    /// An empty grid over the same box and voxel.
+    pub fn empty_like(&self) -> Self {
+        Self {
+            origin: self.origin,
+            voxel: self.voxel,
+            blocks_dims: self.blocks_dims,
+            table: vec![NONE; self.table.len()],
+            block_pos: Vec::new(),
+            weight: Vec::new(),
+            position: Vec::new(),
+            normal: Vec::new(),
+            distance: Vec::new(),
+            vertex: Vec::new(),
+        }
+    }
+
+    /// Adds the cell sums (weight, position, normal) of `other`, a grid over the same box and
+    /// voxel, allocating the blocks it has and this one lacks.
+    pub fn add(&mut self, other: &BlockGrid) {
+        for (slot, b) in other.block_pos.iter().enumerate() {
+            let mine = self.block_slot_or_insert(b.map(|v| v as usize));
+            let (dst, src) = (mine * BLOCK_VOXELS, slot * BLOCK_VOXELS);
+            for l in 0..BLOCK_VOXELS {
+                self.weight[dst + l] += other.weight[src + l];
+                self.position[dst + l] += other.position[src + l];
+                self.normal[dst + l] += other.normal[src + l];
+            }
+        }
+    }
+
     /// Voxels along x, y, z of the whole (dense) box.
     pub fn dims(&self) -> [usize; 3] {
         self.blocks_dims.map(|b| b * BLOCK)

@@ -197,6 +197,13 @@ pub fn default_voxel_mm(lo: Vec3, hi: Vec3, plate_mm: [f64; 2], quads: u32) -> f
 /// mesh without faces, and a scan that fuses to nothing but floaters.
 pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let start = Instant::now();
+    // EDGELIT_TRACE_FUSE=1: each step's wall time on stderr (for measuring, as the simplifier's).
+    let trace = std::env::var_os("EDGELIT_TRACE_FUSE").is_some();
+    let lap = |what: &str| {
+        if trace {
+            eprintln!("fuse: {what} done at {:.3} s", start.elapsed().as_secs_f64());
+        }
+    };
     options.validate()?;
     let (lo, hi) = mesh.bounds().ok_or_else(|| Error::input("fuse: the mesh has no faces"))?;
     let diagonal = (hi - lo).as_dvec3().length();
@@ -206,6 +213,7 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     check_table(lo, hi, input_area, voxel, options.max_voxels)?;
 
     let input_pieces = pieces::pieces(mesh);
+    lap("input pieces");
     let mut g = grid::BlockGrid::new(lo, hi, voxel as f32);
     // The budget is checked as the blocks are allocated; a refusal projects the whole scan's
     // need from the share of faces done and names the voxel that brings it under the limit.
@@ -215,14 +223,17 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
         return Err(budget_error(voxel, projected as usize, max, voxel * (projected / max as f64).sqrt() * 1.1));
     }
     g.allocate_corner_blocks();
+    lap("splat");
     let peak_voxels = g.allocated_voxels();
     if peak_voxels > max {
         let fits = voxel * (peak_voxels as f64 / max as f64).sqrt() * 1.1;
         return Err(budget_error(voxel, peak_voxels, max, fits));
     }
     field::distances(&mut g);
+    lap("distances");
     let points = nets::place_vertices(&mut g);
     let faces = nets::faces(&g, &points);
+    lap("surface nets");
     drop(g);
 
     // Floaters: small against the largest piece, or only a few voxels across.
@@ -243,11 +254,13 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
         )));
     }
     let surface = pieces::keep_pieces(&surface, &fused_pieces, keep);
+    lap("floaters");
     let observed_faces = surface.faces.len();
     let (mut points, mut faces) = (surface.points, surface.faces);
     let holes = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
     let fused = Mesh::new(points, faces);
     let fused_area = fused.surface_area();
+    lap("holes");
 
     let passes_detected = input_pieces.area.iter().filter(|&&a| a >= 0.01 * input_area).count().max(1);
     let (h_in, h_out) = if options.hausdorff_samples > 0 {
@@ -256,6 +269,7 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     } else {
         (None, None)
     };
+    lap("hausdorff");
     let report = FuseReport {
         passes_detected,
         pieces_in: input_pieces.count(),

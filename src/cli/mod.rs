@@ -12,6 +12,7 @@ use std::io::Write;
 
 pub mod calibrate;
 pub mod demo_scan;
+pub mod fuse;
 pub mod gcode;
 pub mod inspect;
 pub mod limits;
@@ -61,6 +62,8 @@ pub enum Command {
     Peripherals(peripherals::Args),
     /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
     Send(send::Args),
+    /// Fuse a raw scan's overlapping passes, holes and floaters into one surface (volumetric).
+    Fuse(fuse::Args),
     /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
     Pattern(pattern::Args),
     /// The operator's page: a local web server from scan to burned plate (127.0.0.1; --token off loopback).
@@ -105,6 +108,7 @@ impl Command {
             Command::Pattern(a) => a.json,
             Command::Serve(_) => false,
             Command::Views(a) => a.json,
+            Command::Fuse(a) => a.json,
         }
     }
 
@@ -124,6 +128,7 @@ impl Command {
             Command::Pattern(a) => pattern::run(a),
             Command::Serve(a) => serve::run(a),
             Command::Views(a) => views::run(a),
+            Command::Fuse(a) => fuse::run(a),
         }
     }
 }

@@ -11,6 +11,7 @@ use assert_cmd::Command;
 use edgelit::mesh::load::{load_mesh, save_mesh, LoadOptions};
 use edgelit::mesh::{Mesh, QuadMesh};
 use edgelit::pattern::{load_svg, Pattern};
+use edgelit::view::lines::LineSet;
 use edgelit::view::orient::ViewChoice;
 use edgelit::view::{make_pattern, PatternOptions};
 use glam::{DVec2, DVec3};
@@ -125,6 +126,9 @@ fn eye(az: f64, el: f64) -> DVec3 {
 fn options_at(az: f64, el: f64) -> PatternOptions {
     let mut o = PatternOptions { view: ViewChoice::Angles { az, el }, up: Some(DVec3::Y), ..PatternOptions::default() };
     o.hidden.chord_factor = 0.0;
+    // The wireframe alone (no contours, no silhouette line: those are tests/lines_cli.rs's).
+    o.silhouette = false;
+    o.lines.lines = LineSet { contours: false, creases: false, suggestive: false };
     o
 }
 

@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::mesh::quad::AxisChoice;
 use crate::pattern::{load_svg, save_svg};
 use crate::preview::{save_lamp_png, LampOptions};
+use crate::view::lines::{LineSet, LinesOptions, Style};
 use crate::view::orient::parse_view;
 use crate::view::outline::OutlineOptions;
 use crate::view::project::{HiddenMode, HiddenOptions, Projection};
@@ -54,9 +55,22 @@ pub struct PatternArgs {
     /// Remove or keep hidden lines.
     #[arg(long, value_enum, default_value = "remove")]
     pub hidden: HiddenArg,
-    /// Also engrave the silhouette curve.
-    #[arg(long)]
+    /// Engrave the outer silhouette just inside the cut (the default; kept for old scripts).
+    #[arg(long, conflicts_with = "no_silhouette")]
     pub silhouette: bool,
+    /// Do not engrave the outer silhouette.
+    #[arg(long)]
+    pub no_silhouette: bool,
+    /// Accent lines: any of contours, creases, suggestive (comma-separated), or none.
+    #[arg(long, value_name = "KINDS", default_value = "contours")]
+    pub lines: String,
+    /// Line style: grid (the paper's U/V quads), slices (sections across the up axis) or depth
+    /// (lines of constant depth).
+    #[arg(long, value_name = "STYLE", default_value = "grid")]
+    pub style: String,
+    /// Line pitch of the slices and depth styles on the plate (mm); the grid's is set by --quads.
+    #[arg(long, value_name = "MM", default_value_t = 3.0, allow_hyphen_values = true)]
+    pub spacing: f64,
     /// Outward offset of the cut outline from the silhouette (mm; negative shrinks).
     #[arg(long, value_name = "MM", default_value_t = 4.0, allow_hyphen_values = true)]
     pub outline_offset: f64,
@@ -140,7 +154,13 @@ pub fn options(args: &PatternArgs) -> Result<PatternOptions> {
             },
             ..HiddenOptions::default()
         },
-        silhouette: args.silhouette,
+        silhouette: !args.no_silhouette,
+        lines: LinesOptions {
+            style: Style::parse(&args.style)?,
+            lines: LineSet::parse(&args.lines)?,
+            spacing_mm: args.spacing,
+            ..LinesOptions::default()
+        },
         outline: OutlineOptions {
             offset_mm: args.outline_offset,
             base_tab_mm: parse_size("base-tab", &args.base_tab)?,

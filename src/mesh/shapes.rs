@@ -92,6 +92,75 @@ pub fn grid(nx: u32, ny: u32, spacing: f32) -> Mesh {
     Mesh::new(points, faces)
 }
 
+/// A closed torus around the z axis: tube centre circle of radius `major`, tube radius `minor`,
+/// `nu` steps around the axis and `nv` around the tube (`2·nu·nv` faces, `nu·nv` points, Euler
+/// characteristic 0); faces wind counter-clockwise seen from outside.
+pub fn torus(major: f32, minor: f32, nu: u32, nv: u32) -> Mesh {
+    let tau = std::f32::consts::TAU;
+    let mut points = Vec::with_capacity((nu * nv) as usize);
+    for i in 0..nu {
+        let u = tau * i as f32 / nu as f32;
+        for j in 0..nv {
+            let v = tau * j as f32 / nv as f32;
+            let r = major + minor * v.cos();
+            points.push(Vec3::new(r * u.cos(), r * u.sin(), minor * v.sin()));
+        }
+    }
+    let id = |i: u32, j: u32| (i % nu) * nv + (j % nv);
+    let mut faces = Vec::with_capacity((2 * nu * nv) as usize);
+    for i in 0..nu {
+        for j in 0..nv {
+            faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+            faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+        }
+    }
+    Mesh::new(points, faces)
+}
+
+/// A closed axis-aligned box from `lo` to `hi`, each face a grid of `n × n` squares (two
+/// triangles each), the faces' edge points shared: `12·n²` faces; faces wind counter-clockwise
+/// seen from outside.
+pub fn cuboid(lo: Vec3, hi: Vec3, n: u32) -> Mesh {
+    let mut points: Vec<Vec3> = Vec::new();
+    let mut index: HashMap<[i64; 3], u32> = HashMap::new();
+    let mut faces = Vec::with_capacity((12 * n * n) as usize);
+    // Grid coordinates 0..=n on each axis, so shared edge points weld exactly.
+    let mut id = |g: [u32; 3]| -> u32 {
+        let key = g.map(|c| c as i64);
+        *index.entry(key).or_insert_with(|| {
+            let t = |k: usize| lo[k] + (hi[k] - lo[k]) * g[k] as f32 / n as f32;
+            points.push(Vec3::new(t(0), t(1), t(2)));
+            points.len() as u32 - 1
+        })
+    };
+    for axis in 0..3 {
+        for side in [0, n] {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for i in 0..n {
+                for j in 0..n {
+                    let corner = |di: u32, dj: u32| {
+                        let mut g = [0u32; 3];
+                        g[axis] = side;
+                        g[a] = i + di;
+                        g[b] = j + dj;
+                        g
+                    };
+                    let q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)].map(&mut id);
+                    // (a, b, axis) is right-handed: counter-clockwise in (a, b) faces +axis.
+                    if side == n {
+                        faces.push([q[0], q[1], q[2]]);
+                        faces.push([q[0], q[2], q[3]]);
+                    } else {
+                        faces.push([q[0], q[2], q[1]]);
+                        faces.push([q[0], q[3], q[2]]);
+                    }
+                }
+            }
+        }
+    }
+    Mesh::new(points, faces)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -9,13 +9,18 @@
 //! Plate coordinates are those of [`crate::pattern`]: mm, x right, y down, origin at the plate's
 //! top-left corner; the tab is at the bottom.
 
+pub mod lines;
 pub mod orient;
 pub mod outline;
 pub mod project;
 
+use self::lines::recall::{measure as measure_recall, Recall, RecallOptions};
+use self::lines::{LineInputs, LinesOptions, Style};
 use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, ViewChoice};
-use self::outline::{clip_to_region, outline, silhouette, OutlineOptions};
-use self::project::{project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, Projection, Projector};
+use self::outline::{clip_paths_to_region, clip_to_region, outline, silhouette, OutlineOptions};
+use self::project::{
+    project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, ProjectedEdges, Projection, Projector,
+};
 use crate::error::{Context, Error, Result};
 use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
@@ -47,8 +52,10 @@ pub struct PatternOptions {
     pub projection: Projection,
     /// Hidden-line removal.
     pub hidden: HiddenOptions,
-    /// Also engrave the silhouette curve.
+    /// Also engrave the outer silhouette, just inside the cut (default on).
     pub silhouette: bool,
+    /// The line style and accents ([`lines`]).
+    pub lines: LinesOptions,
     /// The cut outline and tab.
     pub outline: OutlineOptions,
     /// Plate `[width, height]` in mm (150 × 200).
@@ -71,7 +78,8 @@ impl Default for PatternOptions {
             auto_view: AutoViewOptions::default(),
             projection: Projection::Orthographic,
             hidden: HiddenOptions::default(),
-            silhouette: false,
+            silhouette: true,
+            lines: LinesOptions::default(),
             outline: OutlineOptions::default(),
             plate_mm: [150.0, 200.0],
             margin_mm: 5.0,
@@ -85,6 +93,7 @@ impl PatternOptions {
     /// Checks every value (finite, positive where it must be, the tab fits the plate).
     pub fn validate(&self) -> Result<()> {
         self.outline.validate()?;
+        self.lines.validate()?;
         let [pw, ph] = self.plate_mm;
         if !(pw.is_finite() && ph.is_finite() && pw > 0.0 && ph > 0.0) {
             return Err(Error::input(format!("--plate {pw}x{ph}: width and height must be > 0 mm")));
@@ -192,6 +201,27 @@ pub struct PatternReport {
     pub up_axis: [f64; 3],
     /// Depth-buffer size in pixels `[w, h]` (`[0, 0]` with hidden lines kept).
     pub depth_pixels: [usize; 2],
+    /// The line style (`grid`, `slices`, `depth`).
+    pub style: &'static str,
+    /// The accents drawn (`contours,creases,suggestive`, or `none`).
+    pub lines: String,
+    /// Line pitch of the `slices` and `depth` styles (mm).
+    pub spacing_mm: f64,
+    /// Visible length of the `slices` / `depth` lines (mm; 0 for the grid).
+    pub style_mm: f64,
+    /// Engraved length of the occluding contours after merging with the style lines (mm).
+    pub contour_engraved_mm: f64,
+    /// Engraved length of the creases (mm).
+    pub crease_mm: f64,
+    /// Engraved length of the suggestive contours (mm).
+    pub suggestive_mm: f64,
+    /// `contour_recall`, `contour_mm`, `silhouette_recall`, `silhouette_mm` (see [`lines::recall`]).
+    #[serde(flatten)]
+    pub recall: Recall,
+    /// Wall time of the style lines and accents with their hidden-line removal (s).
+    pub lines_seconds: f64,
+    /// Wall time of measuring the recall figures (s; part of `seconds`).
+    pub recall_seconds: f64,
     /// Wall time of the stage (s).
     pub seconds: f64,
     /// The model → plate mapping.
@@ -262,19 +292,33 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
         scale *= 0.999 * (aw / w).min(ah / h);
     };
 
-    let (depth, edges) = match options.hidden.mode {
-        HiddenMode::Remove => {
-            let depth = DepthBuffer::build(&triangles_2d, &options.hidden)?;
-            let edges = visible_edges(quads, &projector, &depth, &options.hidden);
-            (depth.size(), edges)
-        }
-        HiddenMode::Keep => {
-            let empty = DepthBuffer::build(&[], &options.hidden)?;
-            ((0, 0), visible_edges(quads, &projector, &empty, &options.hidden))
-        }
+    let depth = match options.hidden.mode {
+        HiddenMode::Remove => DepthBuffer::build(&triangles_2d, &options.hidden)?,
+        HiddenMode::Keep => DepthBuffer::build(&[], &options.hidden)?,
     };
     drop(triangles_2d);
+    let edges = match options.lines.style {
+        Style::Grid => visible_edges(quads, &projector, &depth, &options.hidden),
+        Style::Slices | Style::Depth => ProjectedEdges::default(),
+    };
+    let t_lines = Instant::now();
+    let drawn = lines::draw(
+        &LineInputs {
+            triangles,
+            projector: &projector,
+            depth: &depth,
+            hidden: &options.hidden,
+            up: frame.up,
+            silhouette: if options.silhouette { &sil.pieces } else { &[] },
+            wireframe: &edges.segments,
+        },
+        &options.lines,
+    )?;
+    let lines_seconds = t_lines.elapsed().as_secs_f64();
+    let depth = if options.hidden.mode == HiddenMode::Remove { depth.size() } else { (0, 0) };
     let mut engrave_view = clip_to_region(&edges.segments, &outl.engrave_region);
+    engrave_view.extend(clip_paths_to_region(&drawn.style, &outl.engrave_region));
+    engrave_view.extend(clip_paths_to_region(&drawn.accents, &outl.engrave_region));
     if options.silhouette {
         for piece in &sil.pieces {
             let mut closed = piece.clone();
@@ -282,6 +326,9 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
             engrave_view.push(closed);
         }
     }
+    let t_recall = Instant::now();
+    let recall = measure_recall(triangles, &projector, &sil.pieces, &engrave_view, &RecallOptions::default());
+    let recall_seconds = t_recall.elapsed().as_secs_f64();
 
     // Centre the cut path's box on the plate, then mirror.
     let b = bounds_of(outl.cut.iter().copied()).expect("the outline has points");
@@ -306,7 +353,7 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
         edges: edges.edges,
         engrave_segments: pattern.engrave.iter().map(|p| p.segments().count()).sum(),
         engrave_mm: pattern.engrave.iter().map(Polyline::length).sum(),
-        hidden_removed_mm: edges.total_mm - edges.visible_mm,
+        hidden_removed_mm: edges.total_mm - edges.visible_mm + drawn.hidden_removed_mm,
         cut_contours: pattern.cut.len(),
         cut_mm: pattern.cut.iter().map(Polyline::length).sum(),
         plate_mm: options.plate_mm,
@@ -317,6 +364,16 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
         bridges: outl.bridges,
         up_axis: frame.up.to_array(),
         depth_pixels: [depth.0, depth.1],
+        style: options.lines.style.name(),
+        lines: options.lines.lines.names(),
+        spacing_mm: options.lines.spacing_mm,
+        style_mm: drawn.style_mm,
+        contour_engraved_mm: drawn.contour_engraved_mm,
+        crease_mm: drawn.crease_mm,
+        suggestive_mm: drawn.suggestive_mm,
+        recall,
+        lines_seconds,
+        recall_seconds,
         seconds: start.elapsed().as_secs_f64(),
         transform,
     };

@@ -290,10 +290,16 @@ fn tab_rectangle(outers: &[Contour], [w, h]: [f64; 2]) -> [f64; 5] {
 
 /// Clips `segments` to the engraving region of `outline`; returns polylines.
 pub fn clip_to_region(segments: &[[DVec2; 2]], region: &[Vec<Vec<[f64; 2]>>]) -> Vec<Vec<DVec2>> {
-    if segments.is_empty() || region.is_empty() {
+    let paths: Vec<Vec<DVec2>> = segments.iter().map(|s| s.to_vec()).collect();
+    clip_paths_to_region(&paths, region)
+}
+
+/// Clips open polylines to the engraving region; returns the polylines inside.
+pub fn clip_paths_to_region(lines: &[Vec<DVec2>], region: &[Vec<Vec<[f64; 2]>>]) -> Vec<Vec<DVec2>> {
+    if lines.is_empty() || region.is_empty() {
         return Vec::new();
     }
-    let paths: Vec<Vec<[f64; 2]>> = segments.iter().map(|s| vec![[s[0].x, s[0].y], [s[1].x, s[1].y]]).collect();
+    let paths: Vec<Vec<[f64; 2]>> = lines.iter().map(|l| l.iter().map(|p| [p.x, p.y]).collect()).collect();
     let rule = ClipRule { invert: false, boundary_included: true };
     let clipped = paths.clip_by(&region.to_vec(), FillRule::NonZero, rule);
     clipped

@@ -305,6 +305,32 @@ impl DepthBuffer {
         self.depth[j * self.width + i]
     }
 
+    /// The farthest (smallest) buffer depth within `radius` pixels of view point `p` (a square
+    /// of `2·radius + 1` pixels; `-inf` where any of them is empty or outside). A line point is
+    /// seen when it is near enough to this: an occluding contour lies where the surface folds
+    /// away, and beside it the view passes on to what is behind, while the steep front sheet
+    /// right at it is nearer by more than any fixed tolerance.
+    pub fn farthest_around(&self, p: DVec2, radius: usize) -> f32 {
+        if radius == 0 {
+            return self.depth_at(p);
+        }
+        let fx = ((p.x - self.origin.x) / self.pixel).floor();
+        let fy = ((p.y - self.origin.y) / self.pixel).floor();
+        let r = radius as f64;
+        if fx - r < 0.0 || fy - r < 0.0 || fx + r >= self.width as f64 || fy + r >= self.height as f64 {
+            return f32::NEG_INFINITY;
+        }
+        let (i, j) = (fx as usize, fy as usize);
+        let mut farthest = f32::INFINITY;
+        for row in j - radius..=j + radius {
+            let line = &self.depth[row * self.width + i - radius..=row * self.width + i + radius];
+            for &d in line {
+                farthest = farthest.min(d);
+            }
+        }
+        farthest
+    }
+
     /// `(width, height)` in pixels.
     pub fn size(&self) -> (usize, usize) {
         (self.width, self.height)
@@ -394,7 +420,7 @@ pub fn visible_edges(
             let cos = users.iter().map(|&q| facing[q as usize]).fold(f64::NEG_INFINITY, f64::max);
             let chord = options.chord_factor * length / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
             let tolerance = options.depth_tolerance_mm + chord;
-            (length, visible_pieces(pa, pb, length, tolerance, projector, depth, options))
+            (length, visible_pieces(pa, pb, length, Lookup::at(tolerance), projector, depth, options))
         })
         .collect();
     let mut out = ProjectedEdges { edges: edges.len(), ..Default::default() };
@@ -408,13 +434,111 @@ pub fn visible_edges(
     out
 }
 
-/// The visible pieces of the model segment `pa`–`pb` (plate length `length`) at this depth
-/// tolerance (plate mm).
+/// How [`visible_polylines`] tests lines that lie on the surface.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LineVisibility {
+    /// Depth tolerance of every sample (plate mm), on top of the buffer's slope offset.
+    pub tolerance_mm: f64,
+    /// Neighbourhood of the depth test in pixels (see [`DepthBuffer::farthest_around`]): 0 for
+    /// lines across the surface, a few pixels for occluding contours.
+    pub radius_px: usize,
+}
+
+/// The visible parts of 3D polylines lying on the surface (contours, slices, depth lines) in
+/// view coordinates: each segment is tested as a quad edge is (samples at pixel steps, hidden
+/// gaps and visible pieces under [`HiddenOptions::min_piece_mm`] closed and dropped), and the
+/// pieces that continue one another are joined back into polylines. With [`HiddenMode::Keep`]
+/// every line is kept whole. `offsets` (one per point, view mm) moves where each point's depth
+/// is looked up: an occluding contour is tested just outside its fold, where the view passes on
+/// to what is behind unless something else covers it. Returns the polylines and the projected
+/// length before removal (mm).
+pub fn visible_polylines(
+    lines: &[Vec<DVec3>],
+    offsets: Option<&[Vec<DVec2>]>,
+    projector: &Projector,
+    depth: &DepthBuffer,
+    options: &HiddenOptions,
+    visibility: LineVisibility,
+) -> (Vec<Vec<DVec2>>, f64) {
+    let per_line: Vec<(f64, Vec<Vec<DVec2>>)> = lines
+        .par_iter()
+        .enumerate()
+        .map(|(k, line)| {
+            let offset = |i: usize| offsets.map_or(DVec2::ZERO, |o| o[k][i]);
+            let mut total = 0.0;
+            let mut out: Vec<Vec<DVec2>> = Vec::new();
+            let mut current: Vec<DVec2> = Vec::new();
+            for (i, w) in line.windows(2).enumerate() {
+                let (pa, pb) = (w[0], w[1]);
+                let (sa, sb) = (projector.project(pa).0, projector.project(pb).0);
+                let length = sa.distance(sb);
+                if length < 1e-9 {
+                    continue;
+                }
+                total += length;
+                let pieces = if options.mode == HiddenMode::Keep {
+                    vec![[sa, sb]]
+                } else {
+                    let test = Lookup {
+                        tolerance: visibility.tolerance_mm,
+                        radius: visibility.radius_px,
+                        offset: [offset(i), offset(i + 1)],
+                    };
+                    visible_pieces(pa, pb, length, test, projector, depth, options)
+                };
+                for [a, b] in pieces {
+                    if current.last().is_some_and(|&l| l.distance(a) < 1e-9) {
+                        current.push(b);
+                    } else {
+                        if current.len() >= 2 {
+                            out.push(std::mem::take(&mut current));
+                        }
+                        current = vec![a, b];
+                    }
+                }
+                // A piece that stops before the segment's end breaks the chain.
+                if current.last().is_some_and(|&l| l.distance(sb) > 1e-9) {
+                    if current.len() >= 2 {
+                        out.push(std::mem::take(&mut current));
+                    }
+                    current.clear();
+                }
+            }
+            if current.len() >= 2 {
+                out.push(current);
+            }
+            (total, out)
+        })
+        .collect();
+    let total = per_line.iter().map(|(t, _)| t).sum();
+    (per_line.into_iter().flat_map(|(_, l)| l).collect(), total)
+}
+
+/// How [`visible_pieces`] looks up the depth of its samples.
+#[derive(Debug, Clone, Copy)]
+struct Lookup {
+    /// Depth tolerance (plate mm).
+    tolerance: f64,
+    /// Neighbourhood radius (pixels; see [`DepthBuffer::farthest_around`]).
+    radius: usize,
+    /// View offset of the lookup at the segment's two ends (interpolated between).
+    offset: [DVec2; 2],
+}
+
+impl Lookup {
+    /// At a sample's own pixel with this tolerance.
+    fn at(tolerance: f64) -> Lookup {
+        Lookup { tolerance, radius: 0, offset: [DVec2::ZERO; 2] }
+    }
+}
+
+/// The visible pieces of the model segment `pa`–`pb` (plate length `length`), each sample
+/// compared with the buffer as `test` says.
 fn visible_pieces(
     pa: DVec3,
     pb: DVec3,
     length: f64,
-    tolerance: f64,
+    test: Lookup,
     projector: &Projector,
     depth: &DepthBuffer,
     options: &HiddenOptions,
@@ -428,7 +552,9 @@ fn visible_pieces(
         let t = i as f64 / n as f64;
         let p = pa + (pb - pa) * t;
         let (xy, z) = projector.project(p);
-        let visible = (z + tolerance * projector.depth_units_per_mm(p)) as f32 >= depth.depth_at(xy);
+        let at = xy + test.offset[0].lerp(test.offset[1], t);
+        let visible =
+            (z + test.tolerance * projector.depth_units_per_mm(p)) as f32 >= depth.farthest_around(at, test.radius);
         match (visible, start) {
             (true, None) => start = Some(i),
             (false, Some(s)) => {

@@ -1,0 +1,312 @@
+//! Lines that show the shape (issue [lines]): the engraving beside or instead of the quad grid.
+//!
+//! Every kind of line is made as 3D polylines on the triangle mesh, then goes through the same
+//! hidden-line removal as the wireframe ([`super::project::visible_polylines`]):
+//! - the **style** ([`Style`], `--style`): the paper's U/V `grid` (the quad edges, drawn by
+//!   [`super::make_pattern`] itself), `slices` (sections across the up axis) or `depth` (lines of
+//!   constant depth), the latter two `--spacing` plate mm apart ([`styles`]);
+//! - **accents** ([`LineSet`], `--lines`): occluding `contours` (on by default, [`contours`]),
+//!   `creases` ([`creases`]) and `suggestive` contours ([`suggestive`]).
+//!
+//! Accents are then de-duplicated so that nothing is burned twice: a contour within
+//! [`LinesOptions::merge_mm`] of a style line running the same way merges with it (the style line
+//! is kept), and one along the outer silhouette (which is engraved just inside the cut) within
+//! [`LinesOptions::silhouette_merge_mm`] gives way to it. Chains shorter than
+//! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
+//! of the visible contour the finished engraving draws, independently of this path.
+
+pub mod contours;
+pub mod creases;
+pub mod index;
+pub mod iso;
+pub mod recall;
+pub mod styles;
+pub mod suggestive;
+#[cfg(test)]
+mod tests;
+
+use self::index::{polyline_length, remove_covered, SegmentIndex};
+use super::project::{visible_polylines, DepthBuffer, HiddenOptions, LineVisibility, Projector};
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use glam::{DVec2, DVec3};
+
+/// The line style (`--style`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Style {
+    /// The paper's U/V quads.
+    Grid,
+    /// Planar sections across the up axis.
+    Slices,
+    /// Lines of constant depth from the view.
+    Depth,
+}
+
+impl Style {
+    /// Every style, in the order of the styles sheet.
+    pub const ALL: [Style; 3] = [Style::Grid, Style::Slices, Style::Depth];
+
+    /// The name on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Style::Grid => "grid",
+            Style::Slices => "slices",
+            Style::Depth => "depth",
+        }
+    }
+
+    /// Parses a style name. Errors (input) name the option and list the styles.
+    pub fn parse(text: &str) -> Result<Style> {
+        let t = text.trim();
+        Style::ALL
+            .into_iter()
+            .find(|s| s.name().eq_ignore_ascii_case(t))
+            .ok_or_else(|| Error::input(format!("--style {text:?}: unknown style; the styles are grid, slices, depth")))
+    }
+
+    /// Parses a comma-separated list of styles (`--styles grid,slices,depth`), each once.
+    pub fn parse_list(text: &str) -> Result<Vec<Style>> {
+        let mut out = Vec::new();
+        for name in text.split(',').filter(|n| !n.trim().is_empty()) {
+            let s = Style::parse(name).map_err(|_| {
+                Error::input(format!(
+                    "--styles {text:?}: unknown style {:?}; the styles are grid, slices, depth",
+                    name.trim()
+                ))
+            })?;
+            if !out.contains(&s) {
+                out.push(s);
+            }
+        }
+        if out.is_empty() {
+            return Err(Error::input("--styles: give at least one of grid, slices, depth"));
+        }
+        Ok(out)
+    }
+}
+
+/// Which accent lines are drawn (`--lines`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LineSet {
+    /// Occluding contours.
+    pub contours: bool,
+    /// Creases (dihedral angle beyond [`LinesOptions::crease_deg`]).
+    pub creases: bool,
+    /// Suggestive contours (DeCarlo et al. 2003).
+    pub suggestive: bool,
+}
+
+impl Default for LineSet {
+    fn default() -> Self {
+        LineSet { contours: true, creases: false, suggestive: false }
+    }
+}
+
+impl LineSet {
+    /// The accent names.
+    pub const NAMES: [&'static str; 3] = ["contours", "creases", "suggestive"];
+
+    /// Parses `contours,creases,suggestive` (any subset; `none` for no accents). Errors (input)
+    /// name the unknown entry and list the names.
+    pub fn parse(text: &str) -> Result<LineSet> {
+        let mut set = LineSet { contours: false, creases: false, suggestive: false };
+        for name in text.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            match name.to_ascii_lowercase().as_str() {
+                "contours" => set.contours = true,
+                "creases" => set.creases = true,
+                "suggestive" => set.suggestive = true,
+                "none" => {}
+                _ => {
+                    return Err(Error::input(format!(
+                        "--lines {text:?}: unknown line kind {name:?}; the kinds are contours, creases, suggestive (or none)"
+                    )))
+                }
+            }
+        }
+        Ok(set)
+    }
+
+    /// The names of the kinds drawn, comma-separated (`none` for none).
+    pub fn names(&self) -> String {
+        let on = [self.contours, self.creases, self.suggestive];
+        let names: Vec<&str> = Self::NAMES.iter().zip(on).filter(|(_, o)| *o).map(|(n, _)| *n).collect();
+        if names.is_empty() {
+            "none".into()
+        } else {
+            names.join(",")
+        }
+    }
+}
+
+/// Options of the lines; lengths are plate mm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinesOptions {
+    /// The style (grid).
+    pub style: Style,
+    /// The accents (contours).
+    pub lines: LineSet,
+    /// Line pitch of the `slices` and `depth` styles on the plate (3 mm; the grid's pitch is
+    /// set by the quad count).
+    pub spacing_mm: f64,
+    /// Rounds of normal smoothing for contours (1).
+    pub smoothing_rounds: usize,
+    /// Accent chains shorter than this after hidden-line removal are dropped (3).
+    pub min_chain_mm: f64,
+    /// An accent within this distance of a style line, running within [`Self::merge_deg`] of it,
+    /// merges with it (0.05).
+    pub merge_mm: f64,
+    /// Angle of the merge test (15°).
+    pub merge_deg: f64,
+    /// A contour within this distance of the outer silhouette, running within 30° of it, gives
+    /// way to the silhouette line (1.0).
+    pub silhouette_merge_mm: f64,
+    /// Depth tolerance of the contours' visibility test beyond the hidden-line tolerance (0.5).
+    pub contour_tolerance_mm: f64,
+    /// Neighbourhood of the contours' depth test (1 pixel).
+    pub contour_radius_px: usize,
+    /// How far outside its fold (on the plate, along the surface normal) a contour point's depth
+    /// is looked up (0.3).
+    pub contour_offset_mm: f64,
+    /// Dihedral angle beyond which an edge is a crease (60°).
+    pub crease_deg: f64,
+}
+
+impl Default for LinesOptions {
+    fn default() -> Self {
+        LinesOptions {
+            style: Style::Grid,
+            lines: LineSet::default(),
+            spacing_mm: 3.0,
+            smoothing_rounds: 0,
+            min_chain_mm: 3.0,
+            merge_mm: 0.05,
+            merge_deg: 15.0,
+            silhouette_merge_mm: 1.0,
+            contour_tolerance_mm: 0.5,
+            contour_radius_px: 1,
+            contour_offset_mm: 0.3,
+            crease_deg: 60.0,
+        }
+    }
+}
+
+impl LinesOptions {
+    /// Checks the values (the spacing must be positive; the line count is checked where the
+    /// figure's extent is known).
+    pub fn validate(&self) -> Result<()> {
+        if !(self.spacing_mm.is_finite() && self.spacing_mm > 0.0) {
+            return Err(Error::input(format!("--spacing must be > 0 mm, got {}", self.spacing_mm)));
+        }
+        if !(self.crease_deg.is_finite() && self.crease_deg > 0.0 && self.crease_deg < 180.0) {
+            return Err(Error::input(format!(
+                "lines: the crease angle must be in (0, 180) degrees, got {}",
+                self.crease_deg
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// What the lines stage is given: the surface, the projection and its depth buffer.
+#[derive(Debug, Clone, Copy)]
+pub struct LineInputs<'a> {
+    /// The triangle mesh (the surface the wireframe came from).
+    pub triangles: &'a Mesh,
+    /// Model → view coordinates.
+    pub projector: &'a Projector,
+    /// The triangle mesh's depth buffer under `projector`.
+    pub depth: &'a DepthBuffer,
+    /// Hidden-line options.
+    pub hidden: &'a HiddenOptions,
+    /// The subject's up axis (model).
+    pub up: DVec3,
+    /// The outer silhouette pieces (view coordinates, closed contours without the repeated point).
+    pub silhouette: &'a [Vec<DVec2>],
+    /// The style's visible straight lines already drawn (the grid's quad edges; view coordinates).
+    pub wireframe: &'a [[DVec2; 2]],
+}
+
+/// The lines drawn, in view coordinates, not yet clipped to the outline.
+#[derive(Debug, Clone, Default)]
+pub struct DrawnLines {
+    /// The `slices` / `depth` style lines (empty for the grid).
+    pub style: Vec<Vec<DVec2>>,
+    /// The accents, de-duplicated against the style lines and the silhouette.
+    pub accents: Vec<Vec<DVec2>>,
+    /// Visible length of the style lines (mm).
+    pub style_mm: f64,
+    /// Engraved length of the occluding contours after de-duplication (mm).
+    pub contour_engraved_mm: f64,
+    /// Engraved length of the creases (mm).
+    pub crease_mm: f64,
+    /// Engraved length of the suggestive contours (mm).
+    pub suggestive_mm: f64,
+    /// Projected length the hidden-line removal took out of these lines (mm).
+    pub hidden_removed_mm: f64,
+}
+
+/// Draws the style lines (for `slices` and `depth`) and the accents; see the module docs.
+/// Errors (input): a spacing that would make more than [`styles::MAX_STYLE_LINES`] lines.
+pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
+    options.validate()?;
+    let mesh = input.triangles;
+    let on_surface = LineVisibility { tolerance_mm: input.hidden.depth_tolerance_mm, radius_px: 0 };
+    let mut out = DrawnLines::default();
+    let style_3d = match options.style {
+        Style::Grid => Vec::new(),
+        Style::Slices => styles::slices(mesh, input.projector, input.up, options.spacing_mm)?,
+        Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm)?,
+    };
+    let (style_lines, total) =
+        visible_polylines(&style_3d, None, input.projector, input.depth, input.hidden, on_surface);
+    out.style_mm = style_lines.iter().map(|l| polyline_length(l)).sum();
+    out.hidden_removed_mm += total - out.style_mm;
+    out.style = style_lines;
+
+    // What the accents must not burn again: the style's lines (straight or polylines).
+    let mut taken: Vec<[DVec2; 2]> = input.wireframe.to_vec();
+    taken.extend(out.style.iter().flat_map(|l| l.windows(2).map(|w| [w[0], w[1]])));
+    let taken = SegmentIndex::new(taken, options.merge_mm);
+    let silhouette = SegmentIndex::new(
+        input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
+        options.silhouette_merge_mm,
+    );
+    let mut accent = |lines: Vec<Vec<DVec3>>,
+                      offsets: Option<Vec<Vec<DVec2>>>,
+                      visibility: LineVisibility,
+                      along_silhouette: bool|
+     -> f64 {
+        let (visible, total) =
+            visible_polylines(&lines, offsets.as_deref(), input.projector, input.depth, input.hidden, visibility);
+        let mut kept: Vec<Vec<DVec2>> =
+            visible.into_iter().filter(|l| polyline_length(l) >= options.min_chain_mm).collect();
+        out.hidden_removed_mm += total - kept.iter().map(|l| polyline_length(l)).sum::<f64>();
+        if along_silhouette {
+            kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
+        }
+        kept = remove_covered(&kept, &taken, options.merge_mm, options.merge_deg, 0.1);
+        // What is left after the merges is engraved even if short: it continues a longer line.
+        let length = kept.iter().map(|l| polyline_length(l)).sum();
+        out.accents.extend(kept);
+        length
+    };
+    let fold = LineVisibility {
+        tolerance_mm: input.hidden.depth_tolerance_mm + options.contour_tolerance_mm,
+        radius_px: options.contour_radius_px,
+    };
+    if options.lines.contours {
+        let (c, outward) = contours::occluding_contours_with_outward(mesh, input.projector, options.smoothing_rounds);
+        let shift = options.contour_offset_mm;
+        let offsets = outward.into_iter().map(|l| l.into_iter().map(|d| d * shift).collect()).collect();
+        out.contour_engraved_mm = accent(c, Some(offsets), fold, true);
+    }
+    if options.lines.creases {
+        let c = creases::creases(mesh, options.crease_deg);
+        out.crease_mm = accent(c, None, LineVisibility { radius_px: 1, ..fold }, true);
+    }
+    if options.lines.suggestive {
+        let c = suggestive::suggestive_contours(mesh, input.projector, options.smoothing_rounds);
+        out.suggestive_mm = accent(c, None, on_surface, false);
+    }
+    Ok(out)
+}

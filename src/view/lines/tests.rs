@@ -1,0 +1,157 @@
+//! Geometry tests of the lines against independent computations (analytic shapes, a BVH).
+
+use super::*;
+use crate::mesh::bvh::Bvh;
+use crate::mesh::shapes::{cuboid, icosphere, torus};
+use crate::view::orient::{Camera, ModelFrame, ViewAngles};
+use crate::view::outline::point_segment;
+use crate::view::project::{project_triangles, Projection};
+use glam::Vec3;
+
+/// The contours of `mesh` seen from `view` at `scale` (hidden lines removed, no silhouette
+/// merge), with the projector.
+fn contours_of(mesh: &Mesh, up: DVec3, view: ViewAngles, scale: f64) -> (Vec<Vec<DVec2>>, Projector) {
+    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, up);
+    let projector = Projector::new(Camera::new(&frame, view), Projection::Orthographic, scale).unwrap();
+    let hidden = HiddenOptions::default();
+    let depth = DepthBuffer::build(&project_triangles(mesh, &projector), &hidden).unwrap();
+    let input = LineInputs {
+        triangles: mesh,
+        projector: &projector,
+        depth: &depth,
+        hidden: &hidden,
+        up,
+        silhouette: &[],
+        wireframe: &[],
+    };
+    (draw(&input, &LinesOptions::default()).unwrap().accents, projector)
+}
+
+fn distance_to_lines(p: DVec2, lines: &[Vec<DVec2>]) -> f64 {
+    lines.iter().flat_map(|l| l.windows(2)).map(|w| point_segment(p, w[0], w[1]).0).fold(f64::INFINITY, f64::min)
+}
+
+fn front() -> ViewAngles {
+    ViewAngles { az: 0.0, el: 0.0, roll: 0.0 }
+}
+
+#[test]
+fn a_spheres_contour_is_one_circle_at_its_silhouette() {
+    let (lines, _) = contours_of(&icosphere(4, 10.0), DVec3::Y, front(), 5.0);
+    assert_eq!(lines.len(), 1, "one chain");
+    let c = &lines[0];
+    assert!(c[0].distance(*c.last().unwrap()) < 1e-6, "closed");
+    // The silhouette circle has plate radius 50; the interpolated contour lies on the facets,
+    // within their sag (0.2 % at subdivision 4) inside the sphere.
+    for p in c {
+        assert!((p.length() - 50.0).abs() < 0.25, "{p} at radius {}", p.length());
+    }
+    let length = polyline_length(c);
+    assert!((length - 100.0 * std::f64::consts::PI).abs() < 0.01 * 100.0 * std::f64::consts::PI, "{length}");
+}
+
+/// A box in front of a bigger one, seen from the front: the front box's outline is drawn whole,
+/// the back box's outline everywhere but where the front box hides it.
+#[test]
+fn a_box_in_front_of_a_box_hides_the_back_ones_contour() {
+    let mut mesh = cuboid(Vec3::new(-10.0, -10.0, -10.0), Vec3::new(10.0, 10.0, 0.0), 8);
+    let front_box = cuboid(Vec3::new(0.0, -4.0, 5.0), Vec3::new(15.0, 4.0, 10.0), 6);
+    let base = mesh.points.len() as u32;
+    mesh.points.extend(&front_box.points);
+    mesh.faces.extend(front_box.faces.iter().map(|f| f.map(|i| i + base)));
+    mesh.recompute_normals();
+    let (lines, _) = contours_of(&mesh, DVec3::Y, front(), 3.0);
+    // View rectangles (y down is −model y; both boxes are symmetric in y).
+    let back = [-30.0, -30.0, 30.0, 30.0];
+    let near = [0.0, -12.0, 45.0, 12.0];
+    let on_border = |p: DVec2, r: [f64; 4], tol: f64| {
+        let inside = p.x >= r[0] - tol && p.x <= r[2] + tol && p.y >= r[1] - tol && p.y <= r[3] + tol;
+        let d = (p.x - r[0]).abs().min((p.x - r[2]).abs()).min((p.y - r[1]).abs()).min((p.y - r[3]).abs());
+        inside && d <= tol
+    };
+    let strictly_inside =
+        |p: DVec2, r: [f64; 4], m: f64| p.x > r[0] + m && p.x < r[2] - m && p.y > r[1] + m && p.y < r[3] - m;
+    for p in lines.iter().flatten() {
+        assert!(on_border(*p, near, 0.2) || on_border(*p, back, 0.2), "{p} is on neither outline");
+        assert!(!strictly_inside(*p, near, 0.5) || on_border(*p, near, 0.2), "{p}: hidden behind the front box");
+    }
+    let perimeter = |r: [f64; 4]| -> Vec<DVec2> {
+        let c = [DVec2::new(r[0], r[1]), DVec2::new(r[2], r[1]), DVec2::new(r[2], r[3]), DVec2::new(r[0], r[3])];
+        (0..4)
+            .flat_map(|k| {
+                let (a, b) = (c[k], c[(k + 1) % 4]);
+                let n = (a.distance(b) / 0.5) as usize;
+                (0..n).map(move |i| a.lerp(b, (i as f64 + 0.5) / n as f64))
+            })
+            .collect()
+    };
+    for p in perimeter(near) {
+        assert!(distance_to_lines(p, &lines) < 0.3, "front outline missing at {p}");
+    }
+    let mut hidden = 0;
+    for p in perimeter(back) {
+        if strictly_inside(p, near, 0.5) {
+            hidden += 1;
+            assert!(distance_to_lines(p, &lines) > 0.4, "hidden back outline drawn at {p}");
+        } else if strictly_inside(p, near, -0.5) {
+            // Within half a millimetre of the front box's edge: either way.
+        } else {
+            assert!(distance_to_lines(p, &lines) < 0.3, "back outline missing at {p}");
+        }
+    }
+    // The back box's right side loses the 24 mm behind the front box (23 mm of it more than
+    // 0.5 mm inside).
+    assert!((hidden as f64 * 0.5 - 23.0).abs() <= 1.0, "{hidden} hidden samples");
+}
+
+/// A torus seen from 30° above its equator: every contour point lies on the analytic contour
+/// (n·v = 0 on the exact torus), and the visible parts of the analytic contour — found with
+/// rays through a BVH — are drawn, including the inner arcs on the far side of the hole.
+#[test]
+fn a_torus_seen_from_its_side_shows_its_inner_contour_arcs() {
+    let (big, small) = (20.0f64, 6.0f64);
+    let mesh = torus(big as f32, small as f32, 160, 64);
+    let view = ViewAngles { az: 0.0, el: 30.0, roll: 0.0 };
+    let (lines, projector) = contours_of(&mesh, DVec3::Z, view, 2.0);
+    let v = projector.camera.eye;
+    // The analytic contour: for each u, the two tube angles w with n·v = 0.
+    let bvh = Bvh::build(&mesh);
+    let (mut inner_total, mut inner_drawn, mut outer_total, mut outer_drawn) = (0.0, 0.0, 0.0, 0.0);
+    let mut analytic: Vec<DVec2> = Vec::new();
+    let n = 2000;
+    for branch in [0.0, std::f64::consts::PI] {
+        for i in 0..n {
+            let u = std::f64::consts::TAU * i as f64 / n as f64;
+            let a = u.cos() * v.x + u.sin() * v.y;
+            let w = (-a).atan2(v.z) + branch;
+            let normal = DVec3::new(w.cos() * u.cos(), w.cos() * u.sin(), w.sin());
+            let p = DVec3::new(u.cos(), u.sin(), 0.0) * big + normal * small;
+            let xy = projector.project(p).0;
+            analytic.push(xy);
+            // Visible when a ray to the eye (started 0.5 mm out) meets nothing.
+            let origin = (p + v * 0.5).as_vec3();
+            let seen = !bvh.occluded(origin, v.as_vec3(), 0.0, 500.0, |_| false);
+            if !seen {
+                continue;
+            }
+            let step = std::f64::consts::TAU / n as f64 * (big + small * w.cos()) * projector.scale;
+            let drawn = distance_to_lines(xy, &lines) < 0.5;
+            if w.cos() < 0.0 {
+                inner_total += step;
+                inner_drawn += if drawn { step } else { 0.0 };
+            } else {
+                outer_total += step;
+                outer_drawn += if drawn { step } else { 0.0 };
+            }
+        }
+    }
+    let analytic_line = vec![analytic.clone()];
+    for p in lines.iter().flatten() {
+        let d = analytic.iter().map(|q| q.distance(*p)).fold(f64::INFINITY, f64::min);
+        assert!(d < 0.5, "{p} is {d} mm from the analytic contour");
+    }
+    drop(analytic_line);
+    assert!(inner_total > 50.0, "the view shows inner arcs ({inner_total} mm)");
+    assert!(inner_drawn / inner_total > 0.9, "inner arcs drawn {inner_drawn} of {inner_total} mm");
+    assert!(outer_drawn / outer_total > 0.9, "outer contour drawn {outer_drawn} of {outer_total} mm");
+}

@@ -148,7 +148,10 @@ pub struct LinesOptions {
     /// Line pitch of the `slices` and `depth` styles on the plate (3 mm; the grid's pitch is
     /// set by the quad count).
     pub spacing_mm: f64,
-    /// Rounds of normal smoothing for contours (1).
+    /// Tilt of the `slices` planes towards the viewer (30°; see [`styles::slices`]).
+    pub slice_tilt_deg: f64,
+    /// Rounds of normal smoothing for contours (0: the area-weighted vertex normals; one round
+    /// moved the contour of the armadillo's thin parts more than 1 mm off the mesh's own).
     pub smoothing_rounds: usize,
     /// Accent chains shorter than this after hidden-line removal are dropped (3).
     pub min_chain_mm: f64,
@@ -177,6 +180,7 @@ impl Default for LinesOptions {
             style: Style::Grid,
             lines: LineSet::default(),
             spacing_mm: 3.0,
+            slice_tilt_deg: 30.0,
             smoothing_rounds: 0,
             min_chain_mm: 3.0,
             merge_mm: 0.05,
@@ -196,6 +200,12 @@ impl LinesOptions {
     pub fn validate(&self) -> Result<()> {
         if !(self.spacing_mm.is_finite() && self.spacing_mm > 0.0) {
             return Err(Error::input(format!("--spacing must be > 0 mm, got {}", self.spacing_mm)));
+        }
+        if !(self.slice_tilt_deg.is_finite() && self.slice_tilt_deg.abs() < 80.0) {
+            return Err(Error::input(format!(
+                "lines: the slice tilt must be within ±80°, got {}",
+                self.slice_tilt_deg
+            )));
         }
         if !(self.crease_deg.is_finite() && self.crease_deg > 0.0 && self.crease_deg < 180.0) {
             return Err(Error::input(format!(
@@ -254,7 +264,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mut out = DrawnLines::default();
     let style_3d = match options.style {
         Style::Grid => Vec::new(),
-        Style::Slices => styles::slices(mesh, input.projector, input.up, options.spacing_mm)?,
+        Style::Slices => styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm)?,
         Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm)?,
     };
     let (style_lines, total) =

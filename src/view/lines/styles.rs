@@ -33,10 +33,20 @@ pub fn levels(lo: f64, hi: f64, spacing: f64, what: &str) -> Result<Vec<f64>> {
     Ok((0..=n as usize).map(|k| first + k as f64 * spacing).collect())
 }
 
-/// Horizontal sections of `mesh` across `up` (model direction), `spacing` plate mm apart.
-pub fn slices(mesh: &Mesh, projector: &Projector, up: DVec3, spacing: f64) -> Result<Vec<Vec<DVec3>>> {
+/// Sections of `mesh` across `up` (model direction), `spacing` plate mm apart, their planes
+/// tilted by `tilt_deg` about the picture's horizontal, top edge towards the viewer. A section
+/// whose plane holds the line of sight projects to a straight line, so untilted rings seen
+/// from level (elevation 0) would all be straight; tilted, each ring is drawn as the curve it
+/// makes across the surface, as if seen from `tilt_deg` above. The levels are scaled by
+/// `1 / cos(tilt)`, so that on a surface facing the viewer the rings are `spacing` apart.
+pub fn slices(mesh: &Mesh, projector: &Projector, up: DVec3, tilt_deg: f64, spacing: f64) -> Result<Vec<Vec<DVec3>>> {
     let c = projector.camera.center;
-    let values: Vec<f64> = mesh.points.iter().map(|p| projector.scale * (p.as_dvec3() - c).dot(up)).collect();
+    let eye = projector.camera.eye;
+    // The up axis without its component along the line of sight, then tilted towards the eye.
+    let level_up = (up - eye * up.dot(eye)).try_normalize().unwrap_or(projector.camera.up);
+    let t = tilt_deg.to_radians();
+    let normal = (level_up * t.cos() + eye * t.sin()) / t.cos();
+    let values: Vec<f64> = mesh.points.iter().map(|p| projector.scale * (p.as_dvec3() - c).dot(normal)).collect();
     level_lines(mesh, &values, spacing, "the height")
 }
 

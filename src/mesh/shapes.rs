@@ -117,6 +117,50 @@ pub fn torus(nu: u32, nv: u32, ring: f32, tube: f32) -> Mesh {
     Mesh::new(points, faces)
 }
 
+/// A closed axis-aligned box from `lo` to `hi`, each face a grid of `n × n` squares (two
+/// triangles each), the faces' edge points shared: `12·n²` faces; faces wind counter-clockwise
+/// seen from outside.
+pub fn cuboid(lo: Vec3, hi: Vec3, n: u32) -> Mesh {
+    let mut points: Vec<Vec3> = Vec::new();
+    let mut index: HashMap<[i64; 3], u32> = HashMap::new();
+    let mut faces = Vec::with_capacity((12 * n * n) as usize);
+    // Grid coordinates 0..=n on each axis, so shared edge points weld exactly.
+    let mut id = |g: [u32; 3]| -> u32 {
+        let key = g.map(|c| c as i64);
+        *index.entry(key).or_insert_with(|| {
+            let t = |k: usize| lo[k] + (hi[k] - lo[k]) * g[k] as f32 / n as f32;
+            points.push(Vec3::new(t(0), t(1), t(2)));
+            points.len() as u32 - 1
+        })
+    };
+    for axis in 0..3 {
+        for side in [0, n] {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for i in 0..n {
+                for j in 0..n {
+                    let corner = |di: u32, dj: u32| {
+                        let mut g = [0u32; 3];
+                        g[axis] = side;
+                        g[a] = i + di;
+                        g[b] = j + dj;
+                        g
+                    };
+                    let q = [corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1)].map(&mut id);
+                    // (a, b, axis) is right-handed: counter-clockwise in (a, b) faces +axis.
+                    if side == n {
+                        faces.push([q[0], q[1], q[2]]);
+                        faces.push([q[0], q[2], q[3]]);
+                    } else {
+                        faces.push([q[0], q[2], q[1]]);
+                        faces.push([q[0], q[3], q[2]]);
+                    }
+                }
+            }
+        }
+    }
+    Mesh::new(points, faces)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -624,6 +624,25 @@ pub(super) struct Plan {
     pub to: DVec3,
 }
 
+/// A collapse [`Engine::check`] accepted, for [`Engine::apply`] to do next. `apply` reuses the
+/// fans and the edge's faces that this check gathered in the engine's scratch lists, so only
+/// `check` makes one, `apply` consumes it, and (in debug builds) `apply` asserts that no other
+/// check or neighbour walk ran in between (the engine's generation is the one the check left).
+#[must_use = "an accepted collapse is only done by Engine::apply"]
+#[derive(Debug)]
+pub(super) struct Checked {
+    plan: Plan,
+    generation: u32,
+}
+
+#[cfg(test)]
+impl Checked {
+    /// The accepted plan.
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+}
+
 /// A queue entry: edge `u`–`v`, valid while both stamps are unchanged.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Entry {
@@ -840,7 +859,7 @@ impl Engine {
         // before the first compaction.
         let mut refs = refs;
         refs.reserve(live_refs + (1 << 16));
-        Engine {
+        let engine = Engine {
             pos,
             origin,
             faces,
@@ -870,13 +889,16 @@ impl Engine {
             refused: RefusalCounts::default(),
             collapses: 0,
             queue: BucketQueue::new(),
-        }
+        };
+        engine.debug_validate("at the start");
+        engine
     }
 
     /// The mesh as it is now, in the engine's terms: every point still alive or frozen (a frozen
     /// point may have lost all its faces here and still have faces elsewhere), renumbered in id
     /// order, with the live faces; the second value maps old ids to new (`u32::MAX`: gone).
     pub fn survivors(&self) -> (Parts, Vec<u32>) {
+        self.debug_validate("at hand-over");
         let n = self.pos.len();
         let mut map = vec![DEAD; n];
         let kept = self.state.iter().filter(|&&s| s & (ALIVE | FROZEN) != 0).count();
@@ -1104,10 +1126,11 @@ impl Engine {
         Ok((plan, q.eval(to)))
     }
 
-    /// Checks every guard for `plan` against the current mesh. `Ok(false)` means the edge no
-    /// longer exists (a stale entry, not a refusal).
+    /// Checks every guard for `plan` against the current mesh: `Ok(Some(token))` when the
+    /// collapse is allowed (hand the token to [`Engine::apply`] next), `Ok(None)` when the edge
+    /// no longer exists (a stale entry, not a refusal).
     #[inline(always)]
-    pub fn check(&mut self, plan: &Plan) -> Result<bool, Refusal> {
+    pub fn check(&mut self, plan: &Plan) -> Result<Option<Checked>, Refusal> {
         let (a, b) = (plan.remove, plan.keep);
         let (g, g2) = (self.next_generation(), self.next_generation());
         let boundary_edge = self.is_boundary(a) && self.is_boundary(b);
@@ -1156,7 +1179,7 @@ impl Engine {
         }
         fan_a.truncate(kept);
         if on_edge == 0 {
-            return Ok(false);
+            return Ok(None);
         }
         if on_edge > 2 {
             return Err(Refusal::Nonmanifold);
@@ -1231,7 +1254,7 @@ impl Engine {
                 }
             }
         }
-        Ok(true)
+        Ok(Some(Checked { plan: *plan, generation: g2 }))
     }
 
     /// Counts one refusal.
@@ -1248,10 +1271,15 @@ impl Engine {
         }
     }
 
-    /// Performs `plan`, which [`Engine::check`] must just have accepted (its scratch lists are
-    /// reused). Returns the merged vertex.
+    /// Performs the collapse [`Engine::check`] just accepted (its scratch lists are reused; see
+    /// [`Checked`]). Returns the merged vertex.
     #[inline(always)]
-    pub fn apply(&mut self, plan: &Plan) -> u32 {
+    pub fn apply(&mut self, checked: Checked) -> u32 {
+        debug_assert_eq!(
+            checked.generation, self.generation,
+            "Engine::apply must directly follow the check that accepted the collapse (its scratch lists are gone)"
+        );
+        let plan = &checked.plan;
         let (a, b) = (plan.remove, plan.keep);
         let old_refs = self.len[a as usize] as usize + self.len[b as usize] as usize;
         let Engine { faces, refs, start, len, scratch_a, scratch_b, scratch_edge, scratch_edge_len, .. } = self;
@@ -1294,7 +1322,105 @@ impl Engine {
         if self.refs.len() > 2 * self.live_refs + (1 << 16) {
             self.compact_refs();
         }
+        #[cfg(debug_assertions)]
+        self.debug_assert_collapsed(a, b);
         b
+    }
+
+    /// The local layout after collapsing `a` into `b` (debug builds): `a` is gone with an empty
+    /// list, the faces of the edge are dead, and every face in `b`'s new list is alive, holds `b`
+    /// once and no longer holds `a`.
+    #[cfg(debug_assertions)]
+    fn debug_assert_collapsed(&self, a: u32, b: u32) {
+        assert_eq!(self.state[a as usize], 0, "collapsed vertex {a} still has state");
+        assert_eq!(self.len[a as usize], 0, "collapsed vertex {a} still lists faces");
+        for &(fi, _) in &self.scratch_edge[..self.scratch_edge_len as usize] {
+            assert_eq!(self.faces[fi as usize], [DEAD; 3], "face {fi} of the collapsed edge is alive");
+        }
+        for &fi in self.faces_of(b) {
+            let f = self.faces[fi as usize];
+            assert!(f[0] != DEAD, "vertex {b} lists dead face {fi}");
+            assert_eq!(f.iter().filter(|&&v| v == b).count(), 1, "face {fi} {f:?} listed by {b}");
+            assert!(!f.contains(&a), "face {fi} {f:?} still holds the collapsed vertex {a}");
+        }
+    }
+
+    /// Checks the whole layout (see the module docs): every vertex's slice lies inside `refs`
+    /// and names live faces that hold the vertex, each once; a vertex without `ALIVE` lists
+    /// nothing; every live face has three distinct live corners and is listed by each of them
+    /// exactly once; `live_faces` and `live_refs` match the counts. `Err` names the first
+    /// violation. O(faces + refs): debug builds run it at the engine's hand-overs.
+    pub(super) fn validate(&self) -> Result<(), String> {
+        let n = self.state.len();
+        if self.start.len() != n || self.len.len() != n || self.pos.len() != n || self.quadrics.len() != n {
+            return Err(format!("per-vertex arrays differ in length (state {n})"));
+        }
+        let mut listed = vec![0u8; self.faces.len()];
+        let mut total = 0usize;
+        for v in 0..n {
+            let (s, l) = (self.start[v] as usize, self.len[v] as usize);
+            if l > 0 && s + l > self.refs.len() {
+                return Err(format!("vertex {v}: slice {s}..{} beyond refs ({})", s + l, self.refs.len()));
+            }
+            if l > 0 && self.state[v] & ALIVE == 0 {
+                return Err(format!("vertex {v} is not alive but lists {l} faces"));
+            }
+            total += l;
+            for &fi in self.faces_of(v as u32) {
+                let f = *self.faces.get(fi as usize).ok_or_else(|| format!("vertex {v} lists face {fi} of none"))?;
+                if f[0] == DEAD {
+                    return Err(format!("vertex {v} lists dead face {fi}"));
+                }
+                if !f.contains(&(v as u32)) {
+                    return Err(format!("vertex {v} lists face {fi} {f:?}, which does not hold it"));
+                }
+                listed[fi as usize] += 1;
+            }
+        }
+        let mut live = 0usize;
+        for (fi, f) in self.faces.iter().enumerate() {
+            if f[0] == DEAD {
+                if *f != [DEAD; 3] {
+                    return Err(format!("face {fi} is half dead: {f:?}"));
+                }
+                continue;
+            }
+            live += 1;
+            if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
+                return Err(format!("face {fi} repeats a corner: {f:?}"));
+            }
+            if let Some(&v) = f.iter().find(|&&v| v as usize >= n || self.state[v as usize] & ALIVE == 0) {
+                return Err(format!("face {fi} {f:?} has a dead corner {v}"));
+            }
+            if listed[fi] != 3 {
+                return Err(format!("face {fi} {f:?} is listed {} times by its corners, not 3", listed[fi]));
+            }
+        }
+        if live != self.live_faces {
+            return Err(format!("live_faces is {} but {live} faces are alive", self.live_faces));
+        }
+        if total != self.live_refs || total != 3 * live {
+            return Err(format!("live_refs is {} but the lists hold {total} ({live} live faces)", self.live_refs));
+        }
+        Ok(())
+    }
+
+    /// Panics (debug builds only) when [`Engine::validate`] finds the layout broken.
+    #[inline]
+    fn debug_validate(&self, when: &str) {
+        if cfg!(debug_assertions) {
+            if let Err(e) = self.validate() {
+                panic!("collapse engine layout broken {when}: {e}");
+            }
+        }
+    }
+
+    /// The engine's raw state for tests that compare it with an independent computation: the
+    /// positions (relative to the origin, by vertex id), the face slots (dead ones `[u32::MAX; 3]`),
+    /// and which vertices are flagged as on a border.
+    #[cfg(test)]
+    pub(super) fn raw_for_tests(&self) -> (Vec<DVec3>, Vec<[u32; 3]>, Vec<bool>) {
+        (self.pos.clone(), self.faces.clone(), self.state.iter().map(|&s| s & BOUNDARY != 0).collect())
     }
 
     /// Rewrites `refs` with only the live lists.
@@ -1339,6 +1465,7 @@ impl Engine {
 
     /// The current mesh: live faces, referenced points renumbered in order of first use.
     pub fn to_mesh(&self) -> Mesh {
+        self.debug_validate("at the end");
         let mut new_id = vec![DEAD; self.pos.len()];
         let mut points = Vec::new();
         let mut faces = Vec::with_capacity(self.live_faces);

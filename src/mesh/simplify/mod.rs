@@ -460,8 +460,8 @@ fn try_collapse_pair(engine: &mut Engine, u: u32, v: u32) -> Option<(u32, u32)> 
         }
     };
     match engine.check(&plan) {
-        Ok(true) => Some((plan.remove, engine.apply(&plan))),
-        Ok(false) => None,
+        Ok(Some(checked)) => Some((plan.remove, engine.apply(checked))),
+        Ok(None) => None,
         Err(r) => {
             engine.count_refusal(r);
             None

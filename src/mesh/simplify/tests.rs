@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::mesh::topology::analyze;
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 use std::collections::HashSet;
 
 /// An icosphere of radius `r`: the icosahedron subdivided `level` times, projected onto the
@@ -567,5 +567,207 @@ fn shortest_edge_is_the_shortest_of_every_fan_whatever_its_orientation() {
         let (length2, partner) = engine.shortest_edge(v);
         assert_eq!(length2.sqrt(), expected, "point {v}");
         assert_eq!(engine.edge_length(v, partner), expected, "point {v}");
+    }
+}
+
+/// What the reference reading of the guards says about one planned collapse.
+#[derive(Debug)]
+enum Reference {
+    /// The edge does not exist (a stale plan).
+    NoEdge,
+    /// Allowed: the face slots after the collapse (dead ones `[u32::MAX; 3]`).
+    Allowed(Vec<[u32; 3]>),
+    /// Refused, for every reason that applies.
+    Refused(Vec<super::collapse::Refusal>),
+}
+
+/// The guards of a collapse, read slowly and directly off the face list: `plan.remove` goes
+/// into `plan.keep`, which moves to `plan.to`, on the mesh of `faces` (dead slots skipped) with
+/// positions `pos` (relative to `origin`) and the border flags `border`. Every rule is checked
+/// (not only the first that fails), each in the plainest form: sets of neighbours, counts of
+/// faces per edge, normals compared through their angle, each changed face classified.
+fn reference_collapse(
+    pos: &[DVec3],
+    faces: &[[u32; 3]],
+    border: &[bool],
+    origin: DVec3,
+    plan: &super::collapse::Plan,
+    guards: &super::collapse::Guards,
+) -> Reference {
+    use super::collapse::Refusal;
+    use crate::mesh::repair::{classify, Verdict};
+    const DEAD: u32 = u32::MAX;
+    let (a, b) = (plan.remove, plan.keep);
+    let live = |f: &[u32; 3]| f[0] != DEAD;
+    let on_edge: Vec<usize> =
+        (0..faces.len()).filter(|&i| live(&faces[i]) && faces[i].contains(&a) && faces[i].contains(&b)).collect();
+    if on_edge.is_empty() {
+        return Reference::NoEdge;
+    }
+    let mut why = Vec::new();
+    if on_edge.len() > 2 {
+        why.push(Refusal::Nonmanifold);
+    }
+    if on_edge.len() == 2 && border[a as usize] && border[b as usize] {
+        why.push(Refusal::Boundary);
+    }
+    let neighbours = |v: u32| -> HashSet<u32> {
+        faces.iter().filter(|f| live(f) && f.contains(&v)).flat_map(|f| f.iter().copied()).filter(|&w| w != v).collect()
+    };
+    let apexes: HashSet<u32> = on_edge.iter().flat_map(|&i| faces[i]).filter(|&w| w != a && w != b).collect();
+    if neighbours(a).intersection(&neighbours(b)).any(|w| !apexes.contains(w)) {
+        why.push(Refusal::Link);
+    }
+    // The faces after: the edge's faces gone, a replaced by b.
+    let after: Vec<[u32; 3]> = faces
+        .iter()
+        .enumerate()
+        .map(|(i, f)| if !live(f) || on_edge.contains(&i) { [DEAD; 3] } else { f.map(|v| if v == a { b } else { v }) })
+        .collect();
+    let around_b: Vec<&[u32; 3]> = after.iter().filter(|f| live(f) && f.contains(&b)).collect();
+    for w in around_b.iter().flat_map(|f| f.iter().copied()).filter(|&w| w != b).collect::<HashSet<u32>>() {
+        if around_b.iter().filter(|f| f.contains(&w)).count() > 2 {
+            why.push(Refusal::Nonmanifold);
+        }
+    }
+    let sorted = |f: &[u32; 3]| {
+        let mut s = *f;
+        s.sort_unstable();
+        s
+    };
+    let all_after: Vec<[u32; 3]> = after.iter().filter(|f| live(f)).map(sorted).collect();
+    for f in &around_b {
+        if all_after.iter().filter(|g| **g == sorted(f)).count() > 1 {
+            why.push(Refusal::Duplicate);
+        }
+    }
+    // Every face whose geometry changes: a's off the edge, and b's when b moves.
+    let moved = |v: u32| if v == a || v == b { plan.to } else { pos[v as usize] };
+    for (i, f) in faces.iter().enumerate() {
+        if !live(f) || on_edge.contains(&i) || !(f.contains(&a) || (f.contains(&b) && plan.to != pos[b as usize])) {
+            continue;
+        }
+        let old = f.map(|v| pos[v as usize]);
+        let new = f.map(moved);
+        let n_old = (old[1] - old[0]).cross(old[2] - old[0]);
+        let n_new = (new[1] - new[0]).cross(new[2] - new[0]);
+        if n_old.dot(n_new) <= guards.min_normal_cos * n_old.length() * n_new.length() {
+            why.push(Refusal::Flip);
+        }
+        let p = new.map(|q| (q + origin).as_vec3());
+        if classify(p[0], p[1], p[2], &guards.degenerate) != Verdict::Good {
+            why.push(Refusal::Degenerate);
+        }
+    }
+    if why.is_empty() {
+        Reference::Allowed(after)
+    } else {
+        Reference::Refused(why)
+    }
+}
+
+#[test]
+fn collapse_verdicts_match_a_slow_reference_on_random_meshes() {
+    use super::collapse::{prepare, Engine, FaceOrder, Guards, Placement, Plan};
+    use crate::mesh::repair::DegenerateOptions;
+    // xorshift64*: a fixed seed per mesh, so a failure names a reproducible case.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+        }
+        fn below(&mut self, n: usize) -> usize {
+            (self.next() % n as u64) as usize
+        }
+        fn unit(&mut self) -> f64 {
+            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+    let mut seen = [0usize; 4]; // no edge, allowed, refused, refused with another reason too
+    let mut reasons = HashSet::new();
+    for seed in 1..=12u64 {
+        let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+        // Small meshes of both kinds: a noisy closed sphere, a bumpy open sheet with its points
+        // jittered (thin and tilted triangles), and both side by side.
+        let mut m = match seed % 3 {
+            0 => icosphere(2, 5.0, 0.15),
+            1 => sheet(7),
+            _ => {
+                let mut m = icosphere(1, 3.0, 0.2);
+                let s = sheet(5);
+                let base = m.points.len() as u32;
+                m.points.extend(s.points.iter().map(|p| *p + Vec3::new(12.0, 0.0, 0.0)));
+                m.faces.extend(s.faces.iter().map(|f| f.map(|v| v + base)));
+                m
+            }
+        };
+        for p in &mut m.points {
+            let j = Vec3::new(rng.unit() as f32 - 0.5, rng.unit() as f32 - 0.5, rng.unit() as f32 - 0.5);
+            *p += j * 0.6;
+        }
+        m.recompute_normals();
+        let (parts, origin, _) = prepare(&m, 10.0, true, FaceOrder::SmallestPoint);
+        let degenerate = DegenerateOptions { min_angle_deg: 4.0 + 6.0 * rng.unit(), ..Default::default() };
+        let min_normal_cos = [0.0, 0.3, 0.7][rng.below(3)];
+        let guards = Guards { keep_boundary: seed % 4 == 0, min_normal_cos, degenerate };
+        let mut engine = Engine::from_parts(parts, origin, guards, Placement::QuadricOptimal);
+        for step in 0..400 {
+            let (pos, faces, border) = engine.raw_for_tests();
+            let live: Vec<[u32; 3]> = faces.iter().copied().filter(|f| f[0] != u32::MAX).collect();
+            if live.len() < 8 {
+                break;
+            }
+            // Mostly an edge of a live face; sometimes two unrelated live points (a stale plan).
+            let f = live[rng.below(live.len())];
+            let k = rng.below(3);
+            let (u, v) = if rng.below(8) == 0 {
+                let g = live[rng.below(live.len())];
+                (f[k], g[rng.below(3)])
+            } else {
+                (f[k], f[(k + 1) % 3])
+            };
+            if u == v {
+                continue;
+            }
+            let Ok((placed, _)) = engine.place(u, v) else { continue };
+            // The engine's own placement, or a point pushed off it (to reach the flip and
+            // degenerate guards more often).
+            let plan = if rng.below(3) == 0 {
+                let d = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * 4.0;
+                Plan { to: ((placed.to + d + origin).as_vec3().as_dvec3()) - origin, ..placed }
+            } else {
+                placed
+            };
+            let expected = reference_collapse(&pos, &faces, &border, origin, &plan, &guards);
+            let case =
+                format!("seed {seed}, step {step}: collapse {} into {} at {:?}", plan.remove, plan.keep, plan.to);
+            match (engine.check(&plan), expected) {
+                (Ok(None), Reference::NoEdge) => seen[0] += 1,
+                (Ok(Some(token)), Reference::Allowed(after)) => {
+                    assert_eq!(token.plan().keep, plan.keep, "{case}");
+                    let kept = engine.apply(token);
+                    assert_eq!(kept, plan.keep, "{case}");
+                    let (pos_now, faces_now, _) = engine.raw_for_tests();
+                    assert_eq!(faces_now, after, "{case}: the faces after the collapse");
+                    assert_eq!(pos_now[plan.keep as usize], plan.to, "{case}");
+                    engine.validate().unwrap_or_else(|e| panic!("{case}: {e}"));
+                    seen[1] += 1;
+                }
+                (Err(r), Reference::Refused(why)) => {
+                    assert!(why.contains(&r), "{case}: the engine refused for {r:?}, the reference for {why:?}");
+                    reasons.insert(format!("{r:?}"));
+                    seen[2 + (why.len() > 1) as usize] += 1;
+                }
+                (got, expected) => panic!("{case}: the engine says {got:?}, the reference {expected:?}"),
+            }
+        }
+    }
+    // The cases reached every verdict and the common reasons, so the comparison said something.
+    assert!(seen.iter().take(3).all(|&c| c > 20), "verdicts seen: {seen:?}");
+    for r in ["Link", "Flip", "Degenerate", "Boundary"] {
+        assert!(reasons.contains(r), "no collapse was refused for {r}: {reasons:?} ({seen:?})");
     }
 }

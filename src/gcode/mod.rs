@@ -1,7 +1,7 @@
 //! Planned strokes + machine and material settings → a GRBL 1.1 laser-mode program.
 //!
-//! [`JobSettings`] holds everything the writer and the time estimate need (until the profile
-//! loader lands, [`JobSettings::builtin`] knows the default machine and material). [`build_job`]
+//! [`JobSettings`] holds everything the writer and the time estimate need, read from a machine
+//! profile and one of its materials ([`JobSettings::load`], [`JobSettings::from_profile`]). [`build_job`]
 //! checks the pattern against the work area, plans it ([`crate::plan`]), writes the program
 //! ([`writer`]) and estimates its time ([`crate::plan::estimate`]).
 

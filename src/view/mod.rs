@@ -1,7 +1,7 @@
 //! 3D → 2D: the plate pattern from the quad wireframe (paper §IV steps 5–6).
 //!
 //! [`make_pattern`] is the whole stage: choose the view ([`orient`]), fit the projection to the
-//! plate, build the cut outline with its LED-base tab ([`outline`]), project the quad edges and
+//! plate, build the cut outline with its LED-base tab ([`mod@outline`]), project the quad edges and
 //! remove the hidden parts against the triangle mesh ([`project`]), clip the engraving to the
 //! silhouette, centre on the plate and optionally mirror. [`mesh_stages`] and
 //! [`load_pattern_input`] bring a scan or a quad OBJ to its inputs.

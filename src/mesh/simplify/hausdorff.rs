@@ -214,7 +214,7 @@ impl<'m> TriangleGrid<'m> {
     }
 
     /// [`TriangleGrid::build`] with cells of about `triangles_per_cell` triangles of the surface
-    /// (still at most [`CELLS_PER_TRIANGLE`] cells per triangle in the box, 1024 along an axis).
+    /// (still at most `CELLS_PER_TRIANGLE` cells per triangle in the box, 1024 along an axis).
     pub fn build_with(mesh: &'m Mesh, lo: DVec3, hi: DVec3, triangles_per_cell: f64) -> Self {
         let faces = mesh.faces.len().max(1) as f64;
         let pad = ((hi - lo).max_element() * 1e-6).max(1e-9);

@@ -1,7 +1,7 @@
 //! Simplification (paper §II-C): edge-length vertex merging, a target face count, and
 //! Garland–Heckbert quadric edge collapse.
 //!
-//! Both methods run on one engine ([`collapse`]): edges are taken cheapest first from a bucketed
+//! Both methods run on one engine (the `collapse` module): edges are taken cheapest first from a bucketed
 //! priority queue (exact up to 0.8% of the cost) and collapsed one at a time, each checked by the
 //! same guards against the mesh as it is at that moment. A collapse is refused when it would
 //! - break the link condition (the end points share a neighbour that is not across a face of the
@@ -30,7 +30,7 @@
 //!   faces, so it lands on the target or one below).
 //!
 //! A large input (over [`BlockOptions::min_faces`] faces) first runs block rounds
-//! ([`blocks`]): the mesh is cut into cache-sized spatial blocks whose seam points are frozen,
+//! (the `blocks` module): the mesh is cut into cache-sized spatial blocks whose seam points are frozen,
 //! every block runs the same sweep levels up to the round's cap on its own engine, all blocks at
 //! once, and the pieces are stitched back with their quadrics; the next round cuts elsewhere.
 //! One engine over the whole (by then small) mesh does the rest as described above.

@@ -222,15 +222,16 @@ const MAX_PASSES: usize = 10_000;
 
 /// Repairs `mesh` in place (see the module docs). Postcondition: [`count_degenerate`] under the
 /// same options is all zero, there are no duplicate faces and no unreferenced points.
+/// The mesh keeps its contract: one normal per face, recomputed at the end.
 pub fn repair(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
-    let report = repair_without_normals(mesh, opts);
+    let report = repair_faces(mesh, opts);
     mesh.recompute_normals();
     report
 }
 
-/// [`repair`] without the face normals at the end (`mesh.normals` is left empty): for a caller
-/// that replaces the mesh anyway, as the simplification does.
-pub fn repair_without_normals(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
+/// The passes of [`repair`] over the points and faces; leaves `mesh.normals` stale, so it stays
+/// private and [`repair`] recomputes them.
+fn repair_faces(mesh: &mut Mesh, opts: &RepairOptions) -> RepairReport {
     let mut report = RepairReport { faces_in: mesh.faces.len(), vertices_in: mesh.points.len(), ..Default::default() };
     while report.passes < MAX_PASSES {
         report.passes += 1;

@@ -28,7 +28,7 @@ use crate::mesh::fuse::{fuse, needs_fusion, FuseNeed, FuseOptions, FuseReport};
 use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
 use crate::mesh::obj::parse_obj;
 use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport, WrapKind};
-use crate::mesh::repair::{repair_without_normals, RepairOptions, RepairReport};
+use crate::mesh::repair::{repair, RepairOptions, RepairReport};
 use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
 use crate::mesh::{Mesh, QuadMesh};
 use crate::pattern::{bounds_of, Pattern, Polyline};
@@ -517,13 +517,8 @@ pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages>
     };
     let fuse_seconds = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    // The simplification makes a new mesh with its own normals: the repaired scan's are only
-    // computed when it goes on unsimplified.
-    let repair_report = repair_without_normals(&mut scan, &options.repair);
+    let repair_report = repair(&mut scan, &options.repair);
     let simplify_options = options.simplify.filter(|opts| needs_simplify(&scan, opts));
-    if simplify_options.is_none() {
-        scan.recompute_normals();
-    }
     let mut seconds = vec![("fuse", fuse_seconds), ("repair", t.elapsed().as_secs_f64())];
     let t = Instant::now();
     let (mesh, simplify_report) = match simplify_options {

@@ -326,10 +326,11 @@ fn check_options(o: &QuadOptions) -> Result<()> {
 /// (`Σ area · n · d < 0`), so one-sided scans are seen from their scanned side.
 fn plane_view_direction(mesh: &Mesh, frame: &axis::PrincipalFrame) -> DVec3 {
     let d = frame.axes[2];
+    // area · n is half the winding's cross product: no stored normals needed.
     let facing: f64 = (0..mesh.faces.len())
         .map(|i| {
-            let [a, b, c] = mesh.corners(i);
-            mesh.normals[i].as_dvec3().dot(d) * triangle_area(a, b, c)
+            let [a, b, c] = mesh.corners(i).map(|p| p.as_dvec3());
+            0.5 * (b - a).cross(c - a).dot(d)
         })
         .sum();
     if facing > 1e-9 * frame.area {

@@ -1,13 +1,13 @@
 //! The Modbus peripherals inside a real job: `edgelit send` (the real binary) streams to
 //! `mock-grbl` (the real binary, real time, on a pty) while the peripheral simulator serves Modbus
-//! TCP on 127.0.0.1. The lid opens mid-job: the job stops with the laser off and names
+//! TCP on 127.0.0.1. The lid opens mid-job (once the first burn is logged): the job stops with the laser off and names
 //! `lid_closed`, the burn log stops short of the job; the lid closes and `--resume` completes it,
 //! with every segment of the job burned and nothing else. A warm chiller refuses the job before a
 //! single motion line.
 
 mod stream_support;
 
-use mock_device::modbus_sim::{SimConfig, SimFault, Simulator, COIL_AIR_ASSIST, COIL_EXHAUST};
+use mock_device::modbus_sim::{SimConfig, Simulator, COIL_AIR_ASSIST, COIL_EXHAUST};
 use std::path::{Path, PathBuf};
 use stream_support::*;
 
@@ -35,14 +35,27 @@ fn profile_with_peripherals(dir: &Path, port: u16) -> PathBuf {
 
 #[test]
 fn lid_opening_mid_job_stops_it_and_resume_completes_it() {
-    let (sim, port) = serve(SimConfig { faults: vec![SimFault::LidOpenAfter(1.0)], ..SimConfig::default() });
+    let (sim, port) = serve(SimConfig::default());
     let mock = MockProc::start_at("realtime", &[]);
     let profile = profile_with_peripherals(mock.dir.path(), port);
     let job_text = segment_job(150, 3000.0); // about 3 s of motion
     let job = mock.path("job.gcode");
     std::fs::write(&job, &job_text).unwrap();
     let p = profile.to_str().unwrap();
-    let (code, json, err) = send(&job, &mock.port, &["--profile", p]);
+    // The lid opens once the laser has burned (an event, not a time: a loaded host may take
+    // seconds to start the job).
+    let running = {
+        let (job, port, p) = (job.clone(), mock.port.clone(), p.to_string());
+        std::thread::spawn(move || send(&job, &port, &["--profile", &p]))
+    };
+    let burns_file = mock.path("burns.jsonl");
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(&burns_file).is_ok_and(|t| t.contains('\n')) {
+        assert!(start.elapsed() < std::time::Duration::from_secs(120), "the job never burned");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    sim.set_lid_closed(false);
+    let (code, json, err) = running.join().unwrap();
     assert_eq!(code, 3, "{err}");
     let reason = json["reason"].as_str().unwrap_or_default();
     assert!(reason.contains("lid_closed"), "the failed point is named: {reason}");

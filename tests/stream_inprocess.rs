@@ -4,7 +4,7 @@
 mod stream_support;
 
 use crossbeam_channel::unbounded;
-use edgelit::device::job::{run_job, Control, JobOptions, JobOutcome, JobReport, Journal};
+use edgelit::device::job::{run_job, Control, JobEvent, JobOptions, JobOutcome, JobReport, Journal};
 use edgelit::device::link::Link;
 use edgelit::profile::Profile;
 use mock_device::{BurnRecord, GrblConfig, Mock, MockHandle, SessionConfig, Settings, Speed};
@@ -140,6 +140,25 @@ fn eeprom_line_mid_job_is_sent_alone_after_the_machine_idles() {
     assert!(r.errors.is_empty(), "no error:8");
 }
 
+/// Waits on the job's events until `want` says so (the job runs in its own driver loop: the
+/// operator reacts to what it reports, not to the wall clock).
+fn wait_for(events: &crossbeam_channel::Receiver<JobEvent>, want: impl Fn(&JobEvent) -> bool) {
+    for e in events.iter() {
+        if want(&e) {
+            return;
+        }
+    }
+    panic!("the job ended before the awaited event");
+}
+
+fn acked_past(n: usize) -> impl Fn(&JobEvent) -> bool {
+    move |e| matches!(e, JobEvent::LineAcked { line, .. } if *line > n)
+}
+
+fn machine_in(state: &'static str) -> impl Fn(&JobEvent) -> bool {
+    move |e| matches!(e, JobEvent::Machine { state: s, .. } if s == state)
+}
+
 #[test]
 fn operator_pause_resume_stop_and_resume_from_the_journal() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,13 +166,21 @@ fn operator_pause_resume_stop_and_resume_from_the_journal() {
     let text = segment_job(300, 3000.0);
     let mock = spawn(Settings::k40(), 128, Speed::Factor(4.0));
     let (tx, rx) = unbounded();
-    let o = JobOptions { journal: Some(journal.clone()), job_label: "job".into(), control: Some(rx), ..opts() };
+    let (etx, erx) = unbounded();
+    let o = JobOptions {
+        journal: Some(journal.clone()),
+        job_label: "job".into(),
+        control: Some(rx),
+        events: Some(etx),
+        ..opts()
+    };
     let sender = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(400));
+        wait_for(&erx, acked_past(20));
         tx.send(Control::Pause).unwrap();
-        std::thread::sleep(Duration::from_millis(600));
+        wait_for(&erx, machine_in("Hold:0"));
         tx.send(Control::Resume).unwrap();
-        std::thread::sleep(Duration::from_millis(400));
+        wait_for(&erx, machine_in("Run"));
+        wait_for(&erx, acked_past(60));
         tx.send(Control::Stop).unwrap();
     });
     let r = run(&mock, &text, &o);
@@ -180,9 +207,11 @@ fn immediate_reset_is_reported() {
     let text = segment_job(300, 3000.0);
     let mock = spawn(Settings::k40(), 128, Speed::Factor(4.0));
     let (tx, rx) = unbounded();
-    let o = JobOptions { control: Some(rx), ..opts() };
+    let (etx, erx) = unbounded();
+    let o = JobOptions { control: Some(rx), events: Some(etx), ..opts() };
     let t = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(500));
+        wait_for(&erx, acked_past(40));
+        wait_for(&erx, machine_in("Run"));
         tx.send(Control::Reset).unwrap();
     });
     let r = run(&mock, &text, &o);

@@ -6,7 +6,7 @@
 use super::Outcome;
 use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun};
 use crate::device::job::{default_journal_path, JobOptions, JobOutcome, ProgressStyle};
-use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::device::link::LinkSpec;
 use crate::error::{Error, Result};
 use crate::gcode::JobSettings;
 use crate::output::write_atomic;
@@ -135,7 +135,6 @@ pub fn run(args: Args) -> Result<Outcome> {
         }
     }
     let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
-    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let journal = default_journal_path(&args.output);
     let job_options = JobOptions {
         journal: Some(journal),
@@ -144,7 +143,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         welcome_timeout: super::send::welcome_timeout(&profile),
         ..JobOptions::default()
     };
-    let report = super::send::run_with_operator_controls(&text, &profile, link, job_options)
+    let report = super::send::run_with_operator_controls(&text, &profile, &spec, job_options)
         .map_err(|e| e.context(args.output.display()))?;
     let completed = report.outcome == JobOutcome::Completed;
     let mut run_json = serde_json::to_value(&report).expect("report serialises");

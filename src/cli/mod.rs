@@ -130,7 +130,11 @@ pub fn main() -> u8 {
                 let _ = writeln!(stderr.lock(), "{}", outcome.human.trim_end());
             }
             if json {
-                let _ = writeln!(stdout.lock(), "{}", outcome.json);
+                if let Err(e) = writeln!(stdout.lock(), "{}", outcome.json) {
+                    // A closed stdout (a pipe whose reader went away) must not lose the report.
+                    let _ =
+                        writeln!(stderr.lock(), "edgelit: stdout: {e}; the JSON report follows here\n{}", outcome.json);
+                }
             }
             outcome.exit_code
         }

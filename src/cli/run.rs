@@ -7,7 +7,7 @@ use super::pattern::PatternArgs;
 use super::send::{welcome_timeout, ModeArg};
 use super::Outcome;
 use crate::device::job::{JobOptions, JobOutcome, ProgressStyle};
-use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::device::link::LinkSpec;
 use crate::error::{Context, Error, Result};
 use crate::gcode::JobSettings;
 use crate::mesh::demo::{demo_scan, DemoOptions};
@@ -168,7 +168,6 @@ pub fn run(args: Args) -> Result<Outcome> {
     }
 
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
-    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let job_options = JobOptions {
         mode: args.mode.streamer_mode(),
         journal: Some(files.journal.clone()),
@@ -178,7 +177,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         ..JobOptions::default()
     };
     let text = prepared.job.text();
-    let stream = super::send::run_with_operator_controls(&text, &profile, link, job_options).context("send")?;
+    let stream = super::send::run_with_operator_controls(&text, &profile, &spec, job_options).context("send")?;
     if let Some(mock) = &stream.mock {
         let m = mock_material(&profile, material.thickness_mm, mock_device::render::Material::default().laser_watts);
         write_burn_png(&files.burn, &mock.burns, &profile, &m)?;

@@ -2,15 +2,17 @@
 //! with pre-flight checks, safe stop and a journal for `--resume`.
 //!
 //! Operator control: Ctrl-C once = controlled stop (feed hold, `Hold:0`, soft reset, laser off,
-//! journal); twice = immediate soft reset. When stdin is a terminal: `p` pause, `r` resume, `s` stop.
+//! journal); twice = immediate soft reset. SIGTERM and SIGHUP: the same controlled stop, with the
+//! signal named in the report. When stdin is a terminal: `p` pause, `r` resume, `s` stop.
+//! Everything else (link, peripherals, pre-flight, stream, journal) is the library's job runner.
 
 use super::Outcome;
 use crate::device::grbl::Mode;
-use crate::device::job::{default_journal_path, run_job, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
-use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::device::job::{default_journal_path, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
+use crate::device::link::LinkSpec;
 use crate::error::{Error, Result};
 use crate::profile::{Profile, DEFAULT_PROFILE};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -68,15 +70,25 @@ pub struct Args {
     /// Resume the job after the last completed line of this journal.
     #[arg(long, value_name = "FILE")]
     pub resume: Option<PathBuf>,
+    /// With --resume: skip the check that the machine is where the journal left it (after homing
+    /// with $H, or when the position is known to be right).
+    #[arg(long, requires = "resume")]
+    pub trust_position: bool,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
 }
 
 static SIGINTS: AtomicUsize = AtomicUsize::new(0);
+/// The last SIGTERM or SIGHUP received (0: none).
+static SIGEND: AtomicUsize = AtomicUsize::new(0);
 
 extern "C" fn on_sigint(_: libc::c_int) {
     SIGINTS.fetch_add(1, Ordering::SeqCst);
+}
+
+extern "C" fn on_sigend(sig: libc::c_int) {
+    SIGEND.store(sig as usize, Ordering::SeqCst);
 }
 
 /// Raw, non-echoing stdin while a job runs; restored on drop.
@@ -119,21 +131,36 @@ fn operator_controls(
 ) -> (crossbeam_channel::Sender<Control>, crossbeam_channel::Receiver<Control>, Option<RawTerminal>) {
     let (tx, rx) = crossbeam_channel::unbounded();
     SIGINTS.store(0, Ordering::SeqCst);
-    // SAFETY: the handler only increments an atomic, which is async-signal-safe.
+    SIGEND.store(0, Ordering::SeqCst);
+    // SAFETY: the handlers only touch atomics, which is async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_sigend as extern "C" fn(libc::c_int) as libc::sighandler_t);
+        libc::signal(libc::SIGHUP, on_sigend as extern "C" fn(libc::c_int) as libc::sighandler_t);
     }
     let sig_tx = tx.clone();
     let sig_done = done.clone();
     std::thread::spawn(move || {
         let mut seen = 0;
+        let mut ended = false;
         while !sig_done.load(Ordering::Relaxed) {
+            let sig = SIGEND.load(Ordering::SeqCst);
+            if sig != 0 && !ended {
+                ended = true;
+                let name = if sig == libc::SIGHUP as usize { "SIGHUP" } else { "SIGTERM" };
+                // Not eprintln!: after SIGHUP the terminal may be gone, and a panic here is no stop.
+                let _ = writeln!(std::io::stderr(), "\n{name}: stopping: feed hold, then soft reset");
+                let _ = sig_tx.send(Control::Signal(name));
+            }
             let n = SIGINTS.load(Ordering::SeqCst);
             while seen < n {
                 seen += 1;
                 let c = if seen == 1 { Control::Stop } else { Control::Reset };
                 if seen == 1 {
-                    eprintln!("\nstopping: feed hold, then soft reset (Ctrl-C again to reset at once)");
+                    let _ = writeln!(
+                        std::io::stderr(),
+                        "\nstopping: feed hold, then soft reset (Ctrl-C again to reset at once)"
+                    );
                 }
                 let _ = sig_tx.send(c);
             }
@@ -166,41 +193,27 @@ fn operator_controls(
     (tx, rx, raw)
 }
 
-/// Streams `text` with the operator's controls live (Ctrl-C once = stop, twice = reset; on a
-/// terminal p/r/s keys), restoring the terminal and the default SIGINT action afterwards. Shared by
-/// `send` and `run`.
+/// Streams `text` to `port` through the library's job runner ([`crate::device::job::run`]: link,
+/// peripherals, pre-flight, stream, journal) with the operator's controls live (Ctrl-C once =
+/// stop, twice = reset; SIGTERM/SIGHUP = stop; on a terminal p/r/s keys), restoring the terminal
+/// and the default signal actions afterwards. Shared by `send`, `run` and `calibrate`.
 pub(crate) fn run_with_operator_controls(
     text: &str,
     profile: &Profile,
-    link: Link,
+    port: &LinkSpec,
     mut opts: JobOptions,
 ) -> Result<crate::device::job::JobReport> {
     let done = Arc::new(AtomicBool::new(false));
-    let (control_tx, control, raw) = operator_controls(done.clone());
+    let (_control_tx, control, raw) = operator_controls(done.clone());
     opts.control = Some(control);
-    // Interlocks and relays first: a machine whose lid is open or chiller warm never starts.
-    let interlocks = match &profile.peripherals {
-        Some(cfg) => match crate::device::interlock::Interlocks::start(cfg, control_tx) {
-            Ok(i) => Some(i),
-            Err(e) => {
-                done.store(true, Ordering::Relaxed);
-                return Err(e);
-            }
-        },
-        None => None,
-    };
-    let mut result = run_job(text, profile, link, &opts);
-    if let Some(i) = interlocks {
-        let finished = i.finish(result.as_mut().ok());
-        if let (Err(e), Ok(_)) = (&finished, &result) {
-            result = Err(e.clone());
-        }
-    }
+    let result = crate::device::job::run(text, profile, port, &opts);
     done.store(true, Ordering::Relaxed);
     drop(raw);
-    // SAFETY: back to the default SIGINT action.
+    // SAFETY: back to the default actions.
     unsafe {
         libc::signal(libc::SIGINT, libc::SIG_DFL);
+        libc::signal(libc::SIGTERM, libc::SIG_DFL);
+        libc::signal(libc::SIGHUP, libc::SIG_DFL);
     }
     result
 }
@@ -214,18 +227,18 @@ pub fn run(args: Args) -> Result<Outcome> {
     let resume = args.resume.as_deref().map(Journal::load).transpose()?;
     let journal =
         args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
-    let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     let opts = JobOptions {
         mode: args.mode.streamer_mode(),
         check: args.check,
         journal: Some(journal),
         job_label: args.job.display().to_string(),
         resume,
+        trust_position: args.trust_position,
         progress: ProgressStyle::auto(),
         welcome_timeout: welcome_timeout(&profile),
         ..JobOptions::default()
     };
-    let result = run_with_operator_controls(&text, &profile, link, opts).map_err(|e| e.context(args.job.display()));
+    let result = run_with_operator_controls(&text, &profile, &spec, opts).map_err(|e| e.context(args.job.display()));
     let report = result?;
     let mut json = serde_json::to_value(&report).expect("report serialises");
     if let Some(m) = &report.mock {

@@ -1,6 +1,7 @@
 //! Everything that talks to a machine: the GRBL engraver (protocol, streamer, byte links, job
 //! driver; see DESIGN.md) and the auxiliary peripherals over Modbus ([`modbus`]).
 
+pub mod conn;
 pub mod grbl;
 pub mod interlock;
 pub mod job;

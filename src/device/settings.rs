@@ -6,11 +6,12 @@
 //! or setting-changing line, only `?`, `0x18` (when the controller is mute), `$$` and `$I`.
 //! [`compare`] lists every difference between what it read and a [`Profile`]. The pieces
 //! ([`connect`], [`require_idle`], [`read_setting_list`], [`read_build_info`]) are shared with
-//! `job::preflight`, so both speak the protocol the same way and word their errors the same.
+//! `job::preflight`, so both speak the protocol the same way and word their errors the same;
+//! both talk through [`super::conn`], and this file does not import the job runner.
 
+use super::conn::{Conn, Talk};
 use super::grbl::protocol::{MachineState, Message};
 use super::grbl::Status;
-use super::job::{Conn, Talk};
 use super::link::Link;
 use crate::error::{Error, Result};
 use crate::profile::{fmt_num, Firmware, Profile};
@@ -18,8 +19,11 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
-/// How long a `$$` or `$I` may take to answer.
-pub const REPLY_TIMEOUT: Duration = Duration::from_secs(3);
+/// How long a `$$` or `$I` may stay silent before it counts as unanswered. A controller answers
+/// in milliseconds; the margin is for a host under load (other builds running), where the
+/// simulated engraver or a USB adapter's driver may not be scheduled for seconds. Every byte that
+/// arrives restarts it ([`super::conn::Talk::command`]).
+pub const REPLY_TIMEOUT: Duration = Duration::from_secs(10);
 /// How long [`read_settings`] waits for a running (or jogging, homing) machine to become idle.
 pub const IDLE_WAIT: Duration = Duration::from_secs(30);
 
@@ -54,7 +58,7 @@ pub struct MachineSettings {
 
 /// The timings of [`connect`].
 #[derive(Debug, Clone, Copy)]
-pub(super) struct ConnectTiming {
+pub(crate) struct ConnectTiming {
     /// How long to wait for the welcome line after opening.
     pub welcome: Duration,
     /// Longest wait for a running machine to become idle.
@@ -65,7 +69,7 @@ pub(super) struct ConnectTiming {
 
 /// What [`connect`] learned.
 #[derive(Debug, Clone)]
-pub(super) struct Connected {
+pub(crate) struct Connected {
     /// The last status report (the state is no longer Run, Jog, Hold:1 or Home, unless the wait ran out).
     pub status: Status,
     /// The controller printed `[MSG:'$H'|'$X' to unlock]` (Alarm after power-up with homing on).
@@ -82,7 +86,7 @@ fn unlock_message(msgs: &[Message]) -> bool {
 /// and, if the controller stays mute, sends a soft reset (0x18) and waits for its banner; reads
 /// the messages that follow the banner; polls the status and waits (up to `timing.idle_wait`)
 /// for a running machine to finish. `Err` is the reason, naming `link`, worded for the user.
-pub(super) fn connect(
+pub(crate) fn connect(
     conn: &mut Conn,
     talk: &mut Talk,
     timing: ConnectTiming,
@@ -143,7 +147,7 @@ pub(super) fn connect(
 }
 
 /// `Ok` for Idle; otherwise the reason, ending in what to do and then `then` (`send again`).
-pub(super) fn require_idle(state: MachineState, alarm_lock: bool, then: &str) -> std::result::Result<(), String> {
+pub(crate) fn require_idle(state: MachineState, alarm_lock: bool, then: &str) -> std::result::Result<(), String> {
     match state {
         MachineState::Idle => Ok(()),
         MachineState::Alarm => {
@@ -167,7 +171,7 @@ pub(super) fn require_idle(state: MachineState, alarm_lock: bool, then: &str) ->
 }
 
 /// Sends `$$` and collects every `$N=value`. `Err`: `reading settings: ...` (no reply, error:N).
-pub(super) fn read_setting_list(conn: &mut Conn, talk: &mut Talk) -> std::result::Result<BTreeMap<u32, f64>, String> {
+pub(crate) fn read_setting_list(conn: &mut Conn, talk: &mut Talk) -> std::result::Result<BTreeMap<u32, f64>, String> {
     let msgs = talk.command(conn, "$$", REPLY_TIMEOUT).map_err(|e| format!("reading settings: {e}"))?;
     Ok(msgs
         .iter()
@@ -180,7 +184,7 @@ pub(super) fn read_setting_list(conn: &mut Conn, talk: &mut Talk) -> std::result
 
 /// What `$I` said.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub(super) struct BuildInfo {
+pub(crate) struct BuildInfo {
     /// `[VER:version:...]`.
     pub version: Option<String>,
     /// `[VER:...:info]`.
@@ -192,7 +196,7 @@ pub(super) struct BuildInfo {
 }
 
 /// Sends `$I`. `Err`: `reading build info: ...`.
-pub(super) fn read_build_info(conn: &mut Conn, talk: &mut Talk) -> std::result::Result<BuildInfo, String> {
+pub(crate) fn read_build_info(conn: &mut Conn, talk: &mut Talk) -> std::result::Result<BuildInfo, String> {
     let msgs = talk.command(conn, "$I", REPLY_TIMEOUT).map_err(|e| format!("reading build info: {e}"))?;
     let mut info = BuildInfo::default();
     for m in msgs {

@@ -13,8 +13,11 @@
 //!   `G30.1`) are sent alone: the streamer waits until nothing is in flight, sends the line, and
 //!   sends nothing else until its reply (the AVR disables the RX interrupt while it writes).
 //!
-//! Acknowledged is not completed: an `ok` means the line is in the planner. The streamer keeps
-//! the last `planner_blocks + 1` acknowledged motion lines as "possibly still executing"; every
+//! Acknowledged is not completed: an `ok` means the line is in the planner. GRBL frees a planner
+//! block once the stepper has taken it into its segment buffer (6 segments on GRBL 1.1 AVR, each
+//! possibly from another short block), so the streamer keeps the last
+//! `planner_blocks + segment_buffer + 1` acknowledged motion lines as "possibly still executing"
+//! (the documented completion window: 22 lines on GRBL 1.1 AVR); every
 //! line before the oldest of them is known completed, and an `Idle` status report means every
 //! acknowledged line is completed. Once a stop begins, nothing more is marked completed
 //! (blocks flushed by the reset never ran).
@@ -38,6 +41,9 @@ pub struct StreamConfig {
     pub rx_buffer: usize,
     /// Usable planner blocks (15 on GRBL 1.1 AVR).
     pub planner_blocks: usize,
+    /// The stepper's segment buffer: blocks already freed from the planner that may still be
+    /// running ([`SEGMENT_BUFFER`]).
+    pub segment_buffer: usize,
     /// Flow control.
     pub mode: Mode,
     /// Check mode (`$C`): errors are collected instead of halting; acknowledged = completed.
@@ -46,9 +52,19 @@ pub struct StreamConfig {
 
 impl Default for StreamConfig {
     fn default() -> Self {
-        StreamConfig { rx_buffer: 128, planner_blocks: 15, mode: Mode::CharacterCounting, check_mode: false }
+        StreamConfig {
+            rx_buffer: 128,
+            planner_blocks: 15,
+            segment_buffer: SEGMENT_BUFFER,
+            mode: Mode::CharacterCounting,
+            check_mode: false,
+        }
     }
 }
+
+/// GRBL 1.1's `SEGMENT_BUFFER_SIZE` (stepper.h, AVR): up to 6 segments, each of which may be the
+/// tail of another (short) block the planner has already freed.
+pub const SEGMENT_BUFFER: usize = 6;
 
 /// What a line does, as far as streaming cares.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -436,7 +452,7 @@ impl Streamer {
             None => {
                 if self.lines[index].kind == LineKind::Motion && !self.cfg.check_mode {
                     self.maybe_running.push_back(index);
-                    while self.maybe_running.len() > self.cfg.planner_blocks + 1 {
+                    while self.maybe_running.len() > self.cfg.planner_blocks + self.cfg.segment_buffer + 1 {
                         self.maybe_running.pop_front();
                     }
                 }
@@ -568,6 +584,11 @@ impl Streamer {
     pub fn last_position(&self) -> Option<[f64; 3]> {
         self.last_position
     }
+
+    /// The last work coordinate offset reported (`WCO:`), mm.
+    pub fn last_wco(&self) -> Option<[f64; 3]> {
+        self.last_wco
+    }
 }
 
 #[cfg(test)]
@@ -698,7 +719,7 @@ mod tests {
     fn completion_follows_the_planner_model_and_idle_status() {
         let text: String =
             std::iter::once("G21\n".to_string()).chain((1..=20).map(|i| format!("G1X{i}F6000\n"))).collect();
-        let cfg = StreamConfig { rx_buffer: 1024, planner_blocks: 3, ..StreamConfig::default() };
+        let cfg = StreamConfig { rx_buffer: 1024, planner_blocks: 3, segment_buffer: 0, ..StreamConfig::default() };
         let mut s = Streamer::new(cfg, job(&text));
         s.take_output();
         s.on_bytes(b"ok\r\n");
@@ -715,6 +736,22 @@ mod tests {
         s.stop();
         s.on_bytes(b"ok\r\n<Idle|MPos:5.000,0.000,0.000|FS:0,0>\r\n");
         assert_eq!(s.completed(), Some(5), "after a stop began, nothing more completes");
+    }
+
+    #[test]
+    fn the_completion_window_counts_the_segment_buffer_too() {
+        // GRBL 1.1 frees a block into the stepper's segment buffer: with 3 planner blocks and a
+        // 2-segment buffer, the last 3 + 2 + 1 acknowledged motion lines may still run.
+        let text: String = (1..=10).map(|i| format!("G1X{i}F6000\n")).collect();
+        let cfg = StreamConfig { rx_buffer: 1024, planner_blocks: 3, segment_buffer: 2, ..StreamConfig::default() };
+        let mut s = Streamer::new(cfg, job(&text));
+        s.take_output();
+        s.on_bytes(&b"ok\r\n".repeat(6));
+        assert_eq!(s.completed(), None, "6 acknowledged motions: all may still run");
+        s.on_bytes(b"ok\r\n");
+        assert_eq!(s.completed(), Some(0), "the 7th pushes the first out of the window");
+        assert_eq!(StreamConfig::default().segment_buffer, SEGMENT_BUFFER);
+        assert_eq!(SEGMENT_BUFFER, 6);
     }
 
     #[test]

@@ -1,0 +1,77 @@
+//! Every way `edgelit send` can be told to end goes through the safe stop (issue [safety]):
+//! SIGTERM and SIGHUP mid-job give feed hold, soft reset and `M5`, the report with the signal
+//! named, exit 3 and a journal; the burn log stops short of the job and holds nothing else; the
+//! resume completes it. Through the real binaries, `mock-grbl` in real time on a pty.
+
+mod stream_support;
+
+use std::io::Read;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use stream_support::*;
+
+/// Generous: the journal appears after the first completed lines, well under a second normally.
+const FIRST_JOURNAL_WAIT: Duration = Duration::from_secs(120);
+
+fn signal_mid_job(signal: libc::c_int, name: &str) {
+    let mock = MockProc::start_at("realtime", &[]);
+    let job_text = segment_job(300, 3000.0); // 6 s of motion
+    let job = mock.path("job.gcode");
+    std::fs::write(&job, &job_text).unwrap();
+    let journal = mock.path("job.journal.json");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_edgelit"))
+        .args(["send", job.to_str().unwrap(), "--port", &mock.port, "--json", "--journal", journal.to_str().unwrap()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The job is running once its journal exists (written after the first completed lines).
+    let start = Instant::now();
+    while !journal.exists() {
+        assert!(start.elapsed() < FIRST_JOURNAL_WAIT, "no journal: the job never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // SAFETY: kill(2) on our own child's pid.
+    assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, signal) }, 0);
+    let mut out = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(3), "{name}: {err}");
+    let json: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out} {err}"));
+    assert_eq!(json["reason"], format!("stopped by signal {name}"), "{json}");
+    assert_eq!(json["stop"]["kind"], "signal");
+    assert_eq!(json["stop"]["signal"], name);
+    assert_eq!(json["laser_off"], true, "{json}");
+    assert_eq!(json["state"], "Idle");
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&journal).unwrap()).unwrap();
+    assert_eq!(j["finished"], false);
+    assert_eq!(j["completed_line"], json["completed_line"]);
+    assert_eq!(j["reason"], json["reason"]);
+    let burned = read_burns(&mock.path("burns.jsonl"));
+    let in_job = job_burns(&job_text);
+    assert!(
+        !burned.is_empty() && burned.len() < in_job.len(),
+        "{name}: stopped mid-job ({} of {})",
+        burned.len(),
+        in_job.len()
+    );
+    assert!(burns_not_in_job(&in_job, &burned).is_empty(), "{name}: nothing burned that is not in the job");
+    // The journal finishes the job.
+    let (code, json, err) = send(&job, &mock.port, &["--resume", journal.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}\n{json}");
+    let (_, burns) = mock.finish();
+    assert_burns_match(&job_text, &burns, name);
+}
+
+#[test]
+fn sigterm_mid_job_is_a_safe_stop_with_a_report() {
+    signal_mid_job(libc::SIGTERM, "SIGTERM");
+}
+
+#[test]
+fn sighup_mid_job_is_a_safe_stop_with_a_report() {
+    signal_mid_job(libc::SIGHUP, "SIGHUP");
+}

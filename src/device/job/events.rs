@@ -287,6 +287,9 @@ pub struct JournalPoint {
     pub completed_line: usize,
     /// Last file line acknowledged.
     pub acked_line: usize,
+    /// Last file line written to the controller: after a lost link the controller may have
+    /// received and run lines up to it that were never acknowledged.
+    pub sent_line: usize,
     /// Last reported machine position, mm.
     pub position: Option<[f64; 3]>,
     /// Machine state.

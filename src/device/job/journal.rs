@@ -32,6 +32,10 @@ pub struct Journal {
     pub completed_line: usize,
     /// Last line of the file acknowledged (possibly still in the planner when written).
     pub acked_line: usize,
+    /// Last line of the file written to the controller: after a lost link the machine may have
+    /// run on up to it on its own (0 in journals written before it was recorded).
+    #[serde(default)]
+    pub sent_line: usize,
     /// Last reported machine position, mm.
     pub position: Option<[f64; 3]>,
     /// Machine state at the last write.

@@ -270,6 +270,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             job_bytes: job_text.len(),
             completed_line: report.completed_line,
             acked_line: report.completed_line,
+            sent_line: report.completed_line,
             position: None,
             state: "unknown".into(),
             finished: false,
@@ -319,7 +320,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
                 let path: Vec<model::LineGeom> = all
                     .iter()
                     .zip(&full.geometry)
-                    .filter(|(l, _)| l.number >= j.completed_line && l.number <= j.acked_line)
+                    .filter(|(l, _)| l.number >= j.completed_line && l.number <= j.acked_line.max(j.sent_line))
                     .filter_map(|(_, g)| *g)
                     .collect();
                 preflight::check_resume_position(at, machine, work, &path)?;
@@ -376,6 +377,10 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
         Ok(())
     })();
     if let Err(refusal) = streamed {
+        if let Refusal::NotIdle { state, .. } = &refusal {
+            // Refused before the pre-flight result was kept: the state it refused is the state.
+            report.state.clone_from(state);
+        }
         report.refuse(refusal);
     }
     if report.stop.as_ref().is_some_and(|s| matches!(s, Stop::LinkLost { .. } | Stop::LinkSilent { .. })) {
@@ -437,6 +442,7 @@ impl driver::JournalWriter for JournalFile {
         let j = &mut self.journal;
         j.completed_line = p.completed_line;
         j.acked_line = p.acked_line;
+        j.sent_line = p.sent_line;
         if p.position.is_some() {
             j.position = p.position;
         }

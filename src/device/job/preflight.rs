@@ -36,7 +36,7 @@ pub const RESUME_POSITION_TOLERANCE_MM: f64 = 0.05;
 /// A resume's position check: the machine (`machine`, machine coordinates; `work`, work
 /// coordinates) must be where the journal left it, or (after a lost link, when the controller
 /// ran out its buffer on its own) on the path of the lines it may have run since: `path`, the
-/// moves of the lines from the journal's completed line to its acknowledged line. A reset or a
+/// moves of the lines from the journal's completed line to the last one sent. A reset or a
 /// power cycle that lost the position puts it anywhere else.
 pub(crate) fn check_resume_position(
     journal: [f64; 3],

@@ -359,6 +359,10 @@ impl Supervisor {
         self.st.completed().map_or(self.cfg.completed_before, |i| self.st.lines()[i].number)
     }
 
+    fn sent_line(&self) -> usize {
+        self.st.lines_sent().checked_sub(1).map_or(self.cfg.completed_before, |i| self.st.lines()[i].number)
+    }
+
     fn acked_line(&self) -> usize {
         self.st.lines_acked().checked_sub(1).map_or(self.cfg.completed_before, |i| self.st.lines()[i].number)
     }
@@ -435,6 +439,7 @@ impl Supervisor {
         JournalPoint {
             completed_line: self.completed_line(),
             acked_line: self.acked_line(),
+            sent_line: self.sent_line(),
             position: self.position,
             state: self.state.name(),
             suspect_from: self.suspect_from,

@@ -36,6 +36,7 @@ fn resume_plan_starts_after_the_completed_line() {
         job_lines: all.len(),
         completed_line: 4,
         acked_line: 5,
+        sent_line: 5,
         position: None,
         state: "Idle".into(),
         finished: false,

@@ -13,6 +13,7 @@ use crate::mesh::obj::write_obj;
 use crate::mesh::Mesh;
 use crate::output::write_atomic;
 use crate::pattern::{save_svg, Pattern};
+use crate::plate_quality::{plate_quality, PlateQuality};
 use crate::view::{make_pattern, mesh_stages, MeshStageOptions, MeshStages, PatternOptions, PatternReport};
 use serde_json::{json, Value};
 use std::io::Write;
@@ -45,6 +46,8 @@ pub struct RunFiles {
     pub pattern: PathBuf,
     /// The lit-lamp preview.
     pub preview: PathBuf,
+    /// The sheet of candidate views.
+    pub views: PathBuf,
     /// The G-code program.
     pub job: PathBuf,
     /// Every stage's report.
@@ -64,6 +67,7 @@ impl RunFiles {
             quads: dir.join("quads.obj"),
             pattern: dir.join("pattern.svg"),
             preview: dir.join("preview.png"),
+            views: dir.join("views.png"),
             job: dir.join("job.gcode"),
             report: dir.join("report.json"),
             journal: dir.join("journal.json"),
@@ -73,10 +77,21 @@ impl RunFiles {
 }
 
 impl RunFiles {
-    /// Removes the files of an earlier run that would otherwise pass for this run's result
-    /// (`job.gcode`, `report.json`, `journal.json`, `burn.png`); missing ones are fine.
+    /// Removes every file of an earlier run (each stage's output, the job, report, journal and
+    /// burn render), so that a run failing at any stage leaves none that could pass for its own
+    /// result; missing ones are fine.
     pub fn remove_stale(&self) {
-        for stale in [&self.job, &self.report, &self.journal, &self.burn] {
+        let every = [
+            &self.repaired,
+            &self.quads,
+            &self.pattern,
+            &self.preview,
+            &self.job,
+            &self.report,
+            &self.journal,
+            &self.burn,
+        ];
+        for stale in every {
             let _ = std::fs::remove_file(stale);
         }
     }
@@ -91,6 +106,8 @@ pub struct Prepared {
     pub pattern: (Pattern, PatternReport),
     /// The program and its report.
     pub job: Job,
+    /// How the plate will look ([`crate::plate_quality`]).
+    pub quality: PlateQuality,
     /// The report of every stage (`report.json` before streaming), with `timings` in seconds.
     pub report: Value,
 }
@@ -120,9 +137,12 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         write_atomic(&files.quads, |w| write_obj(w, &stages.quads.points, &stages.quads.quads)).context("quads.obj")?;
         Ok(t.elapsed().as_secs_f64())
     };
+    // The subject's frame found by the mesh stages decides the view.
+    let mut pattern_options = options.pattern.clone();
+    pattern_options.subject.get_or_insert_with(|| stages.frame.clone());
     let pattern_stage = || {
         let t = Instant::now();
-        make_pattern(&stages.quads, &stages.triangles, &options.pattern)
+        make_pattern(&stages.quads, &stages.triangles, &pattern_options)
             .context("pattern")
             .map(|r| (r, t.elapsed().as_secs_f64()))
     };
@@ -130,6 +150,8 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     timings.insert("write_meshes".into(), json!(meshes_written?));
     let ((pattern, pattern_report), pattern_secs) = patterned?;
     timings.insert("pattern".into(), json!(pattern_secs));
+    let o = &options.pattern.outline;
+    let quality = plate_quality(&pattern, pattern_report.tab_mm, o.offset_mm, o.kerf_mm);
 
     let write_pattern = || -> Result<f64> {
         let t = Instant::now();
@@ -153,7 +175,18 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         };
         build_job(&pattern, &options.settings, &job_options).context("gcode").map(|j| (j, t.elapsed().as_secs_f64()))
     };
-    let (pattern_written, planned) = rayon::join(write_pattern, plan_stage);
+    // The candidate views for the operator, drawn beside the plan.
+    let views_stage = || -> Result<f64> {
+        let t = Instant::now();
+        let views = crate::view::candidates::candidate_views(&stages.quads, &stages.triangles, &pattern_options)
+            .context("views")?;
+        crate::view::candidates::save_views_sheet(&files.views, &views, options.pattern.plate_mm)
+            .context("views.png")?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+    let ((pattern_written, planned), views_written) =
+        rayon::join(|| rayon::join(write_pattern, plan_stage), views_stage);
+    timings.insert("views".into(), json!(views_written?));
     timings.insert("write_pattern".into(), json!(pattern_written?));
     let (job, plan_secs) = planned?;
     timings.insert("plan_gcode".into(), json!(plan_secs));
@@ -175,17 +208,27 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
             "quads": files.quads.display().to_string(),
             "pattern": files.pattern.display().to_string(),
             "preview": files.preview.display().to_string(),
+            "views": files.views.display().to_string(),
             "job": files.job.display().to_string(),
         },
+        "fuse": stages.fuse,
+        "fuse_auto": stages.fuse_need,
+        "plate_quality": quality,
         "repair": stages.repair,
         "simplify": stages.simplify,
         "quad": stages.quad,
         "pattern": pattern_report,
+        "view_dir": pattern_report.view_dir,
+        "up_dir": pattern_report.up_dir,
+        "front_source": pattern_report.front_source,
+        "up_source": pattern_report.up_source,
+        "symmetry_error": pattern_report.symmetry_error,
+        "confidence": pattern_report.confidence,
         "gcode": job.report,
         "timings": Value::Object(timings),
     });
     write_report(&files.report, &report)?;
-    Ok(Prepared { stages, pattern: (pattern, pattern_report), job, report })
+    Ok(Prepared { stages, pattern: (pattern, pattern_report), job, quality, report })
 }
 
 /// Writes `report.json` (pretty, atomically).

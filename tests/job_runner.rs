@@ -297,7 +297,7 @@ fn the_position_watch_stops_a_burn_far_outside_the_job_at_the_first_report_and_r
     // Within two status reports of the stray position: count the reports beyond the bounds.
     let beyond = rx
         .try_iter()
-        .filter(|e| matches!(e, JobEvent::Machine { position: Some(p), state } if p[0] > 41.0 && state == "Run"))
+        .filter(|e| matches!(e, JobEvent::Machine { position: Some(p), state, .. } if p[0] > 41.0 && state == "Run"))
         .count();
     assert!(beyond <= 2, "{beyond} status reports of a running machine beyond the job");
     let j = edgelit::device::job::Journal::load(&journal).unwrap();

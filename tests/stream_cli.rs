@@ -58,11 +58,16 @@ fn bad_input_is_exit_2_naming_the_line() {
     std::fs::write(&job, format!("G21\nG1 X1.5E-3 F100\nG1 X{}\n", "1".repeat(90))).unwrap();
     let (code, json, _) = send(&job, "mock", &[]);
     assert_eq!(code, 2);
+    // The job grammar ([safety]) refuses the exponent before anything else looks at the job.
     let msg = json["error"].as_str().unwrap();
-    assert!(
-        msg.contains("line 2") && msg.contains("exponent") && msg.contains("line 3") && msg.contains("79"),
-        "{msg}"
-    );
+    assert!(msg.contains("line 2") && msg.contains("E-3"), "{msg}");
+    // A line longer than GRBL's line buffer, named with the limit.
+    let long = dir.path().join("long.gcode");
+    std::fs::write(&long, format!("G21\nG1 X1 F100\nG1 X1.{}\n", "0".repeat(90))).unwrap();
+    let (code, json, _) = send(&long, "mock", &[]);
+    assert_eq!(code, 2);
+    let msg = json["error"].as_str().unwrap();
+    assert!(msg.contains("line 3") && msg.contains("79"), "{msg}");
     let (code, _, _) = send(&job, "tcp://nohost", &[]);
     assert_eq!(code, 2, "a TCP port without :PORT is a usage error");
     let (code, json, _) = send(&dir.path().join("missing.gcode"), "mock", &[]);

@@ -12,8 +12,10 @@ use std::io::Write;
 
 pub mod calibrate;
 pub mod demo_scan;
+pub mod fuse;
 pub mod gcode;
 pub mod inspect;
+pub mod limits;
 pub mod mesh_args;
 pub mod pattern;
 pub mod peripherals;
@@ -22,7 +24,9 @@ pub mod quad;
 pub mod repair;
 pub mod run;
 pub mod send;
+pub mod serve;
 pub mod simplify;
+pub mod views;
 
 /// edgelit: 3D scan to edge-lit acrylic lamp, and the GRBL laser job that makes it.
 #[derive(Debug, Parser)]
@@ -58,8 +62,14 @@ pub enum Command {
     Peripherals(peripherals::Args),
     /// Stream a G-code job to a GRBL controller (serial, TCP or the mock): pre-flight, safe stop, journal, resume.
     Send(send::Args),
+    /// Fuse a raw scan's overlapping passes, holes and floaters into one surface (volumetric).
+    Fuse(fuse::Args),
     /// Project the quad wireframe to the plate: visible lines to engrave, offset outline and base tab to cut (SVG, PNG preview).
     Pattern(pattern::Args),
+    /// The operator's page: a local web server from scan to burned plate (127.0.0.1; --token off loopback).
+    Serve(serve::Args),
+    /// The sheet of candidate views of a scan (front, three-quarters, profiles, back, top), ranked, auto choice marked (PNG).
+    Views(views::Args),
 }
 
 /// What a subcommand produced: the JSON report, the human summary, and the exit code.
@@ -96,6 +106,9 @@ impl Command {
             Command::Peripherals(a) => a.json(),
             Command::Send(a) => a.json,
             Command::Pattern(a) => a.json,
+            Command::Serve(_) => false,
+            Command::Views(a) => a.json,
+            Command::Fuse(a) => a.json,
         }
     }
 
@@ -113,13 +126,19 @@ impl Command {
             Command::Peripherals(a) => peripherals::run(a),
             Command::Send(a) => send::run(a),
             Command::Pattern(a) => pattern::run(a),
+            Command::Serve(a) => serve::run(a),
+            Command::Views(a) => views::run(a),
+            Command::Fuse(a) => fuse::run(a),
         }
     }
 }
 
 /// Parses the process arguments, runs the subcommand, prints its outcome and returns the exit code.
 pub fn main() -> u8 {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(e, std::env::args_os().any(|a| a == "--json")),
+    };
     let json = cli.command.wants_json();
     let result = cli.command.execute();
     let stdout = std::io::stdout();
@@ -147,4 +166,29 @@ pub fn main() -> u8 {
             e.exit_code()
         }
     }
+}
+
+/// Prints a clap error: help and version as clap does (exit 0); a usage error as clap's message on
+/// stderr, plus, when `--json` was among the arguments, the same `{"error", "exit_code"}` object
+/// every other error prints on stdout (exit 2).
+fn usage_error(e: clap::Error, json: bool) -> u8 {
+    let _ = e.print();
+    if e.exit_code() == 0 {
+        return 0;
+    }
+    let code = 2u8;
+    if json {
+        // clap's message comes first ("error: ...", maybe over several lines), then a blank line,
+        // the usage and hints.
+        let text = e.to_string();
+        let message: Vec<&str> = text
+            .lines()
+            .map(str::trim)
+            .take_while(|l| !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more information"))
+            .collect();
+        let message = message.join(" ").trim_start_matches("error: ").to_string();
+        let report = serde_json::json!({ "error": message, "exit_code": code });
+        let _ = writeln!(std::io::stdout().lock(), "{report}");
+    }
+    code
 }

@@ -6,12 +6,12 @@ use super::quad::parse_axis;
 use super::Outcome;
 use crate::error::{Error, Result};
 use crate::mesh::quad::AxisChoice;
-use crate::pattern::{load_svg, save_svg};
+use crate::pattern::{load_svg_with, save_svg, SvgReadOptions};
 use crate::preview::{save_lamp_png, LampOptions};
 use crate::view::orient::parse_view;
 use crate::view::outline::OutlineOptions;
 use crate::view::project::{HiddenMode, HiddenOptions, Projection};
-use crate::view::{pattern_from_file, PatternOptions};
+use crate::view::{pattern_from_file_fused, FuseMode, PatternOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -36,7 +36,8 @@ pub enum HiddenArg {
 /// The view, hidden-line, outline and plate options, shared by `pattern`, `gcode` and `run`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PatternArgs {
-    /// View: auto, front, back, left, right, top, bottom, or AZ,EL in degrees.
+    /// View: auto (the subject's front), front, three-quarter-left, three-quarter-right, left, right,
+    /// back, top, bottom (relative to the subject), or AZ,EL in degrees on the file's axes.
     #[arg(long, default_value = "auto", allow_hyphen_values = true)]
     pub view: String,
     /// Turn the picture counter-clockwise on the plate by this many degrees.
@@ -94,11 +95,18 @@ pub struct Args {
     pub output: PathBuf,
     #[command(flatten)]
     pub pattern: PatternArgs,
+    /// For an SVG input: largest distance (mm) between a curve and its flattened segments.
+    #[arg(long, value_name = "MM", default_value_t = crate::svg_read::DEFAULT_TOLERANCE_MM)]
+    pub tolerance: f64,
     /// Also write the lit-lamp preview PNG here.
     #[arg(long, value_name = "PREVIEW.png")]
     pub png: Option<PathBuf>,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
+    /// Fuse a scan's overlapping passes, holes and floaters into one surface first: auto (when
+    /// the scan needs it), on, off.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub fuse: FuseMode,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -121,6 +129,10 @@ pub fn options(args: &PatternArgs) -> Result<PatternOptions> {
         AxisChoice::Auto => None,
         AxisChoice::Given(a) => Some(a),
     };
+    // Checked whatever the projection, so a bad value never waits for `--projection persp`.
+    if !(args.fov.is_finite() && args.fov > 0.0 && args.fov < 180.0) {
+        return Err(Error::input(format!("--fov must be between 0 and 180 degrees (exclusive), got {}", args.fov)));
+    }
     let plate = parse_size("plate", &args.plate)?;
     if plate[0] <= 0.0 || plate[1] <= 0.0 {
         return Err(Error::input(format!("--plate {}: width and height must be > 0 mm", args.plate)));
@@ -170,7 +182,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let is_svg = args.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if is_svg {
         // A pattern edited by hand: written back unchanged (normalised) and previewed.
-        let svg = load_svg(&args.input)?;
+        let svg = load_svg_with(&args.input, &SvgReadOptions { tolerance_mm: args.tolerance })?;
         let plate = svg.size_mm.unwrap_or(options.plate_mm);
         save_svg(&args.output, &svg.pattern, plate)?;
         if let Some(png) = &args.png {
@@ -203,7 +215,13 @@ pub fn run(args: Args) -> Result<Outcome> {
         );
         return Ok(Outcome::ok(json, human));
     }
-    let (pattern, report) = pattern_from_file(&args.input, &load, &options)?;
+    let (pattern, report, fuse) = pattern_from_file_fused(&args.input, &load, &options, args.fuse)?;
+    let quality = crate::plate_quality::plate_quality(
+        &pattern,
+        report.tab_mm,
+        options.outline.offset_mm,
+        options.outline.kerf_mm,
+    );
     save_svg(&args.output, &pattern, options.plate_mm)?;
     if let Some(png) = &args.png {
         save_lamp_png(png, &pattern, options.plate_mm, report.tab_mm, &LampOptions::default())?;
@@ -212,8 +230,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     let mut json = serde_json::to_value(&report).expect("report serialises");
     json["seconds"] = seconds.into();
     json["stage_seconds"] = report.seconds.into();
+    json["plate_quality"] = serde_json::to_value(&quality).expect("report serialises");
+    json["fuse"] = serde_json::to_value(&fuse).expect("report serialises");
     let r = &report;
-    let human = format!(
+    let mut human = format!(
         "{} -> {}: view az {:.0} el {:.0} roll {:.0} ({}), {} quads, {} edges\n\
          engrave {} segments, {:.1} mm ({:.1} mm hidden removed); cut {} contour, {:.1} mm; \
          scale {:.4} on a {}x{} mm plate, bounds [{:.1}, {:.1}, {:.1}, {:.1}]; {} piece(s) dropped, {} bridge(s) ({:.2} s)",
@@ -241,6 +261,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         r.bridges,
         seconds,
     );
+    human.push_str(&super::fuse::quality_lines(&quality, fuse.as_ref()));
     Ok(Outcome::ok(json, human))
 }
 

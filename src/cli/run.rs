@@ -50,13 +50,16 @@ pub struct Args {
     #[arg(long)]
     pub measure_error: bool,
     /// Faces the scan is simplified to before the quad conversion.
-    #[arg(long, value_name = "N", default_value_t = 20_000)]
+    #[arg(long, value_name = "N", default_value_t = 20_000,
+          value_parser = super::limits::count::<usize, { super::limits::FACES }>)]
     pub faces: usize,
     /// Quads of the wireframe.
-    #[arg(long, value_name = "N", default_value_t = crate::view::DEFAULT_QUADS)]
+    #[arg(long, value_name = "N", default_value_t = crate::view::DEFAULT_QUADS,
+          value_parser = super::limits::count::<u32, { super::limits::QUADS }>)]
     pub quads: u32,
     /// Stroke-order improvement budget, ms.
-    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS)]
+    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS,
+          value_parser = super::limits::count::<u64, { super::limits::PLAN_BUDGET_MS }>)]
     pub plan_budget_ms: u64,
     /// Flow control: character counting (default) or send-response.
     #[arg(long, value_enum, default_value_t = ModeArg::Count)]
@@ -65,6 +68,10 @@ pub struct Args {
     pub pattern: PatternArgs,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
+    /// Fuse the scan's overlapping passes, holes and floaters into one surface first: auto (when
+    /// the scan needs it), on, off.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub fuse: crate::view::FuseMode,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -102,6 +109,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let (scan, source) = match &args.scan {
         Some(path) => {
             let loaded = load_mesh(path, &args.mesh.load_options()?).context("load")?;
+            crate::mesh::load::require_triangles(path, &loaded).context("load")?;
             (loaded.mesh, path.display().to_string())
         }
         None => {
@@ -117,6 +125,13 @@ pub fn run(args: Args) -> Result<Outcome> {
         s.goal = crate::mesh::simplify::Goal::TargetFaces(args.faces);
     }
     mesh.quad.grid = crate::mesh::quad::GridChoice::TargetQuads(args.quads);
+    mesh.fuse = args.fuse;
+    mesh.fuse_options.plate_mm = pattern_options.plate_mm;
+    mesh.fuse_options.quads = args.quads;
+    // The fusion's Hausdorff measurement reads the whole scan again: only with --measure-error.
+    if !args.measure_error {
+        mesh.fuse_options.hausdorff_samples = 0;
+    }
     if let Some(up) = pattern_options.up {
         mesh.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }
@@ -142,7 +157,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let target = args.port.clone().unwrap_or_else(|| "the embedded simulated engraver".to_string());
     let mut human = format!(
         "{source}: {} faces -> {} quads; engrave {:.0} mm, cut {:.0} mm in {} strokes; about {} on {} / {}\n\
-         plate {}x{} mm at scale {:.3}; preview {}\nfiles in {}",
+         plate {}x{} mm at scale {:.3}; preview {}; views {}\nfiles in {}",
         prepared.stages.triangles.faces.len(),
         prepared.stages.quads.quads.len(),
         job.engrave_mm,
@@ -155,8 +170,10 @@ pub fn run(args: Args) -> Result<Outcome> {
         pattern.plate_mm[1],
         pattern.scale,
         files.preview.display(),
+        files.views.display(),
         files.dir.display(),
     );
+    human.push_str(&super::fuse::quality_lines(&prepared.quality, prepared.stages.fuse.as_ref()));
     if let Some(why) = refusal_to_stream(args.yes, &human, &target)? {
         human.push_str(&format!(
             "\nnot streamed: {why}; job.gcode is ready (edgelit send {} --port ...)",
@@ -167,6 +184,11 @@ pub fn run(args: Args) -> Result<Outcome> {
         return Ok(Outcome::ok(json, human));
     }
 
+    let text = prepared.job.text();
+    // The job grammar and the work area, before the port opens (the check `send` makes).
+    let label = files.job.display().to_string();
+    let policy = crate::gcode::grammar::Policy::default();
+    crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
     let job_options = JobOptions {
         mode: args.mode.streamer_mode(),
@@ -176,7 +198,6 @@ pub fn run(args: Args) -> Result<Outcome> {
         welcome_timeout: welcome_timeout(&profile),
         ..JobOptions::default()
     };
-    let text = prepared.job.text();
     let stream = super::send::run_with_operator_controls(&text, &profile, &spec, job_options).context("send")?;
     if let Some(mock) = &stream.mock {
         let m = mock_material(&profile, material.thickness_mm, mock_device::render::Material::default().laser_watts);

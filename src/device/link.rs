@@ -39,6 +39,12 @@ impl LinkSpec {
             if !ok {
                 return Err(Error::input(format!("--port {p}: expected tcp://HOST:PORT")));
             }
+            // Port 0 means "any free port" to a listener: no controller can be there.
+            if addr.rsplit_once(':').is_some_and(|(_, port)| port.parse::<u16>() == Ok(0)) {
+                return Err(Error::input(format!(
+                    "--port {p}: TCP port 0 is not a port a controller listens on (1-65535)"
+                )));
+            }
             return Ok(LinkSpec::Tcp(addr.to_string()));
         }
         Ok(LinkSpec::Serial(p.to_string()))
@@ -122,6 +128,16 @@ impl Link {
     /// Any reader/writer pair (tests; the reader must time out as [`READ_TIMEOUT`] does).
     pub fn from_parts(reader: Box<dyn Read + Send>, writer: Box<dyn Write + Send>, description: &str) -> Link {
         Link { reader, writer, description: description.to_string(), mock: None }
+    }
+
+    /// The same link with its reader and writer replaced by `wrap(reader, writer)` (a tap that
+    /// watches the bytes going by); the description and the in-process mock are kept.
+    pub fn map_io(
+        self,
+        wrap: impl FnOnce(Box<dyn Read + Send>, Box<dyn Write + Send>) -> (Box<dyn Read + Send>, Box<dyn Write + Send>),
+    ) -> Link {
+        let (reader, writer) = wrap(self.reader, self.writer);
+        Link { reader, writer, description: self.description, mock: self.mock }
     }
 
     /// What this link is (`serial /dev/ttyUSB0 at 115200 baud`).

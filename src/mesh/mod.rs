@@ -6,6 +6,8 @@
 
 pub mod bvh;
 pub mod demo;
+pub mod frame;
+pub mod fuse;
 pub mod inspect;
 pub mod load;
 pub mod obj;

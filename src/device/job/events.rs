@@ -322,6 +322,8 @@ pub enum JobEvent {
         state: String,
         /// Machine position, mm.
         position: Option<[f64; 3]>,
+        /// The laser power (`FS` spindle value) in the report, if it gave one.
+        laser_s: Option<f64>,
     },
     /// A line was rejected.
     LineError(LineError),

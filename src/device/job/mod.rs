@@ -308,7 +308,9 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
     let mut talk = Talk::new();
     let streamed = (|| -> std::result::Result<(), Refusal> {
         // 2. Pre-flight.
-        let pre = preflight::preflight(&mut conn, &mut talk, opts, profile, job_model.bounds, &description)?;
+        // [safety] the travel check sees arcs, offsets and relative moves (crate::gcode::bounds).
+        let travel = crate::gcode::streamable::motion_bounds(job_text).or(job_model.bounds);
+        let pre = preflight::preflight(&mut conn, &mut talk, opts, profile, travel, &description)?;
         report.state = pre.state.clone();
         report.position = pre.position;
         report.warnings.extend(pre.warnings.iter().cloned());
@@ -350,14 +352,17 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             ..SupervisorConfig::default()
         };
         // The watch follows the job model's positions: with coordinate offsets it cannot follow
-        // (G92, G10, G28, ...) it is off; with arcs only its burn rule runs (chords are not the
-        // path). The real geometry of src/gcode/bounds.rs ([safety]) is the call site to widen this.
+        // (G92, G10, G28, ...) it is off; with arcs its bounds rule uses the arcs' real extent
+        // (src/gcode/bounds.rs) and its burn rule skips windows holding an arc (chords are not
+        // the path).
         let has_arcs = job_model.geometry.iter().flatten().any(|g| g.arc);
         let start = pre.work_position.map(|p| [p[0], p[1]]);
         let clock = Instant::now();
         let mut sup = Supervisor::new(cfg, lines.clone(), Duration::ZERO);
         if job_model.unfollowed.is_none() {
-            let bounds = if has_arcs { None } else { job_model.bounds };
+            // With arcs the job model's chords are not the path: the real geometry's bounds
+            // (arcs expanded) instead, the whole job's (a resume's part lies inside them).
+            let bounds = if has_arcs { crate::gcode::streamable::motion_bounds(job_text) } else { job_model.bounds };
             sup = sup.with_watch(watch::PositionWatch::new(bounds, start, job_model.geometry.clone()));
         } else {
             report

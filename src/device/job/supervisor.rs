@@ -608,7 +608,11 @@ impl Supervisor {
                 if let Some(p) = self.st.last_position() {
                     self.position = Some(p);
                 }
-                self.events.push_back(JobEvent::Machine { state: self.state.name(), position: self.position });
+                self.events.push_back(JobEvent::Machine {
+                    state: self.state.name(),
+                    position: self.position,
+                    laser_s: s.speed,
+                });
                 match self.step {
                     Step::Holding { .. } => {
                         if matches!(

@@ -76,7 +76,7 @@ impl PositionWatch {
             return Some(violation(
                 format!(
                     "outside the job's bounds X{:.3}..{:.3} Y{:.3}..{:.3} (plus the {m} mm margin)",
-                    b[0], b[1], b[2], b[3]
+                    b[0], b[2], b[1], b[3]
                 ),
                 self.trusted_from,
             ));

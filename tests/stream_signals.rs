@@ -75,3 +75,32 @@ fn sigterm_mid_job_is_a_safe_stop_with_a_report() {
 fn sighup_mid_job_is_a_safe_stop_with_a_report() {
     signal_mid_job(libc::SIGHUP, "SIGHUP");
 }
+
+/// A closed stdout (`edgelit send --json | head -c0`, a log reader that went away) is no way
+/// to lose a job or its report: nothing is written there before the end, the job completes, and
+/// the JSON report goes to stderr when stdout cannot take it.
+#[test]
+fn a_closed_stdout_pipe_neither_stops_the_job_nor_loses_the_report() {
+    let mock = MockProc::start(&[]);
+    let job_text = segment_job(60, 3000.0);
+    let job = mock.path("job.gcode");
+    std::fs::write(&job, &job_text).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_edgelit"))
+        .args(["send", job.to_str().unwrap(), "--port", &mock.port, "--json"])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes away before the first byte
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0), "{err}");
+    let at = err.find("the JSON report follows here").unwrap_or_else(|| panic!("no report on stderr: {err}"));
+    let json: serde_json::Value = serde_json::from_str(err[at..].lines().nth(1).unwrap()).unwrap();
+    assert_eq!(json["outcome"], "completed", "{json}");
+    assert_eq!(json["laser_off"], true);
+    let (_, burns) = mock.finish();
+    assert_burns_match(&job_text, &burns, "closed stdout");
+}

@@ -1,25 +1,24 @@
 //! The page's jobs: the ONE place `edgelit serve` calls into the device layer.
 //!
 //! [`Jobs`] is a small interface (start, pause, resume, stop, status, an event feed) over
-//! [`crate::device::job::run_job`] run on a thread, with the interlocks `edgelit send` starts
-//! around it. run_job reports only at the end, so progress is read off the link itself: a tap on
-//! the reader and the writer pairs each `ok`/`error` with the line it answers (GRBL answers in
-//! order) and reads the status reports (state, position, laser power) with the protocol's own
-//! parser. When [runner] lands, this file switches to its supervised entry point and its events.
+//! [`crate::device::job::run_job`], the supervised entry point every front end uses, run on a
+//! thread: it starts the profile's interlocks and relays itself (a lid open refuses the job with
+//! nothing sent), and its [`DeviceEvent`]s (lines acknowledged, status reports with position and
+//! laser power, the end) are what the page's status is built from.
 //!
 //! One job per machine: a second start on a port that has a job running is refused
 //! ([`StartError::Busy`], HTTP 409). [`Jobs::stop_all`] stops every running job the safe way
 //! (feed hold, soft reset, laser off, journal: run_job's controlled stop) and waits for them.
 
-use crate::device::grbl::protocol::{parse_line, LineSplitter, Message};
 use crate::device::grbl::streamer::prepare_lines;
-use crate::device::interlock::Interlocks;
-use crate::device::job::{resume_plan, run_job, Control, JobOptions, JobOutcome, JobReport, Journal, ProgressStyle};
+use crate::device::job::{
+    resume_plan, run_job, Control, JobEvent as DeviceEvent, JobOptions, JobOutcome, JobReport, Journal, ProgressStyle,
+};
 use crate::device::link::{Link, LinkSpec, SerialParams};
 use crate::profile::Profile;
 use serde::Serialize;
-use std::collections::{HashMap, VecDeque};
-use std::io::{Read, Write};
+use std::collections::HashMap;
+use std::io::Read;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -120,7 +119,7 @@ pub struct JobEvent {
     pub at_unix_ms: f64,
 }
 
-/// What the tap and the driver thread share.
+/// What the job's event thread and the page's requests share.
 #[derive(Debug)]
 struct Shared {
     status: JobStatus,
@@ -128,7 +127,7 @@ struct Shared {
     /// The mock's burn log as read so far: the track comes from it rather than from status
     /// reports (every burned move, not five positions a second).
     burns: Option<BurnTail>,
-    /// When the tap last changed the status (ms since the Unix epoch).
+    /// When an event last changed the status (ms since the Unix epoch).
     changed_at: f64,
     report: Option<serde_json::Value>,
     est_seconds: f64,
@@ -221,14 +220,10 @@ impl Jobs {
         let (notify, _) = watch::channel(0u64);
         let (control, control_rx) = crossbeam_channel::unbounded();
         let entry = Arc::new(Entry { shared: shared.clone(), notify, control, thread: Mutex::new(None) });
-        let tapped = {
-            let (shared, notify) = (shared.clone(), entry.notify.clone());
-            link.map_io(move |reader, writer| tap(reader, writer, shared, notify))
-        };
         let thread_entry = entry.clone();
         let handle = std::thread::Builder::new()
             .name(format!("job-{id}"))
-            .spawn(move || drive(request, tapped, control_rx, thread_entry))
+            .spawn(move || drive(request, link, control_rx, thread_entry))
             .map_err(|e| StartError::Failed(crate::Error::other(format!("cannot start the job thread: {e}"))))?;
         *entry.thread.lock().expect("job lock") = Some(handle);
         entries.insert(id, entry);
@@ -337,9 +332,11 @@ impl EventFeed {
     }
 }
 
-/// The job thread: interlocks, run_job, the final report into the status.
+/// The job thread: run_job (interlocks, pre-flight, supervised stream, safe stop, journal), its
+/// events folded into the status as they come, the final report into the status.
 fn drive(request: JobRequest, link: Link, control: crossbeam_channel::Receiver<Control>, entry: Arc<Entry>) {
     let profile = &request.profile;
+    let (events, events_rx) = crossbeam_channel::unbounded();
     let opts = JobOptions {
         journal: Some(request.journal.clone()),
         job_label: request.label.clone(),
@@ -347,23 +344,26 @@ fn drive(request: JobRequest, link: Link, control: crossbeam_channel::Receiver<C
         progress: ProgressStyle::Quiet,
         welcome_timeout: crate::cli::send::welcome_timeout(profile),
         control: Some(control),
+        events: Some(events),
         ..JobOptions::default()
     };
-    // Interlocks and relays first, as `edgelit send` does: a machine whose lid is open never starts.
-    let result = match &profile.peripherals {
-        Some(cfg) => match Interlocks::start(cfg, entry.control.clone()) {
-            Ok(i) => {
-                let mut r = run_job(&request.text, profile, link, &opts);
-                let finished = i.finish(r.as_mut().ok());
-                match (finished, r) {
-                    (Err(e), Ok(_)) => Err(e),
-                    (_, r) => r,
+    let folder = {
+        let (shared, notify) = (entry.shared.clone(), entry.notify.clone());
+        std::thread::Builder::new().name("job-events".into()).spawn(move || {
+            for ev in events_rx {
+                let mut s = shared.lock().expect("job lock");
+                if s.apply(&ev) {
+                    drop(s);
+                    notify.send_modify(|n| *n += 1);
                 }
             }
-            Err(e) => Err(e),
-        },
-        None => run_job(&request.text, profile, link, &opts),
+        })
     };
+    let result = run_job(&request.text, profile, link, &opts);
+    drop(opts); // the last sender: the event thread ends once it has read everything
+    if let Ok(folder) = folder {
+        let _ = folder.join();
+    }
     let mut s = entry.shared.lock().expect("job lock");
     s.read_burns();
     s.changed_at = unix_ms();
@@ -415,6 +415,39 @@ impl BurnTail {
 }
 
 impl Shared {
+    /// Folds one event of the running job into the status; true when the status changed.
+    fn apply(&mut self, ev: &DeviceEvent) -> bool {
+        match ev {
+            DeviceEvent::LineAcked { .. } | DeviceEvent::LineError(_) => {
+                self.status.lines_acked = (self.status.lines_acked + 1).min(self.status.lines_total);
+            }
+            DeviceEvent::Machine { state, position, laser_s } => {
+                self.status.state.clone_from(state);
+                if let Some(p) = *position {
+                    self.status.position = Some(p);
+                    let laser = laser_s.unwrap_or(0.0);
+                    self.status.laser_s = laser;
+                    if self.burns.is_none() {
+                        self.track.push([p[0], p[1], laser]);
+                    }
+                }
+            }
+            DeviceEvent::Phase { .. }
+            | DeviceEvent::Alarm(_)
+            | DeviceEvent::Warning { .. }
+            | DeviceEvent::Journal(_)
+            | DeviceEvent::Finished(_) => return false,
+        }
+        self.changed_at = unix_ms();
+        self.read_burns();
+        let (acked, total) = (self.status.lines_acked, self.status.lines_total);
+        self.status.percent = percent(acked, total);
+        let frac = if total == 0 { 1.0 } else { acked as f64 / total as f64 };
+        let elapsed = self.started.elapsed().as_secs_f64();
+        self.status.seconds_left = Some(time_left(self.est_seconds, frac, elapsed));
+        true
+    }
+
     /// New burned moves of the mock into the track: a travel to each move's start where it does
     /// not follow on, then the move at its power.
     fn read_burns(&mut self) {
@@ -432,7 +465,7 @@ impl Shared {
     }
 }
 
-/// The end of a run: the report's figures replace what the tap counted.
+/// The end of a run: the report's figures replace what the events counted.
 fn finish_with(s: &mut Shared, report: &JobReport) {
     s.status.outcome = Some(report.outcome);
     s.status.reason = report.reason.clone();
@@ -461,137 +494,6 @@ fn percent(acked: usize, total: usize) -> f64 {
     }
 }
 
-/// Wraps the link's halves so that every line written and every reply read updates `shared`.
-fn tap(
-    reader: Box<dyn Read + Send>,
-    writer: Box<dyn Write + Send>,
-    shared: Arc<Mutex<Shared>>,
-    notify: watch::Sender<u64>,
-) -> (Box<dyn Read + Send>, Box<dyn Write + Send>) {
-    let watch = Arc::new(Mutex::new(Watch::default()));
-    let reader = TapReader { inner: reader, watch: watch.clone(), shared: shared.clone(), notify: notify.clone() };
-    let writer = TapWriter { inner: writer, watch };
-    (Box::new(reader), Box::new(writer))
-}
-
-/// The lines written and not yet answered, and the reply parser.
-#[derive(Default)]
-struct Watch {
-    /// Whether each line in flight is a job line (not a `$` command of the pre-flight).
-    in_flight: VecDeque<bool>,
-    partial: Vec<u8>,
-    replies: LineSplitter,
-    wco: Option<[f64; 3]>,
-}
-
-impl Watch {
-    /// Lines written: realtime bytes (`?`, `!`, `~`, reset, extended overrides) are not lines.
-    fn written(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            match b {
-                0x18 => {
-                    self.in_flight.clear();
-                    self.partial.clear();
-                }
-                b'?' | b'!' | b'~' | 0x80..=0xff => {}
-                b'\n' => {
-                    let line = std::mem::take(&mut self.partial);
-                    let text = String::from_utf8_lossy(&line);
-                    let t = text.trim();
-                    if !t.is_empty() {
-                        self.in_flight.push_back(!t.starts_with('$'));
-                    }
-                }
-                b'\r' => {}
-                _ => self.partial.push(b),
-            }
-        }
-    }
-}
-
-struct TapWriter {
-    inner: Box<dyn Write + Send>,
-    watch: Arc<Mutex<Watch>>,
-}
-
-impl Write for TapWriter {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.watch.lock().expect("tap lock").written(&buf[..n]);
-        Ok(n)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
-}
-
-struct TapReader {
-    inner: Box<dyn Read + Send>,
-    watch: Arc<Mutex<Watch>>,
-    shared: Arc<Mutex<Shared>>,
-    notify: watch::Sender<u64>,
-}
-
-impl Read for TapReader {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        let n = self.inner.read(buf)?;
-        if n > 0 {
-            self.replies(&buf[..n]);
-        }
-        Ok(n)
-    }
-}
-
-impl TapReader {
-    fn replies(&mut self, bytes: &[u8]) {
-        let mut w = self.watch.lock().expect("tap lock");
-        let lines = w.replies.push(bytes);
-        let mut s = self.shared.lock().expect("job lock");
-        let mut changed = false;
-        for line in lines {
-            match parse_line(&line) {
-                Message::Ok | Message::Error(_) => {
-                    if w.in_flight.pop_front() == Some(true) {
-                        s.status.lines_acked = (s.status.lines_acked + 1).min(s.status.lines_total);
-                        changed = true;
-                    }
-                }
-                Message::Welcome(_) => w.in_flight.clear(),
-                Message::Status(st) => {
-                    if st.wco.is_some() {
-                        w.wco = st.wco;
-                    }
-                    if let Some(state) = st.state {
-                        s.status.state = state.name();
-                    }
-                    if let Some(p) = st.machine_position(w.wco) {
-                        s.status.position = Some(p);
-                        let laser = st.speed.unwrap_or(0.0);
-                        s.status.laser_s = laser;
-                        if s.burns.is_none() {
-                            s.track.push([p[0], p[1], laser]);
-                        }
-                    }
-                    changed = true;
-                }
-                _ => {}
-            }
-        }
-        if changed {
-            s.changed_at = unix_ms();
-            s.read_burns();
-            let (acked, total) = (s.status.lines_acked, s.status.lines_total);
-            s.status.percent = percent(acked, total);
-            let frac = if total == 0 { 1.0 } else { acked as f64 / total as f64 };
-            let elapsed = s.started.elapsed().as_secs_f64();
-            s.status.seconds_left = Some(time_left(s.est_seconds, frac, elapsed));
-            drop(s);
-            drop(w);
-            self.notify.send_modify(|n| *n += 1);
-        }
-    }
-}
-
 /// Seconds left: the estimate's remainder, scaled by how the job is going once it has some way in.
 fn time_left(est_seconds: f64, frac: f64, elapsed: f64) -> f64 {
     let mut left = est_seconds * (1.0 - frac.clamp(0.0, 1.0));
@@ -604,17 +506,6 @@ fn time_left(est_seconds: f64, frac: f64, elapsed: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn replies_are_paired_with_the_lines_they_answer() {
-        let mut w = Watch::default();
-        w.written(b"$$\n?$I\nG0X1\n!~G1X2F100\n");
-        assert_eq!(w.in_flight, VecDeque::from(vec![false, false, true, true]));
-        w.written(&[0x18]);
-        assert!(w.in_flight.is_empty());
-        w.written(b"M5\r\n");
-        assert_eq!(w.in_flight, VecDeque::from(vec![true]));
-    }
 
     #[test]
     fn time_left_follows_the_estimate_then_the_pace() {

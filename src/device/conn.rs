@@ -3,7 +3,7 @@
 //! (connect handshake, `$$`, `$I`, check mode). Used by `settings` (`profile read`) and by the
 //! job's pre-flight and driver; it knows nothing of either, so neither imports the other.
 //!
-//! The writer sits behind a shared lock so that an emergency stop ([`Conn::emergency`]: a panic
+//! The writer sits behind a shared lock so that an emergency stop ([`emergency_stop`]: a panic
 //! hook or a drop guard of the job driver) can still reach the controller from any thread.
 
 use super::grbl::protocol::{alarm_meaning, error_meaning, parse_line, LineSplitter, Message};

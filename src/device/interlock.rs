@@ -1,4 +1,4 @@
-//! The machine's Modbus peripherals around a job (issue [modbus], job integration), started by
+//! The machine's Modbus peripherals around a job (issue \[modbus\], job integration), started by
 //! the job runner itself ([`super::job::run_job`]), so no front end can stream without them:
 //! before the first line every interlock and the chiller limit are checked (the job is refused
 //! with the point named) and exhaust and air assist are switched on; during the job the points

@@ -5,7 +5,7 @@
 //! [`read_settings`] is the public entry (`edgelit profile read`): it never sends a motion, laser
 //! or setting-changing line, only `?`, `0x18` (when the controller is mute), `$$` and `$I`.
 //! [`compare`] lists every difference between what it read and a [`Profile`]. The pieces
-//! ([`connect`], [`require_idle`], [`read_setting_list`], [`read_build_info`]) are shared with
+//! (`connect`, `require_idle`, `read_setting_list`, `read_build_info`) are shared with
 //! `job::preflight`, so both speak the protocol the same way and word their errors the same;
 //! both talk through [`super::conn`], and this file does not import the job runner.
 
@@ -232,7 +232,7 @@ pub fn detect_firmware(
     v.starts_with("1.1").then_some(Firmware::Grbl11)
 }
 
-/// Connects over `link`, waits for the welcome line (up to `welcome_timeout`; see [`connect`]),
+/// Connects over `link`, waits for the welcome line (up to `welcome_timeout`; see `connect`),
 /// requires the machine Idle, and reads `$$` and `$I`. Sends nothing that moves the machine,
 /// fires the laser or changes a setting. `profile` gives the baud rate for messages.
 ///

@@ -5,7 +5,7 @@
 //! [`Supervisor::on_journal_failed`]), everything to the caller's sink.
 //!
 //! While it runs, the connection's writer is registered for the emergency stop: a panic in any
-//! thread of the process (the panic hook installed by [`EmergencyGuard::arm`]) still sends feed
+//! thread of the process (the panic hook installed by `EmergencyGuard::arm`) still sends feed
 //! hold, soft reset and `M5` to the controller.
 
 use super::events::{JobEvent, JournalPoint};

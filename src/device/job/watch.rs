@@ -7,7 +7,7 @@
 //!   [`BURN_TOLERANCE_MM`] of a burn move (a `G1` with the laser on) among the lines that can be
 //!   running: from [`WINDOW_BEFORE`] lines before the oldest not-yet-completed line up to the
 //!   last acknowledged one. Arcs are judged by their chord only, so a window holding an arc is
-//!   not judged (the real arc geometry belongs to `src/gcode/bounds.rs`, [safety]).
+//!   not judged (the real arc geometry belongs to `src/gcode/bounds.rs`, \[safety\]).
 //!
 //! A violation names the line last acknowledged and the position, and the first *suspect* line:
 //! the oldest line that could have been running at the last report that passed, so that a

@@ -1,12 +1,17 @@
 //! `edgelit views SCAN -o views.png [--json]`: the sheet of candidate views (front, both
 //! three-quarters, both profiles, back, top), ranked, the automatic choice marked, each labelled
-//! with the `--view` value that reproduces it.
+//! with the `--view` value that reproduces it. With `--styles grid,slices,depth` the sheet is
+//! instead the line styles (issue [lines]) of the one view `--view` picks, side by side, each
+//! labelled with its `--style` value and its contour and silhouette recall.
 
 use super::mesh_args::MeshInputArgs;
 use super::pattern::PatternArgs;
 use super::Outcome;
-use crate::error::{Error, Result};
+use crate::error::{Context, Error, Result};
+use crate::preview::{save_views_png, SheetCell};
 use crate::view::candidates::{save_views_sheet, views_from_file};
+use crate::view::lines::Style;
+use crate::view::{load_pattern_input, make_pattern, MeshStageOptions, PatternOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -24,6 +29,10 @@ pub struct Args {
     pub pattern: PatternArgs,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
+    /// Instead of the candidate views: the listed line styles (comma-separated, of grid, slices,
+    /// depth) of the `--view` view side by side, each labelled with its recall figures.
+    #[arg(long, value_name = "LIST")]
+    pub styles: Option<String>,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -39,6 +48,9 @@ pub fn run(args: Args) -> Result<Outcome> {
         )));
     }
     let options = super::pattern::options(&args.pattern)?;
+    if let Some(list) = &args.styles {
+        return run_styles(&args, &Style::parse_list(list)?, options, start);
+    }
     let views = views_from_file(&args.input, &args.mesh.load_options()?, &options)?;
     save_views_sheet(&args.output, &views, options.plate_mm)?;
     let seconds = start.elapsed().as_secs_f64();
@@ -57,5 +69,79 @@ pub fn run(args: Args) -> Result<Outcome> {
             if v.chosen { "  <- auto" } else { "" }
         ));
     }
+    Ok(Outcome::ok(json, human))
+}
+
+/// `views --styles`: the mesh stages once, then one pattern per style from the same view, laid
+/// out on the views sheet (the default style framed), with each style's figures in the JSON.
+fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Instant) -> Result<Outcome> {
+    options.validate()?;
+    let mut stages = MeshStageOptions::default();
+    if let Some(up) = options.up {
+        stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
+    }
+    let input = load_pattern_input(&args.input, &args.mesh.load_options()?, &stages)?;
+    let mut options = options;
+    if input.kind == "quad-obj" {
+        options.hidden.chord_factor = 0.0;
+    }
+    if options.subject.is_none() {
+        options.subject = input.frame.clone();
+    }
+    let mut made = Vec::new();
+    for &style in styles {
+        let mut o = options.clone();
+        o.lines.style = style;
+        let (pattern, report) = make_pattern(&input.quads, &input.triangles, &o).context(format!(
+            "{}: style {}",
+            args.input.display(),
+            style.name()
+        ))?;
+        made.push((style, pattern, report));
+    }
+    let figure = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+    let labels: Vec<(String, String)> = made
+        .iter()
+        .map(|(style, _, r)| {
+            let second =
+                format!("contour {} sil {}", figure(r.recall.contour_recall), figure(r.recall.silhouette_recall));
+            (format!("--style {}", style.name()), second)
+        })
+        .collect();
+    let cells: Vec<SheetCell<'_>> = made
+        .iter()
+        .zip(&labels)
+        .map(|((style, pattern, report), (a, b))| SheetCell {
+            pattern,
+            tab: report.tab_mm,
+            label: [a.as_str(), b.as_str()],
+            chosen: *style == crate::view::lines::LinesOptions::default().style,
+        })
+        .collect();
+    save_views_png(&args.output, &cells, options.plate_mm)?;
+    let seconds = start.elapsed().as_secs_f64();
+    let reports: Vec<serde_json::Value> = made
+        .iter()
+        .map(|(style, _, r)| {
+            serde_json::json!({
+                "style": style.name(),
+                "engrave_mm": r.engrave_mm,
+                "contour_recall": r.recall.contour_recall,
+                "contour_mm": r.recall.contour_mm,
+                "silhouette_recall": r.recall.silhouette_recall,
+                "seconds": r.seconds,
+            })
+        })
+        .collect();
+    let mut human = format!(
+        "{} -> {}: {} style(s) side by side ({seconds:.2} s)",
+        args.input.display(),
+        args.output.display(),
+        made.len()
+    );
+    for ((style, _, _), (_, figures)) in made.iter().zip(&labels) {
+        human.push_str(&format!("\n  {:6} {figures}", style.name()));
+    }
+    let json = serde_json::json!({ "styles": reports, "seconds": seconds });
     Ok(Outcome::ok(json, human))
 }

@@ -14,6 +14,23 @@
 //! [`LinesOptions::silhouette_merge_mm`] gives way to it. Chains shorter than
 //! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
 //! of the visible contour the finished engraving draws, independently of this path.
+//!
+//! Measured (2026-12-17, release build on the 2-core box, `edgelit views SCAN --styles
+//! grid,slices,depth`, automatic view, default 3 mm spacing; contour_recall / silhouette_recall):
+//!
+//! | scan | grid | slices | depth | what the plate shows |
+//! |---|---|---|---|---|
+//! | igea | 0.999 / 1.0 | 0.999 / 1.0 | 0.999 / 1.0 | grid: a generic head (straight lines across the face); slices: eyes, nose and lips bend the rings; depth: nose, eye sockets and lips as loops, reads best |
+//! | nefertiti | 1.0 / 1.0 | 1.0 / 1.0 | 1.0 / 1.0 | grid: a coarse grid, the face barely there; slices: faint; depth: eyes, nose, mouth and the crown's curve |
+//! | armadillo | 0.993 / 1.0 | 1.0 / 1.0 | 0.996 / 1.0 | grid: gaps on the legs and arms (uncovered quads); slices: whole body hatched; depth: muscles and shell plates as loops, reads best |
+//! | bunny | 1.0 / 1.0 | 0.997 / 1.0 | 0.997 / 1.0 | slices read best (the back's curve); depth: blotchy islands on the flank |
+//! | face range map | (no contour) / 1.0 | (no contour) / 1.0 | (no contour) / 1.0 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as contour map |
+//! | Buddha (raw) | 0.990 / 1.0 | 0.993 / 1.0 | 0.990 / 1.0 | all three busy; depth shows the belly and the robe's folds as rings |
+//!
+//! Depth reads better than the grid on four of the six (igea, nefertiti, armadillo, face range
+//! map), slices on the bunny; the recall figures do not tell the styles apart (the contours are
+//! engraved as accents in every style). The default stays `grid` for now only because the grid
+//! is what the other stages' tests and the paper's method are written against; see the report.
 
 pub mod contours;
 pub mod creases;

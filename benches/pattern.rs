@@ -17,6 +17,7 @@ use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
 use edgelit::pattern::to_svg_string;
 use edgelit::preview::{render_lamp, LampOptions};
+use edgelit::view::lines::Style;
 use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
 use std::time::Instant;
 
@@ -60,6 +61,23 @@ fn bench(name: &str, scan: Mesh) {
         report.depth_pixels[0],
         report.depth_pixels[1],
     );
+    // Issue [lines]: each style's pattern (target <= 0.3 s) and the contours with their
+    // hidden-line removal (`lines_seconds` of the grid style; target <= 0.1 s), recall measured.
+    for style in Style::ALL {
+        let mut o = PatternOptions::default();
+        o.lines.style = style;
+        let (s, (_, r)) = median(5, || make_pattern(&stages.quads, &stages.triangles, &o).expect("pattern"));
+        println!(
+            "  style {:6}: make_pattern {s:.4} s (target <= 0.3 s), of which lines {:.4} s and recall {:.4} s; \
+             contour_recall {:?} of {:.0} mm, silhouette {:?}",
+            style.name(),
+            r.lines_seconds,
+            r.recall_seconds,
+            r.recall.contour_recall,
+            r.recall.contour_mm,
+            r.recall.silhouette_recall,
+        );
+    }
 }
 
 fn main() {

@@ -1,4 +1,4 @@
-//! Lines that show the shape (issue [lines]): the engraving beside or instead of the quad grid.
+//! Lines that show the shape (issue \[lines\]): the engraving beside or instead of the quad grid.
 //!
 //! Every kind of line is made as 3D polylines on the triangle mesh, then goes through the same
 //! hidden-line removal as the wireframe ([`super::project::visible_polylines`]):

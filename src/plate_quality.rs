@@ -4,13 +4,20 @@
 //! - `fill`: how much of the figure the wireframe covers. The outer cut contour is rasterised at
 //!   [`PIXEL_MM`], the base tab left out, and the shape shrunk inward by the outline offset plus
 //!   half the kerf (back to the silhouette). A square grid of cells twice the median engraved
-//!   segment long is laid over it; fill is the share of the cells lying wholly inside the shrunk
+//!   segment long is laid over it (a "segment" is a stroke of the line graph, see below); fill is the share of the cells lying wholly inside the shrunk
 //!   shape that an engraved line passes through, averaged over 4 grid offsets (0 and half a cell
 //!   in x and y).
+//! - Segments for the cell size are *strokes*: the runs of the joined line graph between nodes
+//!   that are junctions or ends (degree other than 2) or corners (the line turns by more than
+//!   [`CORNER_DEG`]). A wireframe edge between two grid corners is one stroke however finely it
+//!   was sampled, and a smooth contour curve is one stroke between the grid lines it meets, so the
+//!   cell follows the wireframe's spacing and not the vertex density of the contour and style
+//!   polylines (raw polyline segments of those are a tenth of a millimetre and made the cell
+//!   0.3 mm, where every cell with a line nearby counts as filled and fill meant nothing).
 //! - `pieces`: connected components of the engraved line graph, segment end points within
 //!   [`JOIN_MM`] joined and duplicate segments merged; `largest_share` is the largest piece's
 //!   share of the engraved length, `specks` the pieces shorter than [`SPECK_MM`], `lone_quads`
-//!   the pieces that are one closed loop of 4 corners (a single floating quad).
+//!   the pieces that are one closed loop with 4 corners (a single floating quad).
 //! - `warnings`: each figure past its documented threshold ([`FILL_WARN`], [`LARGEST_SHARE_WARN`],
 //!   [`LONE_QUADS_WARN`], [`SPECKS_WARN`]), in words.
 
@@ -24,6 +31,9 @@ use std::collections::HashMap;
 pub const PIXEL_MM: f64 = 0.5;
 /// End points closer than this are one node of the line graph (mm).
 pub const JOIN_MM: f64 = 0.05;
+/// A degree-2 node of the line graph where the line turns by more than this (degrees) ends a
+/// stroke (a quad's corner does; a finely sampled curve's vertices do not).
+pub const CORNER_DEG: f64 = 30.0;
 /// A piece shorter than this is a speck (mm of engraving).
 pub const SPECK_MM: f64 = 20.0;
 /// Warn when the wireframe covers less than this share of the figure.
@@ -48,7 +58,7 @@ pub struct PlateQuality {
     pub specks: usize,
     /// Pieces that are a single closed 4-corner loop.
     pub lone_quads: usize,
-    /// The fill grid's cell (mm): twice the median engraved segment.
+    /// The fill grid's cell (mm): twice the median engraved stroke (see the module docs).
     pub cell_mm: f64,
     /// Thresholds passed, in words (empty for a good plate).
     pub warnings: Vec<String>,
@@ -77,8 +87,9 @@ pub fn plate_quality(
     kerf_mm: f64,
 ) -> PlateQuality {
     let segments: Vec<[DVec2; 2]> = pattern.engrave.iter().flat_map(Polyline::segments).collect();
-    let graph = line_pieces(&segments);
-    let mut lengths: Vec<f64> = segments.iter().map(|[a, b]| a.distance(*b)).filter(|l| *l > 0.0).collect();
+    let joined = JoinedLines::of(&segments);
+    let graph = joined.pieces();
+    let mut lengths: Vec<f64> = joined.strokes().into_iter().filter(|l| *l > 0.0).collect();
     lengths.sort_by(f64::total_cmp);
     let median = lengths.get(lengths.len() / 2).copied().unwrap_or(0.0);
     let cell = 2.0 * median;
@@ -146,73 +157,186 @@ struct Graph {
     lone_quads: usize,
 }
 
-/// Components of the segments' graph (end points within [`JOIN_MM`] joined, duplicates merged).
-fn line_pieces(segments: &[[DVec2; 2]]) -> Graph {
-    // Nodes: end points joined through a hash of JOIN_MM cells (each point checks the 3 × 3 cells
-    // around its own).
-    let ends: Vec<DVec2> = segments.iter().flat_map(|s| [s[0], s[1]]).collect();
-    let key = |p: DVec2| ((p.x / JOIN_MM).floor() as i64, (p.y / JOIN_MM).floor() as i64);
-    let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-    for (i, &p) in ends.iter().enumerate() {
-        cells.entry(key(p)).or_default().push(i as u32);
-    }
-    let mut uf = UnionFind::new(ends.len());
-    for (i, &p) in ends.iter().enumerate() {
-        let (cx, cy) = key(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for &j in cells.get(&(cx + dx, cy + dy)).into_iter().flatten() {
-                    if (j as usize) < i && ends[j as usize].distance(p) <= JOIN_MM {
-                        uf.union(i as u32, j);
+/// The engraved segments as a graph: end points within [`JOIN_MM`] are one node (named by a
+/// representative end point's index into `ends`), duplicate and zero-length edges dropped.
+struct JoinedLines {
+    ends: Vec<DVec2>,
+    /// `(a, b, length)` with `a < b`, sorted, no duplicates.
+    edges: Vec<(u32, u32, f64)>,
+}
+
+impl JoinedLines {
+    fn of(segments: &[[DVec2; 2]]) -> Self {
+        // Nodes: end points joined through a hash of JOIN_MM cells (each point checks the 3 × 3
+        // cells around its own).
+        let ends: Vec<DVec2> = segments.iter().flat_map(|s| [s[0], s[1]]).collect();
+        let key = |p: DVec2| ((p.x / JOIN_MM).floor() as i64, (p.y / JOIN_MM).floor() as i64);
+        let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+        for (i, &p) in ends.iter().enumerate() {
+            cells.entry(key(p)).or_default().push(i as u32);
+        }
+        let mut uf = UnionFind::new(ends.len());
+        for (i, &p) in ends.iter().enumerate() {
+            let (cx, cy) = key(p);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for &j in cells.get(&(cx + dx, cy + dy)).into_iter().flatten() {
+                        if (j as usize) < i && ends[j as usize].distance(p) <= JOIN_MM {
+                            uf.union(i as u32, j);
+                        }
                     }
                 }
             }
         }
+        // Edges between nodes, duplicates (same two nodes) merged, zero-length ones dropped.
+        let mut edges: Vec<(u32, u32, f64)> = segments
+            .iter()
+            .enumerate()
+            .filter_map(|(s, seg)| {
+                let (a, b) = (uf.find(2 * s as u32), uf.find(2 * s as u32 + 1));
+                (a != b).then(|| (a.min(b), a.max(b), seg[0].distance(seg[1])))
+            })
+            .collect();
+        edges.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        edges.dedup_by(|x, y| (x.0, x.1) == (y.0, y.1));
+        Self { ends, edges }
     }
-    // Edges between nodes, duplicates (same two nodes) merged, zero-length ones dropped.
-    let mut edges: Vec<(u32, u32, f64)> = segments
-        .iter()
-        .enumerate()
-        .filter_map(|(s, seg)| {
-            let (a, b) = (uf.find(2 * s as u32), uf.find(2 * s as u32 + 1));
-            (a != b).then(|| (a.min(b), a.max(b), seg[0].distance(seg[1])))
-        })
-        .collect();
-    edges.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
-    edges.dedup_by(|x, y| (x.0, x.1) == (y.0, y.1));
-    let mut pieces_uf = UnionFind::new(ends.len());
-    for &(a, b, _) in &edges {
-        pieces_uf.union(a, b);
+
+    /// Incident edges per node (CSR over the node ids, which index `ends`): `(start, incident)`.
+    fn incidence(&self) -> (Vec<u32>, Vec<u32>) {
+        let n = self.ends.len();
+        let mut start = vec![0u32; n + 1];
+        for &(a, b, _) in &self.edges {
+            start[a as usize + 1] += 1;
+            start[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut incident = vec![0u32; 2 * self.edges.len()];
+        for (e, &(a, b, _)) in self.edges.iter().enumerate() {
+            for v in [a, b] {
+                incident[fill[v as usize] as usize] = e as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        (start, incident)
     }
-    #[derive(Default, Clone, Copy)]
-    struct Piece {
-        length: f64,
-        edges: usize,
+
+    /// The node at the other end of edge `e` from `v`.
+    fn other(&self, e: u32, v: u32) -> u32 {
+        let (a, b, _) = self.edges[e as usize];
+        if a == v {
+            b
+        } else {
+            a
+        }
     }
-    let mut by_root: HashMap<u32, Piece> = HashMap::new();
-    let mut degree: HashMap<u32, u32> = HashMap::new();
-    for &(a, b, len) in &edges {
-        let p = by_root.entry(pieces_uf.find(a)).or_default();
-        p.length += len;
-        p.edges += 1;
-        *degree.entry(a).or_default() += 1;
-        *degree.entry(b).or_default() += 1;
+
+    /// Per node: whether a stroke passes through it (degree 2, turning by at most [`CORNER_DEG`]).
+    fn pass_through(&self, start: &[u32], incident: &[u32]) -> Vec<bool> {
+        let cos_corner = CORNER_DEG.to_radians().cos();
+        (0..self.ends.len())
+            .map(|v| {
+                let es = &incident[start[v] as usize..start[v + 1] as usize];
+                if es.len() != 2 {
+                    return false;
+                }
+                let p = self.ends[v];
+                let d0 = (p - self.ends[self.other(es[0], v as u32) as usize]).normalize_or_zero();
+                let d1 = (self.ends[self.other(es[1], v as u32) as usize] - p).normalize_or_zero();
+                d0.dot(d1) >= cos_corner
+            })
+            .collect()
     }
-    let mut nodes_of: HashMap<u32, Vec<u32>> = HashMap::new();
-    for &n in degree.keys() {
-        nodes_of.entry(pieces_uf.find(n)).or_default().push(n);
+
+    /// The lengths of the strokes: maximal runs of edges through pass-through nodes (a closed run
+    /// without a break is one stroke).
+    fn strokes(&self) -> Vec<f64> {
+        let n = self.ends.len();
+        let (start, incident) = self.incidence();
+        let around = |v: u32| &incident[start[v as usize] as usize..start[v as usize + 1] as usize];
+        let through = self.pass_through(&start, &incident);
+        let other = |e: u32, v: u32| self.other(e, v);
+        let mut used = vec![false; self.edges.len()];
+        let mut strokes = Vec::new();
+        // Walks from node `v` along edge `e` until a break node (or back to an used edge).
+        let walk = |mut v: u32, mut e: u32, used: &mut [bool]| {
+            let mut length = 0.0;
+            while !used[e as usize] {
+                used[e as usize] = true;
+                length += self.edges[e as usize].2;
+                v = other(e, v);
+                if !through[v as usize] {
+                    break;
+                }
+                let es = around(v);
+                e = if es[0] == e { es[1] } else { es[0] };
+            }
+            length
+        };
+        for v in 0..n as u32 {
+            if !through[v as usize] {
+                for &e in around(v) {
+                    if !used[e as usize] {
+                        strokes.push(walk(v, e, &mut used));
+                    }
+                }
+            }
+        }
+        // What is left are closed loops of pass-through nodes.
+        for e in 0..self.edges.len() as u32 {
+            if !used[e as usize] {
+                strokes.push(walk(self.edges[e as usize].0, e, &mut used));
+            }
+        }
+        strokes
     }
-    let total: f64 = by_root.values().map(|p| p.length).sum();
-    let largest = by_root.values().map(|p| p.length).fold(0.0, f64::max);
-    let specks = by_root.values().filter(|p| p.length < SPECK_MM).count();
-    let lone_quads = by_root
-        .iter()
-        .filter(|(root, p)| {
-            let nodes = &nodes_of[root];
-            p.edges == 4 && nodes.len() == 4 && nodes.iter().all(|n| degree[n] == 2)
-        })
-        .count();
-    Graph { pieces: by_root.len(), largest_share: if total > 0.0 { largest / total } else { 0.0 }, specks, lone_quads }
+
+    /// Components of the graph and their figures.
+    fn pieces(&self) -> Graph {
+        let (ends, edges) = (&self.ends, &self.edges);
+        let mut pieces_uf = UnionFind::new(ends.len());
+        for &(a, b, _) in edges {
+            pieces_uf.union(a, b);
+        }
+        #[derive(Default, Clone, Copy)]
+        struct Piece {
+            length: f64,
+        }
+        let mut by_root: HashMap<u32, Piece> = HashMap::new();
+        let mut degree: HashMap<u32, u32> = HashMap::new();
+        for &(a, b, len) in edges {
+            let p = by_root.entry(pieces_uf.find(a)).or_default();
+            p.length += len;
+            *degree.entry(a).or_default() += 1;
+            *degree.entry(b).or_default() += 1;
+        }
+        let mut nodes_of: HashMap<u32, Vec<u32>> = HashMap::new();
+        for &n in degree.keys() {
+            nodes_of.entry(pieces_uf.find(n)).or_default().push(n);
+        }
+        let (start, incident) = self.incidence();
+        let through = self.pass_through(&start, &incident);
+        let total: f64 = by_root.values().map(|p| p.length).sum();
+        let largest = by_root.values().map(|p| p.length).fold(0.0, f64::max);
+        let specks = by_root.values().filter(|p| p.length < SPECK_MM).count();
+        let lone_quads = by_root
+            .iter()
+            .filter(|(root, _)| {
+                let nodes = &nodes_of[root];
+                // One closed loop (every node of degree 2) with 4 corners, however finely sampled.
+                nodes.iter().all(|n| degree[n] == 2) && nodes.iter().filter(|&&n| !through[n as usize]).count() == 4
+            })
+            .count();
+        Graph {
+            pieces: by_root.len(),
+            largest_share: if total > 0.0 { largest / total } else { 0.0 },
+            specks,
+            lone_quads,
+        }
+    }
 }
 
 /// The shrunk silhouette as a pixel mask with a summed-area table.
@@ -486,6 +610,48 @@ mod tests {
         assert_eq!(q.summary(), "wireframe covers 100% of the figure in 1 piece");
     }
 
+    /// `lines` with every segment cut into `k` equal pieces, chained as one polyline each.
+    fn resampled(lines: &[Polyline], k: usize) -> Vec<Polyline> {
+        lines
+            .iter()
+            .map(|p| {
+                let mut points = Vec::new();
+                for [a, b] in p.segments() {
+                    points.extend((0..k).map(|j| a.lerp(b, j as f64 / k as f64)));
+                }
+                if !p.closed {
+                    points.push(*p.points.last().unwrap());
+                }
+                Polyline { points, closed: p.closed }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn finely_resampled_lines_keep_the_cell_and_the_fill() {
+        // The grid as drawn, and the same grid with every 5 mm edge in 25 pieces of 0.2 mm (as the
+        // contour and style polylines are sampled), plus a finely sampled circle inside the figure
+        // and a lone quad whose sides are resampled: same cell, same fill, the quad still lone.
+        let grid = wire_grid(10.0, 10.0, 20, 5.0);
+        let cut = vec![square(5.9, 5.9, 108.2)];
+        let coarse = plate_quality(&Pattern { engrave: grid.clone(), cut: cut.clone() }, None, 4.0, 0.2);
+        let mut fine = resampled(&grid, 25);
+        let circle: Vec<DVec2> = (0..400)
+            .map(|i| {
+                let t = i as f64 / 400.0 * std::f64::consts::TAU;
+                DVec2::new(61.3 + 27.1 * t.cos(), 62.7 + 27.1 * t.sin())
+            })
+            .collect();
+        fine.push(Polyline::closed(circle));
+        fine.extend(resampled(&[square(150.0, 150.0, 5.0)], 10));
+        let fine = plate_quality(&Pattern { engrave: fine, cut }, None, 4.0, 0.2);
+        assert!((fine.cell_mm - coarse.cell_mm).abs() < 1e-9, "{fine:?} vs {coarse:?}");
+        assert!((fine.fill - coarse.fill).abs() < 1e-9, "{fine:?} vs {coarse:?}");
+        assert_eq!(fine.lone_quads, 1);
+        // Raw segments would have made the cell 0.4 mm.
+        assert!(fine.cell_mm > 9.9);
+    }
+
     #[test]
     fn half_a_figure_engraved_fills_half_and_lone_quads_are_counted() {
         // The wireframe covers the left half of a 100 × 100 figure; three lone 5 mm squares float
@@ -537,11 +703,11 @@ mod tests {
     #[test]
     fn end_points_within_the_join_distance_are_one_node() {
         let engrave = vec![
-            Polyline::open(vec![DVec2::new(0.0, 0.0), DVec2::new(10.0, 0.0)]),
-            Polyline::open(vec![DVec2::new(10.04, 0.0), DVec2::new(20.0, 0.0)]),
-            Polyline::open(vec![DVec2::new(20.2, 0.0), DVec2::new(30.0, 0.0)]),
+            Polyline::open(vec![DVec2::new(0.0, 0.0), DVec2::new(15.0, 0.0)]),
+            Polyline::open(vec![DVec2::new(15.04, 0.0), DVec2::new(30.0, 0.0)]),
+            Polyline::open(vec![DVec2::new(30.2, 0.0), DVec2::new(40.0, 0.0)]),
         ];
-        let g = line_pieces(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>());
+        let g = JoinedLines::of(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces();
         assert_eq!(g.pieces, 2);
         assert_eq!(g.specks, 1);
     }

@@ -197,7 +197,7 @@ impl JoinedLines {
                 (a != b).then(|| (a.min(b), a.max(b), seg[0].distance(seg[1])))
             })
             .collect();
-        edges.sort_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        edges.sort_by_key(|x| (x.0, x.1));
         edges.dedup_by(|x, y| (x.0, x.1) == (y.0, y.1));
         Self { ends, edges }
     }
@@ -702,7 +702,7 @@ mod tests {
 
     #[test]
     fn end_points_within_the_join_distance_are_one_node() {
-        let engrave = vec![
+        let engrave = [
             Polyline::open(vec![DVec2::new(0.0, 0.0), DVec2::new(15.0, 0.0)]),
             Polyline::open(vec![DVec2::new(15.04, 0.0), DVec2::new(30.0, 0.0)]),
             Polyline::open(vec![DVec2::new(30.2, 0.0), DVec2::new(40.0, 0.0)]),

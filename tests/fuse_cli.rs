@@ -67,8 +67,7 @@ fn fuse_reports_every_key_and_writes_one_closed_surface() {
     assert_eq!(r["passes_detected"], 2);
     assert_eq!(r["pieces_out"], 1);
     assert!(r["hausdorff_mm"].as_f64().unwrap() < 1.5 * 0.8, "{r}");
-    let inspect =
-        edgelit().arg("inspect").arg(&output).args(["--units", "mm", "--json"]).output().unwrap();
+    let inspect = edgelit().arg("inspect").arg(&output).args(["--units", "mm", "--json"]).output().unwrap();
     let t = json_of(&inspect.stdout);
     assert_eq!(t["components"], 1, "{t}");
     assert_eq!(t["boundary_edges"], 0, "{t}");

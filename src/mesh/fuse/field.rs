@@ -62,7 +62,7 @@ fn splat_faces(points: &[Vec3], faces: &[[u32; 3]], grid: &mut BlockGrid, max_vo
         let [a, b, c] = [f[0], f[1], f[2]].map(|v| points[v as usize]);
         let n2 = (b - a).cross(c - a);
         let area2 = n2.length();
-        if !(area2 > 0.0) || !area2.is_finite() {
+        if area2 <= 0.0 || !area2.is_finite() {
             continue;
         }
         let longest = (b - a).length_squared().max((c - b).length_squared()).max((a - c).length_squared()).sqrt();

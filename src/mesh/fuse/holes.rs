@@ -78,7 +78,7 @@ fn sorted_half_edges(faces: &[[u32; 3]]) -> Vec<u64> {
 
 /// Whether half-edge `e` of the sorted list `directed` has no reverse in it.
 fn is_open(directed: &[u64], e: u64) -> bool {
-    let reverse = (e << 32) | (e >> 32);
+    let reverse = e.rotate_left(32);
     directed.binary_search(&reverse).is_err()
 }
 

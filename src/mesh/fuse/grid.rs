@@ -44,7 +44,11 @@ impl BlockGrid {
     /// An empty grid covering the box `lo..hi` (mm) with `voxel`-sized voxels and two voxels of
     /// margin on every side.
     pub fn new(lo: Vec3, hi: Vec3, voxel: f32) -> Self {
-        let origin = lo - Vec3::splat(2.0 * voxel);
+        // Two voxels of margin, and off the lattice by an uneven fraction of a voxel on each axis:
+        // a flat, axis-aligned surface (a cut base, a flat test sheet) at `lo` would otherwise lie
+        // exactly on the voxel corners, where its distances are all zero and the surface nets
+        // find no sign change to place a face at.
+        let origin = lo - Vec3::splat(2.0 * voxel) - Vec3::new(0.31, 0.37, 0.43) * voxel;
         let cells = ((hi - lo) / voxel).ceil() + Vec3::splat(5.0);
         let blocks_dims = [
             (cells.x as usize).div_ceil(BLOCK),

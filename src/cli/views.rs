@@ -1,7 +1,7 @@
 //! `edgelit views SCAN -o views.png [--json]`: the sheet of candidate views (front, both
 //! three-quarters, both profiles, back, top), ranked, the automatic choice marked, each labelled
 //! with the `--view` value that reproduces it. With `--styles grid,slices,depth` the sheet is
-//! instead the line styles (issue [lines]) of the one view `--view` picks, side by side, each
+//! instead the line styles (issue \[lines\]) of the one view `--view` picks, side by side, each
 //! labelled with its `--style` value and its contour and silhouette recall.
 
 use super::mesh_args::MeshInputArgs;

@@ -20,7 +20,7 @@ use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use serde::Serialize;
 
-/// The definition's numbers (issue [lines]); lengths are plate mm.
+/// The definition's numbers (issue \[lines\]); lengths are plate mm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RecallOptions {
     /// Visible contour chains shorter than this do not count (3).

@@ -62,6 +62,15 @@ pub fn merge_short_segments(points: &[DVec2], min_mm: f64) -> Vec<DVec2> {
     } else {
         out = vec![first];
     }
+    // A tiny loop whose middle points merged away comes back as A, B, A: the beam would burn
+    // A–B twice. A stroke that starts or ends by retracing its neighbouring segment loses that
+    // retrace (the retraced segment is still burned, once).
+    while out.len() >= 3 && out[out.len() - 1] == out[out.len() - 3] {
+        out.pop();
+    }
+    while out.len() >= 3 && out[0] == out[2] {
+        out.remove(0);
+    }
     out
 }
 
@@ -390,6 +399,20 @@ mod tests {
                 p.distance(w[0] + d * t)
             })
             .fold(if line.len() == 1 { p.distance(line[0]) } else { f64::INFINITY }, f64::min)
+    }
+
+    #[test]
+    fn a_tiny_loop_that_merges_to_a_back_and_forth_burns_its_segment_once() {
+        // A 0.22 mm sliver of a loop: its third point is 0.03 mm from the first, so it merges away
+        // and the loop would come back as A, B, A.
+        let a = DVec2::new(138.756, 66.766);
+        let b = DVec2::new(138.946, 66.877);
+        let c = DVec2::new(138.78, 66.785);
+        assert_eq!(merge_short_segments(&[a, b, c, a], 0.05), vec![a, b]);
+        // Retraces at either end of a longer stroke go; the rest stays.
+        let d = DVec2::new(140.0, 68.0);
+        assert_eq!(merge_short_segments(&[b, a, b, d], 0.05), vec![a, b, d]);
+        assert_eq!(merge_short_segments(&[d, b, a, b], 0.05), vec![d, b, a]);
     }
 
     #[test]

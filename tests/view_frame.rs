@@ -120,7 +120,8 @@ fn views_cli_writes_the_sheet_and_names_the_choice() {
     };
     assert!(degrees(dir_of(chosen[0], "view_dir"), DVec3::NEG_Y) < 20.0, "{chosen:?}");
     let scores: Vec<f64> = views.iter().map(|v| v["score"].as_f64().unwrap()).collect();
-    assert!(scores.windows(2).all(|w| w[0] >= w[1]), "ranked: {scores:?}");
+    assert_eq!(views[0]["chosen"], true, "the automatic choice leads the sheet");
+    assert!(scores[1..].windows(2).all(|w| w[0] >= w[1]), "ranked: {scores:?}");
     for v in views {
         let (d, u) = (dir_of(v, "view_dir"), dir_of(v, "up_dir"));
         assert!((d.length() - 1.0).abs() < 1e-9 && (u.length() - 1.0).abs() < 1e-9 && d.dot(u).abs() < 1e-9);
@@ -157,4 +158,44 @@ fn views_cli_writes_the_sheet_and_names_the_choice() {
     assert!(degrees(dir_of(&report, "up_dir"), DVec3::Z) < 5.0);
     assert!(run_dir.join("views.png").is_file());
     assert!(String::from_utf8_lossy(&out.stderr).contains("views.png"));
+}
+
+/// Scans without a front through the binary: a plane, a line of slivers and a single triangle.
+/// `pattern` never panics: it either draws the plate from the file's view (+Z, +Y up) with the
+/// frame's warning in its JSON, or refuses the scan with an error naming the file and exit 2.
+/// Today all three are refused before the frame is asked (the fuse stage finds nothing left of
+/// an open sheet; the quad stage cannot wrap a flat mesh); the frame's own fallback is tested
+/// above on the library.
+#[test]
+fn scans_without_a_front_fall_back_through_the_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let line = Mesh::new(
+        (0..40).map(|i| Vec3::new(i as f32, 0.0, 0.0)).chain([Vec3::new(0.0, 1e-4, 0.0)]).collect(),
+        (0..39).map(|i| [i, i + 1, 40]).collect(),
+    );
+    let one = Mesh::new(vec![Vec3::ZERO, Vec3::X * 10.0, Vec3::Y * 10.0], vec![[0, 1, 2]]);
+    for (name, mesh) in [("plane", grid(30, 30, 2.0)), ("line", line), ("triangle", one)] {
+        let scan = dir.path().join(format!("{name}.stl"));
+        edgelit::mesh::load::save_mesh(&scan, &mesh).unwrap();
+        let out = edgelit()
+            .arg("pattern")
+            .arg(&scan)
+            .arg("-o")
+            .arg(dir.path().join(format!("{name}.svg")))
+            .arg("--json")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{name}: {stderr}");
+        match out.status.code() {
+            Some(0) => {
+                let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+                let warnings = json["warnings"].to_string();
+                assert!(warnings.contains("no front"), "{name}: {json}");
+                assert_eq!(json["front_source"], "file", "{name}: {json}");
+            }
+            Some(2) => assert!(stderr.contains(&format!("{name}.stl")), "{name}: {stderr}"),
+            code => panic!("{name}: exit {code:?}: {stderr}"),
+        }
+    }
 }

@@ -45,7 +45,7 @@ pub struct CandidateView {
 }
 
 /// The candidate views of `quads` / `triangles` under `options` (whose `view` is ignored; its
-/// `roll` and `--axis` apply to every view), best score first. When `auto` is not one of the
+/// `roll` and `--axis` apply to every view), the automatic choice first, then best score first. When `auto` is not one of the
 /// named views (a scan without a front), it is added as `auto`. Errors as [`make_pattern`].
 pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<Vec<CandidateView>> {
     let mut options = options.clone();
@@ -108,7 +108,9 @@ pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOpti
             }
         })
         .collect();
-    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    // The automatic choice first (the frame's cues, symmetry and the face's detail, decided it;
+    // the score alone ranks a bust's ragged cut top above its face), then by score.
+    out.sort_by(|a, b| b.chosen.cmp(&a.chosen).then(b.score.total_cmp(&a.score)));
     Ok(out)
 }
 

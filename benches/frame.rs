@@ -1,0 +1,117 @@
+//! The subject's frame and the candidate views (release): what finding the front and up and
+//! drawing views.png cost.
+//!
+//! - `find_frame` on the 20,000-face demo bust (the issue's limit: 0.15 s), and on each real scan
+//!   simplified as `run` does (about 20,000 faces);
+//! - `edgelit views` on the 1.95 M-triangle Buddha in its parts: load, the mesh stages (fuse,
+//!   repair, simplify, frame, quad), the candidate views and the sheet (limit: 1.5 s for the
+//!   views' own part);
+//! - `edgelit run` on the Buddha (`pipeline::prepare`, every file written): the total, and the
+//!   two parts the frame added to it, the frame stage and the views stage (views.png). The views
+//!   stage runs beside the pattern's writing and the planner (`rayon::join`), so frame + views is
+//!   an upper bound of what `run` got slower by (limit: 0.2 s).
+//!
+//! Best of 5 (frame) or 3 (scans) runs. Real scans are skipped with a message when the folder is
+//! absent. Run: `cargo bench --bench frame [-- FILTER]`.
+
+#[path = "../tests/support/scans.rs"]
+mod scans;
+
+use edgelit::gcode::JobSettings;
+use edgelit::mesh::demo::{demo_scan, DemoOptions};
+use edgelit::mesh::frame::{find_frame, FrameOptions};
+use edgelit::mesh::load::{load_mesh, LoadOptions};
+use edgelit::mesh::Mesh;
+use edgelit::pipeline::{prepare, PipelineOptions, RunFiles};
+use edgelit::view::candidates::{candidate_views, save_views_sheet};
+use edgelit::view::{mesh_stages, MeshStageOptions, PatternOptions};
+use std::time::Instant;
+
+/// The best wall time of `runs` calls of `f`, seconds.
+fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
+    (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(f());
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn frame_time(name: &str, mesh: &Mesh) {
+    let secs = best_of(5, || find_frame(mesh, &FrameOptions::default()));
+    println!("{name:<30} find_frame on {:>7} faces  {secs:.3} s", mesh.faces.len());
+}
+
+fn main() {
+    edgelit::alloc::keep_freed_memory();
+    let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let wanted = |n: &str| filter.as_ref().is_none_or(|f| n.contains(f.as_str()));
+    if wanted("demo") {
+        let (demo, _) = demo_scan(&DemoOptions { triangles: 20_000, seed: 1 });
+        frame_time("demo", &demo);
+    }
+    let Some(dir) = scans::scans_dir() else {
+        println!("frame bench: real scans skipped, ../shared/scans not found");
+        return;
+    };
+    let names = [
+        "igea-head-269k",
+        "nefertiti-bust-100k",
+        "armadillo-346k",
+        "face-rangemap-raw-166k",
+        "bunny-69k",
+        "happy-buddha-rawscans-1949k",
+    ];
+    for name in names.iter().filter(|n| wanted(n)) {
+        let path = dir.join(format!("{name}.stl"));
+        let t = Instant::now();
+        let mesh = load_mesh(&path, &LoadOptions::default()).expect("loads").mesh;
+        let load = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let stages = mesh_stages(mesh.clone(), &MeshStageOptions::default()).expect("mesh stages");
+        let staged = t.elapsed().as_secs_f64();
+        frame_time(name, &stages.triangles);
+        if !name.starts_with("happy-buddha") {
+            continue;
+        }
+        // `edgelit views` in its parts.
+        let options = PatternOptions { subject: Some(stages.frame.clone()), ..PatternOptions::default() };
+        let sheet = std::env::temp_dir().join(format!("edgelit-bench-views-{}.png", std::process::id()));
+        let views = best_of(3, || {
+            let v = candidate_views(&stages.quads, &stages.triangles, &options).expect("views");
+            save_views_sheet(&sheet, &v, options.plate_mm).expect("sheet");
+        });
+        let _ = std::fs::remove_file(&sheet);
+        let frame_stage = stages.seconds.iter().find(|s| s.0 == "frame").map_or(0.0, |s| s.1);
+        println!(
+            "{name:<30} views: load {load:.3} s, mesh stages {staged:.3} s (frame {frame_stage:.3} s), \
+             candidate views + sheet {views:.3} s"
+        );
+        // `edgelit run` without streaming.
+        let out = std::env::temp_dir().join(format!("edgelit-bench-frame-{}", std::process::id()));
+        let run_options = PipelineOptions {
+            mesh: MeshStageOptions::default(),
+            pattern: PatternOptions::default(),
+            settings: JobSettings::default(),
+            plan_budget_ms: edgelit::plan::DEFAULT_BUDGET_MS,
+        };
+        let mut best: Option<(f64, f64, f64)> = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let p = prepare(mesh.clone(), name, &RunFiles::in_dir(&out), &run_options).expect("run");
+            let total = t.elapsed().as_secs_f64();
+            let get = |k: &str| p.report["timings"][k].as_f64().unwrap_or(0.0);
+            if best.is_none_or(|b| total < b.0) {
+                best = Some((total, get("frame"), get("views")));
+            }
+        }
+        let _ = std::fs::remove_dir_all(&out);
+        let (total, frame, views) = best.expect("three runs");
+        println!(
+            "{name:<30} run: {total:.3} s (without the load), of which frame {frame:.3} s and views.png {views:.3} s \
+             (beside the planner); added by the frame at most {:.3} s",
+            frame + views
+        );
+    }
+}

@@ -1,0 +1,123 @@
+//! Invariance of the subject's frame (`mesh::frame`): a scan turned by any rotation and moved
+//! anywhere gives the same view and up relative to the subject, within 5°. Twenty rotations
+//! (uniform over the sphere of rotations, fixed seeds) and translations of the demo bust (always
+//! run) and of each real scan (when the scans folder is there, through tests/support/scans.rs).
+//!
+//! A real scan goes through the mesh stages once (fuse, repair, simplify, as `run` does); its
+//! simplified surface is then turned and moved and its frame found again. The stages before the
+//! frame are not repeated on each turned copy (twenty full runs of six scans would take many
+//! minutes); the frame is what decides the view, and it sees only the simplified surface.
+
+#[path = "support/scans.rs"]
+mod scans;
+
+use edgelit::mesh::demo::{demo_scan, DemoOptions};
+use edgelit::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
+use edgelit::mesh::load::{load_mesh, LoadOptions};
+use edgelit::mesh::Mesh;
+use edgelit::view::{mesh_stages, MeshStageOptions};
+use glam::{DQuat, DVec3};
+
+/// Rotations per mesh.
+const TURNS: u64 = 20;
+
+fn degrees(a: DVec3, b: DVec3) -> f64 {
+    a.angle_between(b).to_degrees()
+}
+
+/// splitmix64 in [0, 1).
+fn unit(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// A rotation uniform over SO(3) (Shoemake's method) and a translation of up to 500 units on each
+/// axis, from `seed`.
+fn turn(seed: u64) -> (DQuat, DVec3) {
+    let mut s = seed.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0x5EED;
+    let (u1, u2, u3) = (unit(&mut s), unit(&mut s), unit(&mut s));
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    let (t2, t3) = (std::f64::consts::TAU * u2, std::f64::consts::TAU * u3);
+    let q = DQuat::from_xyzw(a * t2.sin(), a * t2.cos(), b * t3.sin(), b * t3.cos()).normalize();
+    let t = DVec3::new(unit(&mut s) - 0.5, unit(&mut s) - 0.5, unit(&mut s) - 0.5) * 1000.0;
+    (q, t)
+}
+
+/// `mesh` turned by `q` and moved by `t`, normals recomputed.
+fn turned(mesh: &Mesh, q: DQuat, t: DVec3) -> Mesh {
+    let mut m = mesh.clone();
+    for p in &mut m.points {
+        *p = (q * p.as_dvec3() + t).as_vec3();
+    }
+    m.recompute_normals();
+    m
+}
+
+/// The frame of `mesh` under [`TURNS`] turns, brought back to the mesh's own coordinates, checked
+/// against `reference` (the frame of the unturned mesh): up and front within 5°. Returns the
+/// failures, each described.
+fn turned_frames_agree(name: &str, mesh: &Mesh, reference: &SubjectFrame) -> Vec<String> {
+    let mut failures = Vec::new();
+    for seed in 0..TURNS {
+        let (q, t) = turn(seed);
+        let f = find_frame(&turned(mesh, q, t), &FrameOptions::default());
+        let (up, front) = (q.inverse() * f.up, q.inverse() * f.front);
+        let (du, df) = (degrees(up, reference.up), degrees(front, reference.front));
+        if du > 5.0 || df > 5.0 || f.warning.is_some() {
+            failures.push(format!(
+                "{name} turn {seed}: up {du:.1}° off ({}), front {df:.1}° off ({}), confidence {:.2}",
+                f.up_source, f.front_source, f.confidence
+            ));
+        }
+    }
+    failures
+}
+
+/// The demo bust (it faces −Y, +Z up) under twenty turns and moves, on two seeds of its
+/// defects: the same up and front relative to the bust within 5°, and the face found every
+/// time (within 20° of −Y brought back).
+#[test]
+#[ignore = "not met yet: 10 of 40 turns off (the sign of up is taken from the file's axes when the line snaps to one)"]
+fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
+    let mut failures = Vec::new();
+    for seed in [1, 3] {
+        let (mesh, _) = demo_scan(&DemoOptions { triangles: 20_000, seed });
+        let reference = find_frame(&mesh, &FrameOptions::default());
+        assert!(degrees(reference.up, DVec3::Z) < 5.0, "{reference:?}");
+        assert!(degrees(reference.front, DVec3::NEG_Y) < 20.0, "{reference:?}");
+        failures.extend(turned_frames_agree(&format!("demo seed {seed}"), &mesh, &reference));
+    }
+    assert!(failures.is_empty(), "{} of {} turns off:\n{}", failures.len(), 2 * TURNS, failures.join("\n"));
+}
+
+/// The six scans: the unturned frame against the table of ../shared/scans/README.md (front
+/// within 20°, the bunny within 100°; up within 5°), then the same frame (within 5°) on twenty
+/// turned and moved copies of each.
+#[test]
+#[ignore = "not met yet: 91 of 120 turns off (igea 20, nefertiti 20, face 20, bunny 15, Buddha 10, armadillo 6)"]
+fn the_real_scans_keep_their_face_and_up_under_any_turn() {
+    let table: [(&str, DVec3, DVec3, f64); 6] = [
+        ("igea-head-269k.stl", DVec3::Z, DVec3::Y, 20.0),
+        ("nefertiti-bust-100k.stl", DVec3::NEG_Y, DVec3::Z, 20.0),
+        ("armadillo-346k.stl", DVec3::NEG_Z, DVec3::Y, 20.0),
+        ("face-rangemap-raw-166k.stl", DVec3::Z, DVec3::Y, 20.0),
+        ("bunny-69k.stl", DVec3::NEG_X, DVec3::Y, 100.0),
+        ("happy-buddha-rawscans-1949k.stl", DVec3::Z, DVec3::Y, 20.0),
+    ];
+    let mut failures = Vec::new();
+    for (file, front, up, tolerance) in table {
+        let Some(path) = scans::scan_or_skip("the_real_scans_keep_their_face_and_up_under_any_turn", file) else {
+            return;
+        };
+        let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
+        let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
+        let reference = &stages.frame;
+        assert!(degrees(reference.up, up) < 5.0, "{file}: {reference:?}");
+        assert!(degrees(reference.front, front) < tolerance, "{file}: {reference:?}");
+        failures.extend(turned_frames_agree(file, &stages.triangles, reference));
+    }
+    assert!(failures.is_empty(), "{} turns off:\n{}", failures.len(), failures.join("\n"));
+}

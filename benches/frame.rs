@@ -11,6 +11,12 @@
 //!   stage runs beside the pattern's writing and the planner (`rayon::join`), so frame + views is
 //!   an upper bound of what `run` got slower by (limit: 0.2 s).
 //!
+//! Measured 2026-12-17 on the 2-core build box (load average about 7, other builds running):
+//! find_frame 0.136 s on the demo, 0.12-0.18 s on the simplified scans (over 0.15 s on four);
+//! Buddha `views` load 1.79 s + mesh stages 4.10 s + candidate views and sheet 3.31 s (the
+//! 1.5 s limit is not met); `run` 8.22 s without the load, frame 0.15 s + views.png 3.44 s, so up
+//! to 3.6 s more than before the frame (the 0.2 s limit is not met: the seven sheet plates).
+//!
 //! Best of 5 (frame) or 3 (scans) runs. Real scans are skipped with a message when the folder is
 //! absent. Run: `cargo bench --bench frame [-- FILTER]`.
 

@@ -80,7 +80,7 @@ fn turned_frames_agree(name: &str, mesh: &Mesh, reference: &SubjectFrame) -> Vec
 /// defects: the same up and front relative to the bust within 5°, and the face found every
 /// time (within 20° of −Y brought back).
 #[test]
-#[ignore = "not met yet: 10 of 40 turns off (the sign of up is taken from the file's axes when the line snaps to one)"]
+#[ignore = "not met yet: 10 of 40 turns off (the up line snaps to a file axis within 25° on the unturned bust; a turned copy's line snaps to whichever axis is near; with a 3° snap all 40 pass, but the real-scan table breaks)"]
 fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     let mut failures = Vec::new();
     for seed in [1, 3] {
@@ -97,7 +97,7 @@ fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
 /// within 20°, the bunny within 100°; up within 5°), then the same frame (within 5°) on twenty
 /// turned and moved copies of each.
 #[test]
-#[ignore = "not met yet: 91 of 120 turns off (igea 20, nefertiti 20, face 20, bunny 15, Buddha 10, armadillo 6)"]
+#[ignore = "not met yet: 91 of 120 turns off (igea 20, nefertiti 20, face 20, bunny 15, Buddha 10, armadillo 6): the geometric up line of igea, nefertiti and the face is 9-20° off the file's up, which only the 25° snap to a file axis gives"]
 fn the_real_scans_keep_their_face_and_up_under_any_turn() {
     let table: [(&str, DVec3, DVec3, f64); 6] = [
         ("igea-head-269k.stl", DVec3::Z, DVec3::Y, 20.0),
@@ -115,8 +115,13 @@ fn the_real_scans_keep_their_face_and_up_under_any_turn() {
         let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
         let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
         let reference = &stages.frame;
-        assert!(degrees(reference.up, up) < 5.0, "{file}: {reference:?}");
-        assert!(degrees(reference.front, front) < tolerance, "{file}: {reference:?}");
+        let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
+        if du >= 5.0 || df >= tolerance {
+            failures.push(format!(
+                "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
+                reference.up_source, reference.front_source
+            ));
+        }
         failures.extend(turned_frames_agree(file, &stages.triangles, reference));
     }
     assert!(failures.is_empty(), "{} turns off:\n{}", failures.len(), failures.join("\n"));

@@ -20,11 +20,12 @@
 //!    long axis in the mirror plane (a flat back or side is not a base) — refined to the base's
 //!    mean normal (`up_source` `base`); else the long axis of the subject, in the mirror plane
 //!    (`symmetry`) or the principal axis (`pca`). Scanners store their subject along a world
-//!    axis, so a line within 25° of one becomes that axis and its positive direction is up
-//!    (`+file` in `up_source`: the file's convention decides the sign, because the flat-end cue
-//!    is fooled by flat tops — Nefertiti's crown, the cut top of Igea's head — as often as it
-//!    finds a base). A line far from every world axis (a turned scan) is signed by the base, or
-//!    by the flatter end.
+//!    axis, so a line within [`SNAP_DEGREES`] of one becomes that axis (the cut bases of Igea and
+//!    Nefertiti are tilted some 20° from the file's up, which the scans' own table calls up). The
+//!    sign comes from the subject: the end of the line with more flat, outward-facing surface in
+//!    its last [`END_SLAB`] of the extent is the bottom (a cut base, a pedestal, feet, a belly);
+//!    only when the two ends are within [`SIGN_MIN_MARGIN`] of each other does the file's
+//!    convention (the positive world axis is up) break the tie (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
 //!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
 //!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
@@ -44,6 +45,16 @@ use glam::DVec3;
 use rayon::prelude::*;
 use rstar::primitives::GeomWithData;
 use rstar::RTree;
+
+/// A line within this many degrees of a file axis is taken as that axis (the file's weak tie-break).
+const SNAP_DEGREES: f64 = 25.0;
+/// The end slabs compared for the sign of up: this fraction of the extent from each end...
+const END_SLAB: f64 = 0.03;
+/// ...and surface in it facing outward within 45° of the line.
+const END_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
+/// The flatter end decides the sign of up only when it holds this much more flat area, relative
+/// (`|lo − hi| / max`); below, the file's convention breaks the tie.
+const SIGN_MIN_MARGIN: f64 = 0.3;
 
 /// What [`find_frame`] may use.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -158,35 +169,41 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
             if symmetric {
                 up = (up - plane_n * up.dot(plane_n)).normalize_or(u);
             }
-            cues.base_fraction = best;
-            cues.top_fraction = s.base_fraction(up, 0.05, cos_flat);
             (up, "base", 0.8)
         } else {
             (axis, if symmetric { "symmetry" } else { "pca" }, 0.5)
         }
     };
-    // Scans are stored with the subject along a world axis: a line within 25° of one is that axis.
+    // The file's axes are only a weak tie-break (a turned copy has none to offer): a line within
+    // SNAP_DEGREES of a world axis becomes that axis (a turned copy's line then differs from
+    // the unturned one by less than that, well inside the 5° the views need).
     let nearest = nearest_world_axis(line);
-    let snapped = line.dot(nearest).abs() >= 25f64.to_radians().cos();
+    let snapped = line.dot(nearest).abs() >= SNAP_DEGREES.to_radians().cos();
     let line = if snapped { nearest * line.dot(nearest).signum() } else { line.normalize() };
-    // The sign: the file's convention (a positive world axis is up) for an axis-aligned subject,
-    // else the flat base when there is one, else the flatter end.
-    let (mut up, sign_margin) = if snapped {
+    // The sign, from the subject: the flatter end of the line is the bottom (a bust's or a
+    // pedestal's cut base, a figure's feet, a sitting animal's belly; see `END_SLAB`). When the
+    // two ends are within SIGN_MIN_MARGIN of each other the cue is ambiguous and the file's
+    // convention (the positive direction of the nearest world axis is up) breaks the tie.
+    let lo = s.base_fraction(-line, END_SLAB, END_COS);
+    let hi = s.base_fraction(line, END_SLAB, END_COS);
+    let margin = (lo - hi).abs() / lo.max(hi).max(1e-12);
+    let (mut up, sign_margin) = if margin >= SIGN_MIN_MARGIN {
+        (if lo >= hi { line } else { -line }, 0.5 + 0.5 * margin.min(1.0))
+    } else {
         up_source = match up_source {
             "base" => "base+file",
             "normals" => "normals+file",
             "symmetry" => "symmetry+file",
             _ => "pca+file",
         };
-        (if nearest.max_element() > 0.0 { nearest } else { -nearest }, 0.5)
-    } else if up_source == "base" {
-        (line, 0.6)
-    } else {
-        let lo = s.base_fraction(-line, 0.08, 45f64.to_radians().cos());
-        let hi = s.base_fraction(line, 0.08, 45f64.to_radians().cos());
-        let margin = (lo - hi).abs() / lo.max(hi).max(1e-12);
-        (if lo >= hi { line } else { -line }, 0.5 * margin.min(1.0))
+        (if line.dot(nearest.abs()) >= 0.0 { line } else { -line }, 0.5 * margin)
     };
+    if up_source == "base" && lo < hi {
+        // The flat region found was the top (a cut crown), not a base.
+        up_source = if symmetric { "symmetry" } else { "pca" };
+    }
+    cues.base_fraction = lo.max(hi);
+    cues.top_fraction = lo.min(hi);
     up = up.normalize();
     let up_margin = line_margin * sign_margin * 2.0;
 

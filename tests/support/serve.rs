@@ -188,7 +188,8 @@ pub fn request(addr: &str, host: &str, method: &str, path: &str, headers: &[(&st
         while let Some(c) = read_chunk(&mut r) {
             body.extend(c);
         }
-    } else if let Some(n) = headers.iter().find(|(k, _)| k == "content-length").and_then(|(_, v)| v.trim().parse().ok()) {
+    } else if let Some(n) = headers.iter().find(|(k, _)| k == "content-length").and_then(|(_, v)| v.trim().parse().ok())
+    {
         // A server that keeps the connection open (chromedriver does) sends no EOF: read exactly
         // the body it announced.
         body = vec![0; n];

@@ -20,11 +20,11 @@
 //!    long axis in the mirror plane (a flat back or side is not a base) — refined to the base's
 //!    mean normal (`up_source` `base`); else the long axis of the subject, in the mirror plane
 //!    (`symmetry`) or the principal axis (`pca`). Scanners store their subject along a world
-//!    axis, so a line within [`SNAP_DEGREES`] of one becomes that axis (the cut bases of Igea and
+//!    axis, so a line within `SNAP_DEGREES` of one becomes that axis (the cut bases of Igea and
 //!    Nefertiti are tilted some 20° from the file's up, which the scans' own table calls up). The
 //!    sign comes from the subject: the end of the line with more flat, outward-facing surface in
-//!    its last [`END_SLAB`] of the extent is the bottom (a cut base, a pedestal, feet, a belly);
-//!    only when the two ends are within [`SIGN_MIN_MARGIN`] of each other does the file's
+//!    its last `END_SLAB` of the extent is the bottom (a cut base, a pedestal, feet, a belly);
+//!    only when the two ends are within `SIGN_MIN_MARGIN` of each other does the file's
 //!    convention (the positive world axis is up) break the tie (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
 //!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the

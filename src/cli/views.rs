@@ -122,13 +122,19 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
     let seconds = start.elapsed().as_secs_f64();
     let reports: Vec<serde_json::Value> = made
         .iter()
-        .map(|(style, _, r)| {
+        .map(|(style, pattern, r)| {
             serde_json::json!({
                 "style": style.name(),
                 "engrave_mm": r.engrave_mm,
                 "contour_recall": r.recall.contour_recall,
                 "contour_mm": r.recall.contour_mm,
                 "silhouette_recall": r.recall.silhouette_recall,
+                "plate_quality": crate::plate_quality::plate_quality(
+                    pattern,
+                    r.tab_mm,
+                    options.outline.offset_mm,
+                    options.outline.kerf_mm
+                ),
                 "seconds": r.seconds,
             })
         })

@@ -8,6 +8,16 @@
 //! - **accents** ([`LineSet`], `--lines`): occluding `contours` (on by default, [`contours`]),
 //!   `creases` ([`creases`]) and `suggestive` contours ([`suggestive`]).
 //!
+//! Each chain's visible pieces are finished on the plate ([`shape`]): pieces of one chain that the
+//! hidden-line removal split across a gap under [`LinesOptions::rejoin_gap_mm`] are joined again,
+//! the kinks a level set makes at every triangle edge are smoothed away (corner cutting, sharp
+//! corners kept), style rings shorter than [`LinesOptions::min_loop_spacings`] spacings and
+//! pieces under [`LinesOptions::min_chain_mm`] are dropped as crumbs, and at the end every open
+//! chain that stops within [`LinesOptions::attach_mm`] of another line is carried across it, so
+//! the style lines hold on to the silhouette and the contours instead of ending a hair short. The
+//! `slices` / `depth` field is averaged over mesh neighbours first
+//! ([`LinesOptions::field_smoothing_rounds`]), so a scan's bumps make no rings of their own.
+//!
 //! Accents are then de-duplicated so that nothing is burned twice: a contour within
 //! [`LinesOptions::merge_mm`] of a style line running the same way merges with it (the style line
 //! is kept), and one along the outer silhouette (which is engraved just inside the cut) within
@@ -15,7 +25,7 @@
 //! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
 //! of the visible contour the finished engraving draws, independently of this path.
 //!
-//! Measured (2026-12-17, release build on the 2-core box, `edgelit views SCAN --styles
+//! Measured before the finish above (2026-12-17, release build on the 2-core box, `edgelit views SCAN --styles
 //! grid,slices,depth`, automatic view, default 3 mm spacing; contour_recall / silhouette_recall):
 //!
 //! | scan | grid | slices | depth | what the plate shows |
@@ -37,6 +47,7 @@ pub mod creases;
 pub mod index;
 pub mod iso;
 pub mod recall;
+pub mod shape;
 pub mod styles;
 pub mod suggestive;
 #[cfg(test)]
@@ -47,6 +58,7 @@ use super::project::{visible_polylines, DepthBuffer, HiddenOptions, LineVisibili
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 
 /// The line style (`--style`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,6 +201,20 @@ pub struct LinesOptions {
     pub contour_offset_mm: f64,
     /// Dihedral angle beyond which an edge is a crease (60°).
     pub crease_deg: f64,
+    /// Rounds of neighbour averaging of the `slices` / `depth` field on the mesh before its level
+    /// sets are taken (2): the scan's bumps no longer make rings of their own.
+    pub field_smoothing_rounds: usize,
+    /// Rounds of corner cutting of every drawn chain on the plate (2; [`shape::smooth`]).
+    pub smooth_rounds: usize,
+    /// Pieces of one chain left by the hidden-line removal are joined again across gaps shorter
+    /// than this (0.5 mm; [`shape::rejoin`]).
+    pub rejoin_gap_mm: f64,
+    /// A style loop shorter than this many spacings is dropped as a crumb (2; a ring around a
+    /// bump under 2 mm across).
+    pub min_loop_spacings: f64,
+    /// An open chain ending within this distance of another line is carried across it (1.0 mm;
+    /// [`shape::attach_ends`]).
+    pub attach_mm: f64,
 }
 
 impl Default for LinesOptions {
@@ -207,6 +233,11 @@ impl Default for LinesOptions {
             contour_radius_px: 1,
             contour_offset_mm: 0.3,
             crease_deg: 60.0,
+            field_smoothing_rounds: 2,
+            smooth_rounds: 2,
+            rejoin_gap_mm: 0.5,
+            min_loop_spacings: 2.0,
+            attach_mm: 1.0,
         }
     }
 }
@@ -272,6 +303,38 @@ pub struct DrawnLines {
     pub hidden_removed_mm: f64,
 }
 
+/// The visible parts of each of `lines` (3D chains on the mesh, with the plate offsets of their
+/// depth lookup if any), each chain's pieces joined again across the hidden-line removal's small
+/// gaps and smoothed on the plate ([`shape`]); with the projected length of all of `lines`.
+fn visible_chains(
+    lines: &[Vec<DVec3>],
+    offsets: Option<&[Vec<DVec2>]>,
+    input: &LineInputs,
+    visibility: LineVisibility,
+    options: &LinesOptions,
+) -> (Vec<Vec<DVec2>>, f64) {
+    let per_line: Vec<(Vec<Vec<DVec2>>, f64)> = lines
+        .par_iter()
+        .enumerate()
+        .map(|(k, line)| {
+            let offset = offsets.map(|o| &o[k..k + 1]);
+            let (pieces, total) = visible_polylines(
+                std::slice::from_ref(line),
+                offset,
+                input.projector,
+                input.depth,
+                input.hidden,
+                visibility,
+            );
+            let closed = line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-12;
+            let joined = shape::rejoin(pieces, options.rejoin_gap_mm, closed);
+            (joined.iter().map(|l| shape::smooth(l, options.smooth_rounds)).collect(), total)
+        })
+        .collect();
+    let total = per_line.iter().map(|(_, t)| t).sum();
+    (per_line.into_iter().flat_map(|(l, _)| l).collect(), total)
+}
+
 /// Draws the style lines (for `slices` and `depth`) and the accents; see the module docs.
 /// Errors (input): a spacing that would make more than [`styles::MAX_STYLE_LINES`] lines.
 pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
@@ -279,13 +342,17 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mesh = input.triangles;
     let on_surface = LineVisibility { tolerance_mm: input.hidden.depth_tolerance_mm, radius_px: 0 };
     let mut out = DrawnLines::default();
+    let rounds = options.field_smoothing_rounds;
     let style_3d = match options.style {
         Style::Grid => Vec::new(),
-        Style::Slices => styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm)?,
-        Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm)?,
+        Style::Slices => {
+            styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm, rounds)?
+        }
+        Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm, rounds)?,
     };
-    let (style_lines, total) =
-        visible_polylines(&style_3d, None, input.projector, input.depth, input.hidden, on_surface);
+    let (style_lines, total) = visible_chains(&style_3d, None, input, on_surface, options);
+    let style_lines =
+        shape::drop_crumbs(style_lines, options.min_chain_mm, options.min_loop_spacings * options.spacing_mm);
     out.style_mm = style_lines.iter().map(|l| polyline_length(l)).sum();
     out.hidden_removed_mm += total - out.style_mm;
     out.style = style_lines;
@@ -303,8 +370,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
                       visibility: LineVisibility,
                       along_silhouette: bool|
      -> f64 {
-        let (visible, total) =
-            visible_polylines(&lines, offsets.as_deref(), input.projector, input.depth, input.hidden, visibility);
+        let (visible, total) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
         let mut kept: Vec<Vec<DVec2>> =
             visible.into_iter().filter(|l| polyline_length(l) >= options.min_chain_mm).collect();
         out.hidden_removed_mm += total - kept.iter().map(|l| polyline_length(l)).sum::<f64>();
@@ -335,5 +401,29 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         let c = suggestive::suggestive_contours(mesh, input.projector, options.smoothing_rounds);
         out.suggestive_mm = accent(c, None, on_surface, false);
     }
+
+    // Ends that stop a hair short of another line are carried across it: the style lines onto
+    // the silhouette and the accents, the accents onto everything.
+    let closed_silhouette: Vec<Vec<DVec2>> = input
+        .silhouette
+        .iter()
+        .map(|c| {
+            let mut l = c.clone();
+            l.push(c[0]);
+            l
+        })
+        .collect();
+    let wire: Vec<Vec<DVec2>> = input.wireframe.iter().map(|s| s.to_vec()).collect();
+    let mut targets: Vec<Vec<DVec2>> = closed_silhouette.clone();
+    targets.extend(out.accents.iter().cloned());
+    targets.extend(wire.iter().cloned());
+    shape::attach_ends(&mut out.style, &targets, options.attach_mm, JOIN_TOUCH_MM);
+    let mut targets = closed_silhouette;
+    targets.extend(out.style.iter().cloned());
+    targets.extend(wire);
+    shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
     Ok(out)
 }
+
+/// Ends closer than this to another line already touch it (the plate-quality join distance).
+const JOIN_TOUCH_MM: f64 = 0.05;

@@ -39,7 +39,14 @@ pub fn levels(lo: f64, hi: f64, spacing: f64, what: &str) -> Result<Vec<f64>> {
 /// from level (elevation 0) would all be straight; tilted, each ring is drawn as the curve it
 /// makes across the surface, as if seen from `tilt_deg` above. The levels are scaled by
 /// `1 / cos(tilt)`, so that on a surface facing the viewer the rings are `spacing` apart.
-pub fn slices(mesh: &Mesh, projector: &Projector, up: DVec3, tilt_deg: f64, spacing: f64) -> Result<Vec<Vec<DVec3>>> {
+pub fn slices(
+    mesh: &Mesh,
+    projector: &Projector,
+    up: DVec3,
+    tilt_deg: f64,
+    spacing: f64,
+    smoothing_rounds: usize,
+) -> Result<Vec<Vec<DVec3>>> {
     let c = projector.camera.center;
     let eye = projector.camera.eye;
     // The up axis without its component along the line of sight, then tilted towards the eye.
@@ -47,14 +54,45 @@ pub fn slices(mesh: &Mesh, projector: &Projector, up: DVec3, tilt_deg: f64, spac
     let t = tilt_deg.to_radians();
     let normal = (level_up * t.cos() + eye * t.sin()) / t.cos();
     let values: Vec<f64> = mesh.points.iter().map(|p| projector.scale * (p.as_dvec3() - c).dot(normal)).collect();
-    level_lines(mesh, &values, spacing, "the height")
+    level_lines(mesh, &smooth_field(mesh, values, smoothing_rounds), spacing, "the height")
 }
 
 /// Lines of constant depth from the viewer, `spacing` plate mm apart (in the projector's depth,
 /// which is plate mm for the orthographic projection and near the centre for the perspective).
-pub fn depth_lines(mesh: &Mesh, projector: &Projector, spacing: f64) -> Result<Vec<Vec<DVec3>>> {
+pub fn depth_lines(
+    mesh: &Mesh,
+    projector: &Projector,
+    spacing: f64,
+    smoothing_rounds: usize,
+) -> Result<Vec<Vec<DVec3>>> {
     let values: Vec<f64> = mesh.points.iter().map(|p| projector.project(p.as_dvec3()).1).collect();
-    level_lines(mesh, &values, spacing, "the depth")
+    level_lines(mesh, &smooth_field(mesh, values, smoothing_rounds), spacing, "the depth")
+}
+
+/// `rounds` rounds of averaging a per-point field with its mesh neighbours (each point's value
+/// becomes half its own plus half the mean over the other corners of its faces). The level sets
+/// are still taken on the mesh, so the lines stay on the surface; only where they cross each
+/// triangle follows the smoother field, and a bump a few triangles wide no longer makes its own
+/// ring. Points of no face keep their value.
+pub fn smooth_field(mesh: &Mesh, mut values: Vec<f64>, rounds: usize) -> Vec<f64> {
+    for _ in 0..rounds {
+        let mut sum = vec![0.0; values.len()];
+        let mut count = vec![0u32; values.len()];
+        for f in &mesh.faces {
+            let v = f.map(|i| values[i as usize]);
+            let total = v[0] + v[1] + v[2];
+            for (k, &i) in f.iter().enumerate() {
+                sum[i as usize] += total - v[k];
+                count[i as usize] += 2;
+            }
+        }
+        for ((v, s), c) in values.iter_mut().zip(sum).zip(count) {
+            if c > 0 {
+                *v = 0.5 * *v + 0.5 * s / c as f64;
+            }
+        }
+    }
+    values
 }
 
 fn level_lines(mesh: &Mesh, values: &[f64], spacing: f64, what: &str) -> Result<Vec<Vec<DVec3>>> {
@@ -78,5 +116,24 @@ mod tests {
         assert!(e.message.contains("limit of 1000"), "{}", e.message);
         assert!(levels(0.0, 1.0, 0.0, "x").unwrap_err().message.contains("> 0"));
         assert!(levels(0.0, 1.0, -2.0, "x").is_err());
+    }
+
+    /// A field with one spike at a vertex makes a small ring around it at a level just under the
+    /// spike; smoothed, the spike falls under that level and the ring is gone, while a linear
+    /// field (a plane's height) keeps its level lines where they were.
+    #[test]
+    fn smoothing_the_field_removes_a_spikes_ring_and_keeps_a_linear_field() {
+        let mesh = crate::mesh::shapes::icosphere(3, 10.0);
+        let mut values: Vec<f64> = vec![0.0; mesh.points.len()];
+        values[0] = 1.0;
+        assert_eq!(level_sets(&mesh, &values, &[0.5]).len(), 1, "one ring around the spike");
+        let smoothed = smooth_field(&mesh, values, 2);
+        assert!(level_sets(&mesh, &smoothed, &[0.5]).is_empty());
+        let linear: Vec<f64> = mesh.points.iter().map(|p| p.y as f64).collect();
+        let smoothed = smooth_field(&mesh, linear.clone(), 2);
+        // On the sphere the neighbour mean of a linear field is close to it (within the edge's
+        // curvature term): every point moves by well under an edge length (about 1.5 here).
+        let worst = linear.iter().zip(&smoothed).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(worst < 0.2, "{worst}");
     }
 }

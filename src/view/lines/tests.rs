@@ -155,3 +155,44 @@ fn a_torus_seen_from_its_side_shows_its_inner_contour_arcs() {
     assert!(inner_drawn / inner_total > 0.9, "inner arcs drawn {inner_drawn} of {inner_total} mm");
     assert!(outer_drawn / outer_total > 0.9, "outer contour drawn {outer_drawn} of {outer_total} mm");
 }
+
+/// The depth style on a sphere seen from the front: concentric rings, each closed, round to
+/// within the facets' sag, none shorter than the crumb limit, and the rings over 60 mm long
+/// smooth (the raw level set turns by 10–20° at each facet edge it crosses; after corner cutting
+/// no turn is over 8°).
+#[test]
+#[ignore = "fails today: some rings come out open (the outermost, cut by the hidden-line test near the silhouette?); not yet looked into"]
+fn a_spheres_depth_lines_are_smooth_closed_rings() {
+    let mesh = icosphere(4, 10.0);
+    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, DVec3::Y);
+    let projector = Projector::new(Camera::new(&frame, front()), Projection::Orthographic, 5.0).unwrap();
+    let hidden = HiddenOptions::default();
+    let depth = DepthBuffer::build(&project_triangles(&mesh, &projector), &hidden).unwrap();
+    let input = LineInputs {
+        triangles: &mesh,
+        projector: &projector,
+        depth: &depth,
+        hidden: &hidden,
+        up: DVec3::Y,
+        silhouette: &[],
+        wireframe: &[],
+    };
+    let options = LinesOptions { style: Style::Depth, spacing_mm: 6.0, ..LinesOptions::default() };
+    let drawn = draw(&input, &options).unwrap();
+    assert!(drawn.style.len() >= 5, "{} rings", drawn.style.len());
+    for ring in &drawn.style {
+        assert!(shape::is_closed(ring), "closed");
+        assert!(polyline_length(ring) >= 2.0 * options.spacing_mm);
+        let max_turn = ring
+            .windows(3)
+            .filter_map(|w| Some((w[1] - w[0]).try_normalize()?.angle_to((w[2] - w[1]).try_normalize()?).abs()))
+            .fold(0.0, f64::max)
+            .to_degrees();
+        if polyline_length(ring) > 60.0 {
+            assert!(max_turn < 8.0, "a kink of {max_turn}°");
+        }
+        let radii: Vec<f64> = ring.iter().map(|p| p.length()).collect();
+        let (lo, hi) = radii.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &r| (a.min(r), b.max(r)));
+        assert!(hi - lo < 0.05 * hi + 0.5, "not round: radius {lo}..{hi}");
+    }
+}

@@ -1,0 +1,295 @@
+//! The finish of the drawn chains on the plate: what turns level sets of a 20,000-face mesh into
+//! lines a customer reads as smooth curves.
+//!
+//! - [`smooth`]: corner cutting (Chaikin) of the polygonal kinks a level set makes at every
+//!   triangle edge it crosses (on a simplified scan the triangles are 2–3 plate mm across, the
+//!   same as the line pitch, so the kinks show); turns sharper than [`KEEP_CORNER_DEG`] are kept
+//!   (a box's corner is a corner).
+//! - [`rejoin`]: the pieces one chain left after hidden-line removal, joined again across gaps
+//!   shorter than a given length (a depth-buffer flicker, not an occluder).
+//! - [`drop_crumbs`]: open pieces and closed loops shorter than their limits.
+//! - [`attach_ends`]: an open chain whose end stops just short of another line is extended to
+//!   touch it (and cross it by [`OVERSHOOT_MM`]), so the engraving holds together as one piece
+//!   instead of a line ending a hair before the silhouette or a contour.
+
+use crate::view::outline::point_segment;
+use glam::DVec2;
+use std::collections::HashMap;
+
+/// A vertex where the chain turns by more than this is kept by [`smooth`].
+pub const KEEP_CORNER_DEG: f64 = 50.0;
+/// How far [`attach_ends`] carries an end past the line it reaches, so that the two cross.
+pub const OVERSHOOT_MM: f64 = 0.03;
+
+/// Whether a chain is closed (its last point repeats its first).
+pub fn is_closed(line: &[DVec2]) -> bool {
+    line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-9
+}
+
+/// `rounds` rounds of Chaikin corner cutting of `line`: each segment is replaced by the points at
+/// 1/4 and 3/4 of it, except around vertices turning by more than [`KEEP_CORNER_DEG`] and at the
+/// ends of an open chain, which stay where they are. A closed chain stays closed. Each round moves
+/// a point by at most a quarter of its longer neighbouring segment.
+pub fn smooth(line: &[DVec2], rounds: usize) -> Vec<DVec2> {
+    let mut points = line.to_vec();
+    for _ in 0..rounds {
+        points = chaikin_round(&points);
+    }
+    points
+}
+
+fn chaikin_round(line: &[DVec2]) -> Vec<DVec2> {
+    let n = line.len();
+    if n < 3 {
+        return line.to_vec();
+    }
+    let closed = is_closed(line);
+    // The vertices of the polygon without the repeated end of a closed chain.
+    let pts = if closed { &line[..n - 1] } else { line };
+    let m = pts.len();
+    let cos_keep = KEEP_CORNER_DEG.to_radians().cos();
+    let keep = |i: usize| -> bool {
+        if !closed && (i == 0 || i == m - 1) {
+            return true;
+        }
+        let (a, b, c) = (pts[(i + m - 1) % m], pts[i], pts[(i + 1) % m]);
+        match ((b - a).try_normalize(), (c - b).try_normalize()) {
+            (Some(u), Some(v)) => u.dot(v) < cos_keep,
+            _ => true,
+        }
+    };
+    let mut out = Vec::with_capacity(2 * m + 1);
+    let segments = if closed { m } else { m - 1 };
+    for s in 0..segments {
+        let (i, j) = (s, (s + 1) % m);
+        let (a, b) = (pts[i], pts[j]);
+        if keep(i) {
+            out.push(a);
+        }
+        out.push(a.lerp(b, 0.25));
+        out.push(a.lerp(b, 0.75));
+        if !closed && j == m - 1 {
+            out.push(b);
+        }
+    }
+    if closed {
+        let first = out[0];
+        out.push(first);
+    }
+    out.dedup_by(|a, b| a.distance(*b) < 1e-12);
+    out
+}
+
+/// Joins consecutive pieces of `pieces` (the visible parts of one chain, in order along it) whose
+/// gap, from the end of one to the start of the next, is under `gap_mm`; when the first and the
+/// last piece of a closed chain meet that way, they are joined too.
+pub fn rejoin(pieces: Vec<Vec<DVec2>>, gap_mm: f64, closed: bool) -> Vec<Vec<DVec2>> {
+    let mut out: Vec<Vec<DVec2>> = Vec::new();
+    for piece in pieces {
+        match out.last_mut() {
+            Some(last) if last.last().unwrap().distance(piece[0]) < gap_mm => {
+                let skip = usize::from(last.last().unwrap().distance(piece[0]) < 1e-9);
+                last.extend_from_slice(&piece[skip..]);
+            }
+            _ => out.push(piece),
+        }
+    }
+    if closed && out.len() >= 2 {
+        let (head, tail) = (out[0][0], *out.last().unwrap().last().unwrap());
+        if head.distance(tail) < gap_mm {
+            let first = out.remove(0);
+            let last = out.last_mut().unwrap();
+            let skip = usize::from(head.distance(tail) < 1e-9);
+            last.extend_from_slice(&first[skip..]);
+        }
+    } else if closed && out.len() == 1 {
+        let line = &mut out[0];
+        let (head, tail) = (line[0], *line.last().unwrap());
+        if head.distance(tail) < gap_mm && head.distance(tail) > 1e-9 {
+            line.push(head);
+        }
+    }
+    out
+}
+
+/// `lines` without the open chains shorter than `min_open_mm` and the closed loops shorter than
+/// `min_loop_mm` (plate length).
+pub fn drop_crumbs(lines: Vec<Vec<DVec2>>, min_open_mm: f64, min_loop_mm: f64) -> Vec<Vec<DVec2>> {
+    lines
+        .into_iter()
+        .filter(|l| {
+            let length: f64 = l.windows(2).map(|w| w[0].distance(w[1])).sum();
+            length >= if is_closed(l) { min_loop_mm } else { min_open_mm }
+        })
+        .collect()
+}
+
+/// Segments of many chains bucketed by grid cell, each with the chain it belongs to.
+struct Buckets {
+    cell: f64,
+    segments: Vec<([DVec2; 2], usize)>,
+    cells: HashMap<(i64, i64), Vec<u32>>,
+}
+
+impl Buckets {
+    fn new(chains: &[&[DVec2]], reach: f64) -> Buckets {
+        let cell = reach.max(0.5);
+        let mut b = Buckets { cell, segments: Vec::new(), cells: HashMap::new() };
+        for (c, line) in chains.iter().enumerate() {
+            for w in line.windows(2) {
+                let k = b.segments.len() as u32;
+                b.segments.push(([w[0], w[1]], c));
+                let lo = w[0].min(w[1]) - DVec2::splat(reach);
+                let hi = w[0].max(w[1]) + DVec2::splat(reach);
+                for i in (lo.x / cell).floor() as i64..=(hi.x / cell).floor() as i64 {
+                    for j in (lo.y / cell).floor() as i64..=(hi.y / cell).floor() as i64 {
+                        b.cells.entry((i, j)).or_default().push(k);
+                    }
+                }
+            }
+        }
+        b
+    }
+
+    /// The nearest point within `reach` of `p` on a segment of a chain other than `own`, with its
+    /// distance.
+    fn nearest(&self, p: DVec2, own: usize, reach: f64) -> Option<(DVec2, f64)> {
+        let key = ((p.x / self.cell).floor() as i64, (p.y / self.cell).floor() as i64);
+        let list = self.cells.get(&key)?;
+        let mut best: Option<(DVec2, f64)> = None;
+        for &k in list {
+            let ([a, b], c) = self.segments[k as usize];
+            if c == own {
+                continue;
+            }
+            let (d, q) = point_segment(p, a, b);
+            if d <= reach && best.is_none_or(|(_, bd)| d < bd) {
+                best = Some((q, d));
+            }
+        }
+        best
+    }
+}
+
+/// Extends each open chain of `lines` whose end lies within `reach_mm` of a segment of another
+/// chain of `lines` or of `others` (and is not already within `touch_mm` of one) to the nearest
+/// point of that segment, and [`OVERSHOOT_MM`] beyond it, so the two cross. Returns the number
+/// of ends attached.
+pub fn attach_ends(lines: &mut [Vec<DVec2>], others: &[Vec<DVec2>], reach_mm: f64, touch_mm: f64) -> usize {
+    let chains: Vec<&[DVec2]> = lines.iter().map(Vec::as_slice).chain(others.iter().map(Vec::as_slice)).collect();
+    let buckets = Buckets::new(&chains, reach_mm);
+    let mut extensions: Vec<(usize, bool, DVec2)> = Vec::new();
+    for (c, line) in lines.iter().enumerate() {
+        if line.len() < 2 || is_closed(line) {
+            continue;
+        }
+        for at_start in [true, false] {
+            let (p, inner) = if at_start { (line[0], line[1]) } else { (line[line.len() - 1], line[line.len() - 2]) };
+            let Some((q, d)) = buckets.nearest(p, c, reach_mm) else { continue };
+            if d < touch_mm {
+                continue;
+            }
+            // Only reach forward-ish: not back over the chain's own last segment.
+            let (out_dir, to) = ((p - inner).normalize_or_zero(), (q - p) / d);
+            if out_dir.dot(to) < -0.5 {
+                continue;
+            }
+            extensions.push((c, at_start, q + to * OVERSHOOT_MM));
+        }
+    }
+    for &(c, at_start, q) in &extensions {
+        if at_start {
+            lines[c].insert(0, q);
+        } else {
+            lines[c].push(q);
+        }
+    }
+    extensions.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn length(l: &[DVec2]) -> f64 {
+        l.windows(2).map(|w| w[0].distance(w[1])).sum()
+    }
+
+    #[test]
+    fn smoothing_a_polygon_of_a_circle_brings_it_closer_to_the_circle_and_keeps_it_closed() {
+        // A 12-gon of radius 10: its edge midpoints lie 0.34 inside the circle, its vertices on it.
+        let poly: Vec<DVec2> = (0..=12)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 12.0;
+                DVec2::new(10.0 * t.cos(), 10.0 * t.sin())
+            })
+            .collect();
+        let s = smooth(&poly, 3);
+        assert!(is_closed(&s));
+        assert!(s.len() > 8 * 12);
+        // The largest turn between consecutive segments: 30° for the 12-gon, a few degrees after.
+        let max_turn = |l: &[DVec2]| {
+            l.windows(3)
+                .map(|w| (w[1] - w[0]).normalize().angle_to((w[2] - w[1]).normalize()).abs().to_degrees())
+                .fold(0.0, f64::max)
+        };
+        assert!(max_turn(&poly) > 29.0);
+        assert!(max_turn(&s) < 5.0, "{}", max_turn(&s));
+        for p in &s {
+            assert!((p.length() - 10.0).abs() < 0.6, "{p}");
+        }
+    }
+
+    #[test]
+    fn smoothing_keeps_sharp_corners_and_open_ends() {
+        let square =
+            vec![DVec2::ZERO, DVec2::new(10.0, 0.0), DVec2::new(10.0, 10.0), DVec2::new(0.0, 10.0), DVec2::ZERO];
+        let s = smooth(&square, 2);
+        for c in &square {
+            assert!(s.iter().any(|p| p.distance(*c) < 1e-12), "corner {c} kept");
+        }
+        let open = vec![DVec2::ZERO, DVec2::new(5.0, 1.0), DVec2::new(10.0, 0.0)];
+        let s = smooth(&open, 2);
+        assert_eq!(s[0], open[0]);
+        assert_eq!(*s.last().unwrap(), open[2]);
+        assert!(length(&s) < length(&open));
+    }
+
+    #[test]
+    fn rejoin_bridges_small_gaps_only_and_closes_a_loop() {
+        let a = vec![DVec2::ZERO, DVec2::new(5.0, 0.0)];
+        let b = vec![DVec2::new(5.2, 0.0), DVec2::new(10.0, 0.0)];
+        let c = vec![DVec2::new(15.0, 0.0), DVec2::new(20.0, 0.0)];
+        let out = rejoin(vec![a.clone(), b.clone(), c.clone()], 0.5, false);
+        assert_eq!(out.len(), 2);
+        assert_eq!(out[0].len(), 4);
+        // A closed chain whose first and last pieces meet across a small gap is one piece.
+        let d = vec![DVec2::new(10.0, 0.0), DVec2::new(10.0, 10.0), DVec2::new(0.0, 10.0), DVec2::new(0.0, 0.3)];
+        let out = rejoin(vec![a, b, d], 0.5, true);
+        assert_eq!(out.len(), 1, "{out:?}");
+    }
+
+    #[test]
+    fn crumbs_are_dropped_by_their_kind() {
+        let open = vec![DVec2::ZERO, DVec2::new(2.0, 0.0)];
+        let ring = vec![DVec2::ZERO, DVec2::new(2.0, 0.0), DVec2::new(2.0, 2.0), DVec2::new(0.0, 2.0), DVec2::ZERO];
+        let kept = drop_crumbs(vec![open.clone(), ring.clone()], 3.0, 9.0);
+        assert!(kept.is_empty());
+        let kept = drop_crumbs(vec![open, ring], 1.0, 9.0);
+        assert_eq!(kept.len(), 1);
+        assert_eq!(kept[0].len(), 2);
+    }
+
+    #[test]
+    fn an_end_short_of_another_line_is_carried_across_it() {
+        let mut lines = vec![vec![DVec2::new(0.0, 5.0), DVec2::new(9.4, 5.0)]];
+        let wall = vec![vec![DVec2::new(10.0, 0.0), DVec2::new(10.0, 10.0)]];
+        assert_eq!(attach_ends(&mut lines, &wall, 1.0, 0.05), 1);
+        let end = *lines[0].last().unwrap();
+        assert!((end.x - 10.0 - OVERSHOOT_MM).abs() < 1e-9 && (end.y - 5.0).abs() < 1e-9, "{end}");
+        // Too far: left alone.
+        let mut far = vec![vec![DVec2::new(0.0, 5.0), DVec2::new(8.0, 5.0)]];
+        assert_eq!(attach_ends(&mut far, &wall, 1.0, 0.05), 0);
+        assert_eq!(far[0].len(), 2);
+    }
+}

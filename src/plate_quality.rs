@@ -15,7 +15,10 @@
 //!   polylines (raw polyline segments of those are a tenth of a millimetre and made the cell
 //!   0.3 mm, where every cell with a line nearby counts as filled and fill meant nothing).
 //! - `pieces`: connected components of the engraved line graph, segment end points within
-//!   [`JOIN_MM`] joined and duplicate segments merged; `largest_share` is the largest piece's
+//!   [`JOIN_MM`] joined and duplicate segments merged. The graph's nodes are also the places
+//!   where two engraved lines cross or touch (come within [`JOIN_MM`] of each other): on the lit
+//!   plate a contour drawn across the wireframe is one figure with it, not a separate crumb, so
+//!   two lines that cross are one piece whether or not they share an end point. `largest_share` is the largest piece's
 //!   share of the engraved length, `specks` the pieces shorter than [`SPECK_MM`], `lone_quads`
 //!   the pieces that are one closed loop with 4 corners (a single floating quad).
 //! - `warnings`: each figure past its documented threshold ([`FILL_WARN`], [`LARGEST_SHARE_WARN`],
@@ -29,8 +32,11 @@ use std::collections::HashMap;
 
 /// Raster resolution of the silhouette (mm per pixel).
 pub const PIXEL_MM: f64 = 0.5;
-/// End points closer than this are one node of the line graph (mm).
+/// End points closer than this are one node of the line graph, and lines that pass this close
+/// to each other touch (mm).
 pub const JOIN_MM: f64 = 0.05;
+/// The bin of the hash that finds crossing lines (mm): about a grid cell of the wireframe.
+const CROSS_CELL_MM: f64 = 2.0;
 /// A degree-2 node of the line graph where the line turns by more than this (degrees) ends a
 /// stroke (a quad's corner does; a finely sampled curve's vertices do not).
 pub const CORNER_DEG: f64 = 30.0;
@@ -132,6 +138,22 @@ pub fn plate_quality(
         q.warnings.push(format!("{} specks under {SPECK_MM} mm (over {SPECKS_WARN})", q.specks));
     }
     q
+}
+
+/// Whether segments `pq` and `rs` cross or come within `tol` of each other.
+fn segments_within(p: DVec2, q: DVec2, r: DVec2, s: DVec2, tol: f64) -> bool {
+    let cross = |o: DVec2, a: DVec2, b: DVec2| (a - o).perp_dot(b - o);
+    let (d1, d2) = (cross(r, s, p), cross(r, s, q));
+    let (d3, d4) = (cross(p, q, r), cross(p, q, s));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return true;
+    }
+    let to_segment = |x: DVec2, a: DVec2, b: DVec2| {
+        let ab = b - a;
+        let t = if ab.length_squared() > 0.0 { ((x - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        x.distance(a + t * ab)
+    };
+    to_segment(p, r, s).min(to_segment(q, r, s)).min(to_segment(r, p, q)).min(to_segment(s, p, q)) <= tol
 }
 
 /// The closed cut polyline with the largest area.
@@ -294,6 +316,39 @@ impl JoinedLines {
         strokes
     }
 
+    /// Joins, in `uf`, the nodes of every two edges that cross or pass within [`JOIN_MM`] of
+    /// each other (the crossings of the drawing are nodes of its line graph too). Edges are
+    /// binned in a hash of [`CROSS_CELL_MM`] cells by their bounding boxes grown by [`JOIN_MM`];
+    /// each pair sharing a cell is tested once it is not already in one piece.
+    fn join_crossings(&self, uf: &mut UnionFind) {
+        let key = |v: f64| (v / CROSS_CELL_MM).floor() as i64;
+        let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+        for (e, &(a, b, _)) in self.edges.iter().enumerate() {
+            let (p, q) = (self.ends[a as usize], self.ends[b as usize]);
+            let (lo, hi) = (p.min(q) - DVec2::splat(JOIN_MM), p.max(q) + DVec2::splat(JOIN_MM));
+            for cx in key(lo.x)..=key(hi.x) {
+                for cy in key(lo.y)..=key(hi.y) {
+                    cells.entry((cx, cy)).or_default().push(e as u32);
+                }
+            }
+        }
+        for list in cells.values() {
+            for (i, &e) in list.iter().enumerate() {
+                let (a, b, _) = self.edges[e as usize];
+                for &f in &list[i + 1..] {
+                    let (c, d, _) = self.edges[f as usize];
+                    if uf.find(a) == uf.find(c) {
+                        continue;
+                    }
+                    let [p, q, r, s] = [a, b, c, d].map(|n| self.ends[n as usize]);
+                    if segments_within(p, q, r, s, JOIN_MM) {
+                        uf.union(a, c);
+                    }
+                }
+            }
+        }
+    }
+
     /// Components of the graph and their figures.
     fn pieces(&self) -> Graph {
         let (ends, edges) = (&self.ends, &self.edges);
@@ -301,6 +356,7 @@ impl JoinedLines {
         for &(a, b, _) in edges {
             pieces_uf.union(a, b);
         }
+        self.join_crossings(&mut pieces_uf);
         #[derive(Default, Clone, Copy)]
         struct Piece {
             length: f64,
@@ -710,6 +766,85 @@ mod tests {
         let g = JoinedLines::of(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces();
         assert_eq!(g.pieces, 2);
         assert_eq!(g.specks, 1);
+    }
+
+    #[test]
+    fn lines_that_cross_or_touch_are_one_piece() {
+        let seg = |a: [f64; 2], b: [f64; 2]| Polyline::open(vec![DVec2::from(a), DVec2::from(b)]);
+        // An X (no shared end point), a T whose stem ends 0.03 mm from the bar, and a line 0.1 mm
+        // beside the bar, which does not touch it.
+        let engrave = [
+            seg([0.0, 0.0], [30.0, 30.0]),
+            seg([0.0, 30.0], [30.0, 0.0]),
+            seg([100.0, 0.0], [140.0, 0.0]),
+            seg([120.0, 0.03], [120.0, 25.0]),
+            seg([100.0, -0.1], [140.0, -0.1]),
+        ];
+        let g = JoinedLines::of(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces();
+        assert_eq!(g.pieces, 3);
+        // A lone quad crossed by a contour stroke is part of a figure, not a lone quad.
+        let mut crossed = vec![square(0.0, 0.0, 10.0)];
+        assert_eq!(
+            JoinedLines::of(&crossed.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces().lone_quads,
+            1
+        );
+        crossed.push(seg([-5.0, 5.0], [15.0, 5.5]));
+        let g = JoinedLines::of(&crossed.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces();
+        assert_eq!((g.pieces, g.lone_quads), (1, 0));
+    }
+
+    #[test]
+    fn crossing_joins_match_an_all_pairs_check() {
+        // Pseudo-random short and long segments over 60 mm; the binned search must join exactly
+        // what testing every pair joins.
+        let mut x = 12345u64;
+        let mut next = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let segments: Vec<[DVec2; 2]> = (0..400)
+            .map(|i| {
+                let a = DVec2::new(60.0 * next(), 60.0 * next());
+                let len = if i % 10 == 0 { 25.0 } else { 1.5 };
+                let t = std::f64::consts::TAU * next();
+                [a, a + len * next() * DVec2::new(t.cos(), t.sin())]
+            })
+            .collect();
+        let joined = JoinedLines::of(&segments);
+        let mut uf = UnionFind::new(joined.ends.len());
+        for &(a, b, _) in &joined.edges {
+            uf.union(a, b);
+        }
+        let mut brute = UnionFind::new(joined.ends.len());
+        for &(a, b, _) in &joined.edges {
+            brute.union(a, b);
+        }
+        joined.join_crossings(&mut uf);
+        for &(a, b, _) in &joined.edges {
+            for &(c, d, _) in &joined.edges {
+                let [p, q, r, s] = [a, b, c, d].map(|n| joined.ends[n as usize]);
+                if segments_within(p, q, r, s, JOIN_MM) {
+                    brute.union(a, c);
+                }
+            }
+        }
+        let mut crossings = 0;
+        for &(a, _, _) in &joined.edges {
+            for &(c, _, _) in &joined.edges {
+                assert_eq!(uf.find(a) == uf.find(c), brute.find(a) == brute.find(c));
+                crossings += usize::from(brute.find(a) == brute.find(c) && a != c);
+            }
+        }
+        assert!(crossings > 100, "the segments should cross often ({crossings})");
+    }
+
+    #[test]
+    fn segment_distance_matches_sampling() {
+        let p = |x: f64, y: f64| DVec2::new(x, y);
+        assert!(segments_within(p(0.0, 0.0), p(2.0, 2.0), p(0.0, 2.0), p(2.0, 0.0), 0.0));
+        assert!(!segments_within(p(0.0, 0.0), p(2.0, 0.0), p(3.0, -1.0), p(3.0, 1.0), 0.5));
+        assert!(segments_within(p(0.0, 0.0), p(2.0, 0.0), p(2.4, -1.0), p(2.4, 1.0), 0.5));
+        assert!(!segments_within(p(0.0, 0.0), p(2.0, 0.0), p(0.0, 0.2), p(2.0, 0.2), 0.1));
     }
 
     #[test]

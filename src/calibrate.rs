@@ -13,12 +13,16 @@
 //! margins (the tests check it against a brute-force bounding-box comparison).
 
 use crate::error::{Error, Result};
+use crate::pattern::Polyline;
 use crate::profile::{fmt_num, Profile};
-use serde::Serialize;
+use glam::DVec2;
+use serde::{Serialize, Serializer};
 use std::path::Path;
 
-/// A polyline in mm.
-pub type Polyline = Vec<[f64; 2]>;
+/// Strokes serialise as arrays of `[x, y]` points (the grid's JSON shape).
+fn serialize_strokes<S: Serializer>(strokes: &[Polyline], out: S) -> std::result::Result<S::Ok, S::Error> {
+    out.collect_seq(strokes.iter().map(|l| l.points.iter().map(|p| p.to_array()).collect::<Vec<_>>()))
+}
 
 /// What the grid tests.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -123,6 +127,7 @@ pub struct Cell {
     /// The cell's square `[x0, y0, x1, y1]` (in cut mode the line runs through its middle).
     pub square_mm: [f64; 4],
     /// The burn strokes (hatch lines alternate direction), each burnt at this cell's power/speed.
+    #[serde(serialize_with = "serialize_strokes")]
     pub strokes: Vec<Polyline>,
     /// Total length of the strokes, mm (the writer multiplies by passes).
     pub burn_length_mm: f64,
@@ -136,6 +141,7 @@ pub struct Label {
     /// The cell this label belongs to (index into `cells`), or `None` for axis labels and the title.
     pub cell: Option<usize>,
     /// The strokes of the characters.
+    #[serde(serialize_with = "serialize_strokes")]
     pub strokes: Vec<Polyline>,
 }
 
@@ -220,9 +226,11 @@ pub fn build_grid(profile: &Profile, material: &str, opts: &GridOptions) -> Resu
             let square = [sx, sy, sx + c, sy + c];
             let strokes = match opts.mode {
                 CalibrationMode::Engrave => hatch(square, opts.hatch_spacing_mm),
-                CalibrationMode::Cut => vec![vec![[sx, sy + c / 2.0], [sx + c, sy + c / 2.0]]],
+                CalibrationMode::Cut => {
+                    vec![Polyline::open(vec![DVec2::new(sx, sy + c / 2.0), DVec2::new(sx + c, sy + c / 2.0)])]
+                }
             };
-            let burn_length_mm = strokes.iter().map(|s| polyline_length(s)).sum();
+            let burn_length_mm = strokes.iter().map(Polyline::length).sum();
             let index = cells.len();
             cells.push(Cell { power_pct: power, speed_mm_min: speed, square_mm: square, strokes, burn_length_mm });
             for (text, line_y) in [(&power_text[col], slot_y + 1.5 * h), (&speed_text[r], slot_y)] {
@@ -239,7 +247,9 @@ pub fn build_grid(profile: &Profile, material: &str, opts: &GridOptions) -> Resu
     let y_label_y = oy + y0 + ((grid_h - y_title_w) / 2.0).max(0.0);
     let rotated = font::text_strokes(y_title, [0.0, 0.0], h)?
         .into_iter()
-        .map(|line| line.into_iter().map(|[u, v]| [ox + h - v, y_label_y + u]).collect())
+        .map(|line| {
+            Polyline::open(line.points.into_iter().map(|p| DVec2::new(ox + h - p.y, y_label_y + p.x)).collect())
+        })
         .collect();
     labels.push(Label { text: y_title.into(), cell: None, strokes: rotated });
     let title_y = oy + y0 + column_h + g;
@@ -339,24 +349,17 @@ fn hatch(square: [f64; 4], spacing: f64) -> Vec<Polyline> {
     (0..n)
         .map(|k| {
             let y = first + k as f64 * spacing;
-            if k % 2 == 0 {
-                vec![[x0, y], [x1, y]]
-            } else {
-                vec![[x1, y], [x0, y]]
-            }
+            let (a, b) = (DVec2::new(x0, y), DVec2::new(x1, y));
+            Polyline::open(if k % 2 == 0 { vec![a, b] } else { vec![b, a] })
         })
         .collect()
-}
-
-fn polyline_length(line: &[[f64; 2]]) -> f64 {
-    line.windows(2).map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt()).sum()
 }
 
 /// `[x0, y0, x1, y1]` of every point of `lines`.
 pub fn bounds<'a>(lines: impl IntoIterator<Item = &'a Polyline>) -> [f64; 4] {
     let mut b = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
-    for p in lines.into_iter().flatten() {
-        b = [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])];
+    for p in lines.into_iter().flat_map(|l| &l.points) {
+        b = [b[0].min(p.x), b[1].min(p.y), b[2].max(p.x), b[3].max(p.y)];
     }
     b
 }
@@ -378,11 +381,11 @@ impl CalibrationGrid {
     /// (engrave mode), the labels engraved. The calibration SVG is this pattern written by the
     /// pattern's own writer, so `edgelit gcode grid.svg` reads it back like any pattern.
     pub fn to_pattern(&self) -> crate::pattern::Pattern {
-        use crate::pattern::{Pattern, Polyline as Line};
+        use crate::pattern::Pattern;
         let h = self.work_area_mm[1];
-        let to_line = |l: &Polyline| Line::open(l.iter().map(|p| glam::DVec2::new(p[0], h - p[1])).collect());
-        let cells: Vec<Line> = self.cells.iter().flat_map(|c| &c.strokes).map(to_line).collect();
-        let mut engrave: Vec<Line> = self.label_strokes().map(to_line).collect();
+        let to_line = |l: &Polyline| Polyline::open(l.points.iter().map(|p| DVec2::new(p.x, h - p.y)).collect());
+        let cells: Vec<Polyline> = self.cells.iter().flat_map(|c| &c.strokes).map(to_line).collect();
+        let mut engrave: Vec<Polyline> = self.label_strokes().map(to_line).collect();
         let mut cut = Vec::new();
         match self.mode {
             CalibrationMode::Engrave => engrave.extend(cells),
@@ -413,6 +416,7 @@ pub mod font {
     use crate::error::{Error, Result};
 
     use super::Polyline;
+    use glam::DVec2;
 
     /// Glyph width in font units (the cap height is 6).
     const GLYPH_W: f64 = 4.0;
@@ -554,7 +558,9 @@ pub mod font {
             })?;
             let x = origin[0] + i as f64 * ADVANCE * scale;
             for stroke in strokes {
-                out.push(stroke.iter().map(|&(u, v)| [x + u * scale, origin[1] + v * scale]).collect());
+                out.push(Polyline::open(
+                    stroke.iter().map(|&(u, v)| DVec2::new(x + u * scale, origin[1] + v * scale)).collect(),
+                ));
             }
         }
         Ok(out)
@@ -572,12 +578,8 @@ pub fn calibration_program(
 ) -> Result<(Vec<String>, crate::plan::estimate::Estimate)> {
     use crate::gcode::writer::{header_lines, write_layers, Header, Layer, PassOrder};
     use crate::gcode::OperationSettings;
-    use crate::pattern::Polyline as Line;
-    use glam::{DVec2, DVec3};
+    use glam::DVec3;
     settings.validate()?;
-    let to_lines = |strokes: &[Polyline]| -> Vec<Line> {
-        strokes.iter().map(|s| Line::open(s.iter().map(|p| DVec2::new(p[0], p[1])).collect())).collect()
-    };
     let label_op = OperationSettings {
         power_pct: grid.label_power_pct,
         speed_mm_min: grid.label_speed_mm_min,
@@ -585,12 +587,12 @@ pub fn calibration_program(
         z_step_mm: None,
         air_assist: false,
     };
-    let labels: Vec<Line> = to_lines(&grid.label_strokes().cloned().collect::<Vec<_>>());
+    let labels: Vec<Polyline> = grid.label_strokes().cloned().collect();
     let base = match grid.mode {
         CalibrationMode::Engrave => &settings.engrave,
         CalibrationMode::Cut => &settings.cut,
     };
-    let cell_ops: Vec<(OperationSettings, Vec<Line>)> = grid
+    let cell_ops: Vec<(OperationSettings, Vec<Polyline>)> = grid
         .cells
         .iter()
         .map(|c| {
@@ -601,7 +603,7 @@ pub fn calibration_program(
                 z_step_mm: base.z_step_mm,
                 air_assist: grid.air_assist,
             };
-            (op, to_lines(&c.strokes))
+            (op, c.strokes.clone())
         })
         .collect();
     let mut layers = vec![Layer { op: &label_op, strokes: &labels, passes: PassOrder::WholeLayer }];
@@ -749,7 +751,7 @@ mod tests {
             burn(mid, b1, 1000.0, 300.0),
             burn(b1, b0, 1000.0, 300.0),
             // A label stroke and a move from cell 0 into cell 1: no cell's.
-            burn(label[0], label[1], 150.0, 1800.0),
+            burn(label.points[0].to_array(), label.points[1].to_array(), 150.0, 1800.0),
             burn(a1, b0, 1000.0, 300.0),
         ];
         let m = Material::default();
@@ -786,13 +788,13 @@ mod tests {
     fn assert_layout_is_clean(grid: &CalibrationGrid) {
         let [wx, wy] = grid.work_area_mm;
         let all = grid.cells.iter().flat_map(|c| &c.strokes).chain(grid.label_strokes());
-        for p in all.flatten() {
+        for p in all.flat_map(|l| &l.points) {
             assert!(p[0] >= 0.0 && p[0] <= wx && p[1] >= 0.0 && p[1] <= wy, "{p:?} outside the work area");
         }
         let label_boxes: Vec<[f64; 4]> = grid.labels.iter().map(|l| bounds(&l.strokes)).collect();
         for (i, cell) in grid.cells.iter().enumerate() {
             let sq = cell.square_mm;
-            for p in cell.strokes.iter().flatten() {
+            for p in cell.strokes.iter().flat_map(|l| &l.points) {
                 assert!(p[0] >= sq[0] - 1e-9 && p[0] <= sq[2] + 1e-9 && p[1] >= sq[1] - 1e-9 && p[1] <= sq[3] + 1e-9);
             }
             for (j, other) in grid.cells.iter().enumerate().skip(i + 1) {
@@ -854,7 +856,7 @@ mod tests {
             let s = c.to_string();
             let strokes = font::text_strokes(&s, [10.0, 20.0], 3.0).unwrap();
             assert_eq!(strokes.is_empty(), c == ' ', "{c:?}");
-            for p in strokes.iter().flatten() {
+            for p in strokes.iter().flat_map(|l| &l.points) {
                 assert!(p[0] >= 10.0 && p[0] <= 10.0 + font::text_width(&s, 3.0) + 1e-12, "{c:?} {p:?}");
                 assert!(p[1] >= 20.0 && p[1] <= 23.0 + 1e-12, "{c:?} {p:?}");
             }
@@ -979,7 +981,10 @@ mod tests {
         assert_eq!(back.engrave.len(), g.label_strokes().count());
         let line = &g.cells[0].strokes[0];
         let first = back.cut[0].points[0];
-        assert!((first.x - line[0][0]).abs() < 1e-3 && (first.y - (200.0 - line[0][1])).abs() < 1e-3, "{first}");
+        assert!(
+            (first.x - line.points[0].x).abs() < 1e-3 && (first.y - (200.0 - line.points[0].y)).abs() < 1e-3,
+            "{first}"
+        );
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("grid.svg");
         g.write_svg(&path).unwrap();

@@ -176,17 +176,19 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         build_job(&pattern, &options.settings, &job_options).context("gcode").map(|j| (j, t.elapsed().as_secs_f64()))
     };
     // The candidate views for the operator, drawn beside the plan.
-    let views_stage = || -> Result<f64> {
+    // The sheet's views (name, directions, score, chosen) go into the report in the sheet's order.
+    let views_stage = || -> Result<(f64, Value)> {
         let t = Instant::now();
         let views = crate::view::candidates::candidate_views(&stages.quads, &stages.triangles, &pattern_options)
             .context("views")?;
         crate::view::candidates::save_views_sheet(&files.views, &views, options.pattern.plate_mm)
             .context("views.png")?;
-        Ok(t.elapsed().as_secs_f64())
+        Ok((t.elapsed().as_secs_f64(), serde_json::to_value(&views).expect("views serialise")))
     };
     let ((pattern_written, planned), views_written) =
         rayon::join(|| rayon::join(write_pattern, plan_stage), views_stage);
-    timings.insert("views".into(), json!(views_written?));
+    let (views_secs, views) = views_written?;
+    timings.insert("views".into(), json!(views_secs));
     timings.insert("write_pattern".into(), json!(pattern_written?));
     let (job, plan_secs) = planned?;
     timings.insert("plan_gcode".into(), json!(plan_secs));
@@ -224,6 +226,7 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         "up_source": pattern_report.up_source,
         "symmetry_error": pattern_report.symmetry_error,
         "confidence": pattern_report.confidence,
+        "views": views,
         "gcode": job.report,
         "timings": Value::Object(timings),
     });

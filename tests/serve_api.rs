@@ -94,6 +94,11 @@ fn a_scan_goes_from_upload_to_a_plate_burned_on_the_mock() {
     assert!(track > 0);
     let status = server.get_json(&format!("/api/jobs/{job}"));
     assert_eq!(status["outcome"], "completed");
+    // The keys the API names for a job, all there.
+    for key in ["outcome", "lines_acked", "lines_total", "state", "position", "reason", "journal"] {
+        assert!(status.get(key).is_some(), "GET /api/jobs/{{id}} has no {key:?}: {status}");
+    }
+    assert!(status["position"].is_array(), "{status}");
     let burns = stream_support::read_burns(std::path::Path::new(status["burn_log"].as_str().unwrap()));
     stream_support::assert_burns_match(&gcode, &burns, "the job of the turned view");
 
@@ -101,6 +106,81 @@ fn a_scan_goes_from_upload_to_a_plate_burned_on_the_mock() {
     let late = server.send_json("POST", &format!("/api/jobs/{job}/pause"), &json!({}));
     assert_eq!(late.status, 409, "{}", late.text());
     assert_eq!(server.request("GET", "/api/jobs/999", &[], b"").status, 404);
+}
+
+#[test]
+fn the_views_sheet_picks_a_view_and_the_line_styles_change_the_plate() {
+    let server = Server::start(&[]);
+    let (id, summary) = upload_ready(&server, &demo_scan(server.data.path()), "bust.stl");
+    let report = &summary["report"];
+    // The sheet of candidate views, and the list of its views in the sheet's order.
+    let views = report["views"].as_array().expect("the report lists the candidate views");
+    assert!(views.len() >= 7, "{report}");
+    assert_eq!(views.iter().filter(|v| v["chosen"] == true).count(), 1, "one automatic choice");
+    assert_eq!(views[0]["chosen"], true, "the automatic choice leads the sheet");
+    for v in views {
+        assert!(v["name"].is_string() && v["score"].is_number() && v["view_dir"].is_array(), "{v}");
+    }
+    let sheet = server.request("GET", &format!("/api/scans/{id}/views.png"), &[], b"");
+    assert_eq!(sheet.status, 200);
+    assert_eq!(sheet.header("content-type"), Some("image/png"));
+    let (w, h) = png_size(&sheet.body);
+    assert!(w > 400 && h > 300, "{w}x{h}");
+    // The view and plate keys of `edgelit run`'s report.
+    for key in ["view_dir", "up_dir", "front_source", "confidence", "plate_quality"] {
+        assert!(!report[key].is_null(), "no {key:?} in {report}");
+    }
+    assert!(report["plate_quality"]["fill"].as_f64().unwrap() > 0.5, "{}", report["plate_quality"]);
+    assert_eq!(report["pattern"]["style"], "grid");
+
+    // Pick a view of the sheet: the report names its direction, the keys follow.
+    let other = views.iter().find(|v| v["chosen"] == false && v["name"] != "top").unwrap();
+    let picked = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"view": other["name"]}));
+    assert_eq!(picked.status, 200, "{}", picked.text());
+    let picked = picked.json();
+    let dir =
+        |v: &serde_json::Value| -> Vec<f64> { v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect() };
+    let (got, want) = (dir(&picked["view_dir"]), dir(&other["view_dir"]));
+    assert!(got.iter().zip(&want).all(|(a, b)| (a - b).abs() < 1e-6), "{got:?} vs the sheet's {want:?}");
+    assert_eq!(picked["view_dir"], picked["pattern"]["view_dir"]);
+    assert!(picked["plate_quality"]["fill"].is_number());
+    let grid_preview = server.request("GET", &format!("/api/scans/{id}/preview.png"), &[], b"").body;
+    let grid_svg = server.request("GET", &format!("/api/scans/{id}/pattern.svg"), &[], b"").text();
+
+    // Each style makes its own plate; the spacing and the accent lines are the CLI's flags.
+    let slices =
+        server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"style": "slices", "spacing": 4}));
+    assert_eq!(slices.status, 200, "{}", slices.text());
+    let slices = slices.json();
+    assert_eq!(slices["pattern"]["style"], "slices");
+    assert_eq!(slices["pattern"]["spacing_mm"], 4.0);
+    assert_eq!(slices["view_dir"], picked["view_dir"], "a style change keeps the view");
+    assert_ne!(server.request("GET", &format!("/api/scans/{id}/preview.png"), &[], b"").body, grid_preview);
+    assert_ne!(server.request("GET", &format!("/api/scans/{id}/pattern.svg"), &[], b"").text(), grid_svg);
+    let depth = server.send_json(
+        "POST",
+        &format!("/api/scans/{id}/pattern"),
+        &json!({"style": "depth", "lines": "contours,creases"}),
+    );
+    assert_eq!(depth.status, 200, "{}", depth.text());
+    assert_eq!(depth.json()["pattern"]["style"], "depth");
+    assert_eq!(depth.json()["pattern"]["lines"], "contours,creases");
+    assert_eq!(server.get_json(&format!("/api/scans/{id}"))["settings"]["flags"]["style"], "depth");
+
+    // Bad values: the CLI's messages (the same parser), nothing changes.
+    let bad = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"style": "quads"}));
+    assert_eq!(bad.status, 400, "{}", bad.text());
+    let cli_style = edgelit::view::lines::Style::parse("quads").unwrap_err().message;
+    assert_eq!(bad.json()["error"].as_str().unwrap(), cli_style);
+    let bad = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"lines": "hatch"}));
+    assert_eq!(bad.status, 400, "{}", bad.text());
+    assert!(bad.json()["error"].as_str().unwrap().contains("unknown line kind \"hatch\""), "{}", bad.text());
+    let bad = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"style": "slices", "spacing": -1}));
+    assert_eq!(bad.status, 400, "{}", bad.text());
+    assert_eq!(server.get_json(&format!("/api/scans/{id}"))["report"]["pattern"]["style"], "depth");
+
+    let config = server.get_json("/api/config");
+    assert_eq!(config["styles"], json!(["grid", "slices", "depth"]));
 }
 
 #[test]
@@ -297,4 +377,60 @@ fn profiles_are_listed_shown_and_edited_with_profile_sets_rules() {
     assert_eq!(r.status, 400);
     assert!(r.json()["error"].as_str().unwrap().contains("unknown key"), "{}", r.text());
     assert_eq!(server.request("GET", "/api/profiles/..%2Fetc", &[], b"").status, 400);
+}
+
+#[test]
+fn the_calibration_grid_is_built_streamed_on_the_mock_and_tabled_per_cell() {
+    let server = Server::start(&["--mock-speed", "max"]);
+    // Built only: the grid of `edgelit calibrate`, its program and SVG.
+    let built = server.send_json("POST", "/api/calibration", &json!({"power": "20:100:3", "speed": "600:1800:2"}));
+    assert_eq!(built.status, 201, "{}", built.text());
+    let built = built.json();
+    assert_eq!(built["cells"], 6);
+    assert_eq!(built["power_pct"], json!([20.0, 60.0, 100.0]));
+    assert!(built["job"].is_null());
+    let id = built["id"].as_str().unwrap();
+    let svg = server.request("GET", &format!("/api/calibration/{id}/grid.svg"), &[], b"");
+    assert!(svg.text().contains("<svg"), "{}", svg.text());
+    let gcode = server.request("GET", &format!("/api/calibration/{id}/grid.gcode"), &[], b"").text();
+    assert_eq!(gcode.lines().count() as u64, built["lines"].as_u64().unwrap());
+
+    // Bad ranges: `edgelit calibrate`'s message for the same flag.
+    let bad = server.send_json("POST", "/api/calibration", &json!({"power": "20:100"}));
+    assert_eq!(bad.status, 400, "{}", bad.text());
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_edgelit"))
+        .args(["calibrate", "--power", "20:100", "-o"])
+        .arg(server.data.path().join("cli.gcode"))
+        .output()
+        .unwrap();
+    assert_eq!(cli.status.code(), Some(2));
+    let cli_message = String::from_utf8_lossy(&cli.stderr).trim().strip_prefix("edgelit: error: ").unwrap().to_string();
+    assert_eq!(bad.json()["error"].as_str().unwrap(), cli_message);
+    let bad = server.send_json("POST", "/api/calibration", &json!({"mode": "etch"}));
+    assert_eq!(bad.status, 400, "{}", bad.text());
+
+    // Streamed on the mock: the job runs to the end, then each cell's energy per mm.
+    let run = server.send_json(
+        "POST",
+        "/api/calibration",
+        &json!({"mode": "cut", "power": "20:100:3", "speed": "300:900:2", "port": "mock"}),
+    );
+    assert_eq!(run.status, 201, "{}", run.text());
+    let run = run.json();
+    let job = run["job"].as_u64().expect("a job was started");
+    let end = Events::open(&server, &format!("/api/jobs/{job}/events")).find(|(name, _)| name == "end").unwrap().1;
+    assert_eq!(end["outcome"], "completed", "{end}");
+    let id = run["id"].as_str().unwrap();
+    let status = server.get_json(&format!("/api/calibration/{id}"));
+    let table = &status["table"];
+    let cells = table["cells"].as_array().unwrap_or_else(|| panic!("no table: {status}"));
+    assert_eq!(cells.len(), 6);
+    for c in cells {
+        assert!(c["moves"].as_u64().unwrap() > 0 && c["energy_j_per_mm"].as_f64().unwrap() > 0.0, "{c}");
+    }
+    // More power at the same speed deposits more energy; slower at the same power too.
+    let e = |i: usize| cells[i]["deposited_j_per_mm"].as_f64().unwrap();
+    assert!(e(0) < e(1) && e(1) < e(2), "{table}");
+    assert!(e(0) > e(3), "300 mm/min deposits more than 900: {table}");
+    assert!(table["model"]["cut_through_j_per_mm"].as_f64().unwrap() > 0.0);
 }

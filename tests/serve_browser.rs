@@ -1,7 +1,9 @@
 //! The operator's page in a real browser: Debian's headless Chromium driven through chromedriver
 //! (the W3C WebDriver protocol, plain HTTP) loads the page, gives it the demo scan through its
-//! file input, picks a view and turns it, starts the job on the mock, waits for 100% and saves a
-//! screenshot, which must not be blank. Without chromium the test says so on stderr and skips
+//! file input, picks a view by clicking the candidate views sheet, changes the line style (the
+//! preview changes each time), turns the view, starts the job on the mock, waits for 100% and saves a
+//! screenshot, which must not be blank; then the technician's tab streams a calibration grid on the
+//! mock and shows its per-cell table. Without chromium the test says so on stderr and skips
 //! (under CI, `CI` set, it fails instead: .ci/run installs it).
 
 #[path = "support/serve.rs"]
@@ -55,6 +57,27 @@ impl Driver {
     fn click(&self, css: &str) {
         let el = self.find(css);
         self.call("POST", &format!("/element/{el}/click"), json!({}));
+    }
+
+    /// A mouse click at `(dx, dy)` pixels from the centre of the element `css`.
+    fn click_at(&self, css: &str, dx: i64, dy: i64) {
+        let el = self.find(css);
+        let actions = json!({"actions": [{"type": "pointer", "id": "mouse", "parameters": {"pointerType": "mouse"},
+        "actions": [
+            {"type": "pointerMove", "duration": 0, "origin": {ELEMENT: el}, "x": dx, "y": dy},
+            {"type": "pointerDown", "button": 0},
+            {"type": "pointerUp", "button": 0}
+        ]}]});
+        self.call("POST", "/actions", actions);
+    }
+
+    /// Saves a screenshot of the page under the test's target folder; returns its bytes.
+    fn screenshot(&self, name: &str) -> Vec<u8> {
+        let shot = base64_decode(self.call("GET", "/screenshot", json!({})).as_str().unwrap());
+        let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+        std::fs::write(&path, &shot).unwrap();
+        eprintln!("screenshot: {}", path.display());
+        shot
     }
 
     fn script(&self, js: &str) -> Value {
@@ -172,6 +195,45 @@ fn the_page_takes_the_demo_scan_to_a_burned_plate_in_headless_chromium() {
         Duration::from_secs(30),
     );
 
+    // The candidate views sheet: one button per view, the sheet's picture; a click on its second
+    // cell picks that view and the preview changes.
+    d.wait_until(
+        "the views sheet",
+        "const i = document.getElementById('views-img'); return i.complete && i.naturalWidth > 0 && \
+         document.querySelectorAll('.view-pick').length >= 7",
+        Duration::from_secs(30),
+    );
+    let before = d.script(PREVIEW_SIGNATURE);
+    let n = d.script("return document.querySelectorAll('.view-pick').length").as_i64().unwrap();
+    let size =
+        d.script("const r = document.getElementById('views-img').getBoundingClientRect(); return [r.width, r.height]");
+    let (w, h) = (size[0].as_f64().unwrap(), size[1].as_f64().unwrap());
+    let (cols, rows) = (n.min(4) as f64, (n as f64 / 4.0).ceil());
+    let second = d.script("return document.querySelectorAll('.view-pick')[1].dataset.view");
+    d.click_at("#views-img", (w * (1.5 / cols - 0.5)) as i64, (h * (0.5 / rows - 0.5)) as i64);
+    d.wait_until(
+        &format!("the sheet's second view {second}"),
+        &format!(
+            "return document.getElementById('figures').dataset.view === {second} && \
+             document.querySelector('.view-pick.active').dataset.view === {second}"
+        ),
+        Duration::from_secs(60),
+    );
+    let picked = wait_for_new_preview(&d, &before);
+    d.script("document.getElementById('view-box').scrollIntoView()");
+    d.screenshot("serve-browser-views.png");
+
+    // The style: slices, a new plate.
+    d.click("#style option[value=slices]");
+    d.wait_until(
+        "the slices style",
+        "return document.getElementById('figures').dataset.style === 'slices'",
+        Duration::from_secs(60),
+    );
+    wait_for_new_preview(&d, &picked);
+    d.script("document.getElementById('preview-box').scrollIntoView()");
+    d.screenshot("serve-browser-slices.png");
+
     // A view: front, then turned one step right.
     d.click("#view option[value=front]");
     d.wait_until(
@@ -200,10 +262,7 @@ fn the_page_takes_the_demo_scan_to_a_burned_plate_in_headless_chromium() {
     );
     d.script("document.getElementById('machine-box').scrollIntoView()");
 
-    let shot = base64_decode(d.call("GET", "/screenshot", json!({})).as_str().unwrap());
-    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("serve-browser.png");
-    std::fs::write(&path, &shot).unwrap();
-    eprintln!("screenshot: {}", path.display());
+    let shot = d.screenshot("serve-browser.png");
     let decoder = png::Decoder::new(std::io::Cursor::new(&shot));
     let mut reader = decoder.read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size().expect("the screenshot fits in memory")];
@@ -223,4 +282,44 @@ fn the_page_takes_the_demo_scan_to_a_burned_plate_in_headless_chromium() {
          let n = 0; for (let i = 0; i < d.length; i += 4) if (d[i] > 200 && d[i + 1] > 120 && d[i + 2] < 120) n++; return n;",
     );
     assert!(warm.as_u64().unwrap() > 500, "the burn canvas shows {warm} laser-on pixels");
+
+    // The technician's tab: the calibration grid built and streamed on the mock, its table.
+    d.click("#tab-technician");
+    d.wait_until(
+        "the calibration ports",
+        "return document.querySelectorAll('#cal-port option').length > 0",
+        Duration::from_secs(30),
+    );
+    d.script("document.getElementById('cal-power').value = '20:100:3'; document.getElementById('cal-speed').value = '600:1800:3';");
+    d.click("#cal-stream");
+    d.wait_until(
+        "the calibration table",
+        "return document.querySelectorAll('#cal-table td').length === 9",
+        Duration::from_secs(300),
+    );
+    let result = d.script("return document.getElementById('cal-result').textContent");
+    assert!(result.as_str().unwrap().contains("9 cells") && result.as_str().unwrap().contains("completed"), "{result}");
+    d.script("document.getElementById('calibration-box').scrollIntoView()");
+    d.screenshot("serve-browser-calibration.png");
+}
+
+/// A checksum of the preview's pixels as the page shows them, or null while it loads.
+const PREVIEW_SIGNATURE: &str = "const i = document.getElementById('preview'); \
+    if (!i.complete || !i.naturalWidth) return null; \
+    const c = document.createElement('canvas'); c.width = i.naturalWidth; c.height = i.naturalHeight; \
+    const g = c.getContext('2d'); g.drawImage(i, 0, 0); const d = g.getImageData(0, 0, c.width, c.height).data; \
+    let s = 0; for (let k = 0; k < d.length; k += 4) s = (s * 31 + d[k] + 7 * d[k + 1] + 13 * d[k + 2]) % 1000000007; \
+    return s;";
+
+/// Waits until the preview has loaded and differs from `before`; its new signature.
+fn wait_for_new_preview(d: &Driver, before: &Value) -> Value {
+    let start = Instant::now();
+    loop {
+        let now = d.script(PREVIEW_SIGNATURE);
+        if !now.is_null() && &now != before {
+            return now;
+        }
+        assert!(start.elapsed() < Duration::from_secs(60), "the preview never changed from {before}");
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }

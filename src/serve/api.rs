@@ -32,6 +32,8 @@ pub struct App {
     pub scans: ScanStore,
     /// The jobs (the device layer).
     pub jobs: Jobs,
+    /// The technician's calibration grids.
+    pub calibrations: super::calibration::Calibrations,
     /// `DATA/jobs`: journals and burn logs.
     pub jobs_dir: PathBuf,
     /// The port the page offers first (`--port`).
@@ -90,6 +92,9 @@ pub fn router(app: Shared) -> Router {
         .route("/api/jobs/{id}", get(job_status))
         .route("/api/jobs/{id}/events", get(job_events))
         .route("/api/jobs/{id}/{action}", post(job_control))
+        .route("/api/calibration", post(start_calibration))
+        .route("/api/calibration/{id}", get(calibration_status))
+        .route("/api/calibration/{id}/{file}", get(calibration_file))
         .route("/api/profiles", get(list_profiles))
         .route("/api/profiles/{name}", get(show_profile).put(put_profile))
         .layer(axum::middleware::from_fn_with_state(app.clone(), check_request))
@@ -190,6 +195,9 @@ async fn config(State(app): State<Shared>) -> Json<Value> {
         "max_upload": app.max_upload,
         "pattern_keys": super::scans::PATTERN_KEYS,
         "views": crate::view::orient::NAMED_VIEWS.iter().map(|v| v.0).collect::<Vec<_>>(),
+        "styles": crate::view::lines::Style::ALL.iter().map(|s| s.name()).collect::<Vec<_>>(),
+        "line_kinds": crate::view::lines::LineSet::NAMES,
+        "max_style_lines": crate::view::lines::styles::MAX_STYLE_LINES,
     }))
 }
 
@@ -283,7 +291,7 @@ async fn scan_summary(State(app): State<Shared>, UrlPath(id): UrlPath<String>) -
     Ok(Json(scan.summary()))
 }
 
-/// `GET /api/scans/{id}/preview.png|pattern.svg|job.gcode|report.json|burn.png`.
+/// `GET /api/scans/{id}/views.png|preview.png|pattern.svg|job.gcode|report.json`.
 async fn scan_file(State(app): State<Shared>, UrlPath((id, file)): UrlPath<(String, String)>) -> ApiResult<Response> {
     let scan = app.scans.get(&id).ok_or_else(|| not_found(&format!("scan {id}")))?;
     let (path, kind) = match file.as_str() {
@@ -291,13 +299,7 @@ async fn scan_file(State(app): State<Shared>, UrlPath((id, file)): UrlPath<(Stri
         "pattern.svg" => (&scan.files.pattern, "image/svg+xml"),
         "job.gcode" => (&scan.files.job, "text/plain; charset=utf-8"),
         "report.json" => (&scan.files.report, "application/json"),
-        "views.png" => {
-            return Err(ApiError(
-                StatusCode::NOT_FOUND,
-                "views.png: the candidate views sheet is not in this build yet (it comes with the [view] stage)".into(),
-                2,
-            ))
-        }
+        "views.png" => (&scan.files.views, "image/png"),
         _ => return Err(not_found(&format!("scan {id}: {file}"))),
     };
     if scan.stage() != Stage::Ready {
@@ -505,6 +507,96 @@ async fn put_profile(
     }
     let changes = crate::profile::edit::set_in_file(&resolved, &assignments)?;
     Ok(Json(json!({ "path": resolved.label(), "name": resolved.name, "changes": changes })))
+}
+
+/// `POST /api/calibration {"profile", "material", "mode", "power", "speed", "cell", "port",
+/// "laser_watts"}` (the flags of `edgelit calibrate`) → the grid (201), and with `port` its job
+/// started: `{"id", "job", "cells", "power_pct", "speed_mm_min", "est_seconds", ...}`; 409 when
+/// the machine has a job running.
+async fn start_calibration(State(app): State<Shared>, Json(body): Json<Map<String, Value>>) -> ApiResult<Response> {
+    let profile_name = match body.get("profile").and_then(Value::as_str) {
+        Some(p) => plain_profile_name(p)?,
+        None => app.default_profile.clone(),
+    };
+    let port = body.get("port").and_then(Value::as_str).map(str::trim).filter(|p| !p.is_empty()).map(str::to_string);
+    let app2 = app.clone();
+    let streamed = port.is_some();
+    let built = tokio::task::spawn_blocking(move || -> crate::Result<_> {
+        let profile = crate::profile::Profile::load(&profile_name, Some(app2.scans.profile_dir()))?;
+        let built = app2.calibrations.build(profile, &body)?;
+        if streamed {
+            // The job grammar and the work area before the port opens (as `edgelit calibrate`).
+            let label = built.gcode_path().display().to_string();
+            crate::gcode::streamable::check_streamable(
+                &label,
+                built.text.as_bytes(),
+                &crate::gcode::grammar::Policy::default(),
+                built.profile.work_area_mm,
+                &built.profile.name,
+            )?;
+        }
+        Ok(built)
+    })
+    .await
+    .map_err(|e| Error::other(format!("calibration: {e}")))??;
+    if let Some(port) = port {
+        let request = JobRequest {
+            port,
+            profile: built.profile.clone(),
+            text: built.text.clone(),
+            label: built.gcode_path().display().to_string(),
+            journal: built.journal(),
+            resume: None,
+            mock: MockOptions { speed: app.mock_speed, burn_log: Some(built.burn_log()) },
+            est_seconds: built.est_seconds,
+        };
+        match app.jobs.start(request) {
+            Ok(id) => built.set_job(id),
+            Err(StartError::Busy { job }) => {
+                return Err(ApiError(
+                    StatusCode::CONFLICT,
+                    format!("a job (id {job}) is running on this machine: stop it or wait for it to finish"),
+                    3,
+                ))
+            }
+            Err(StartError::Failed(e)) => return Err(e.into()),
+        }
+    }
+    Ok((StatusCode::CREATED, Json(built.summary())).into_response())
+}
+
+/// `GET /api/calibration/{id}`: the grid, its job's status, and once a run on `mock` has ended
+/// the per-cell table (`table`: energy per mm and cut-through of every cell).
+async fn calibration_status(State(app): State<Shared>, UrlPath(id): UrlPath<String>) -> ApiResult<Json<Value>> {
+    let c = app.calibrations.get(&id).ok_or_else(|| not_found(&format!("calibration {id}")))?;
+    let mut v = c.summary();
+    if let Some(job) = c.job() {
+        let (status, _) = app.jobs.status(job).ok_or_else(|| not_found(&format!("job {job}")))?;
+        let ended_on_mock = !status.running && status.burn_log.is_some();
+        v["status"] = serde_json::to_value(&status).expect("status serialises");
+        if ended_on_mock {
+            let c2 = c.clone();
+            v["table"] = tokio::task::spawn_blocking(move || c2.table())
+                .await
+                .map_err(|e| Error::other(format!("calibration: {e}")))??;
+        }
+    }
+    Ok(Json(v))
+}
+
+/// `GET /api/calibration/{id}/grid.svg|grid.gcode`.
+async fn calibration_file(
+    State(app): State<Shared>,
+    UrlPath((id, file)): UrlPath<(String, String)>,
+) -> ApiResult<Response> {
+    let c = app.calibrations.get(&id).ok_or_else(|| not_found(&format!("calibration {id}")))?;
+    let (path, kind) = match file.as_str() {
+        "grid.svg" => (c.svg_path(), "image/svg+xml"),
+        "grid.gcode" => (c.gcode_path(), "text/plain; charset=utf-8"),
+        _ => return Err(not_found(&format!("calibration {id}: {file}"))),
+    };
+    let bytes = tokio::fs::read(&path).await.map_err(|e| Error::other(format!("{}: {e}", path.display())))?;
+    Ok(([(header::CONTENT_TYPE, kind), (header::CACHE_CONTROL, "no-store")], bytes).into_response())
 }
 
 /// A profile name from the URL: a name, never a path.

@@ -4,9 +4,10 @@
 //! token, see [`security`]), serves the page built into the binary ([`page`]) and its JSON API
 //! ([`api`]), and on Ctrl-C or SIGTERM stops every running job the safe way ([`jobs`]) before it
 //! exits. Scans live in `DATA/scans/ID/`, journals and burn logs in `DATA/jobs/`, profiles the
-//! technician edits in `DATA/profiles/`.
+//! technician edits in `DATA/profiles/`, calibration grids in `DATA/calibration/ID/`.
 
 pub mod api;
+pub mod calibration;
 pub mod jobs;
 pub mod page;
 pub mod scans;
@@ -60,6 +61,7 @@ pub fn serve(options: ServeOptions, ready: impl FnOnce(SocketAddr)) -> Result<()
             guard: security::Guard::new(bound, options.token.clone())?,
             scans: scans::ScanStore::new(options.data.join("scans"), options.data.join("profiles")),
             jobs: jobs::Jobs::default(),
+            calibrations: calibration::Calibrations::new(options.data.join("calibration")),
             jobs_dir: options.data.join("jobs"),
             default_port: options.port.clone(),
             default_profile: options.profile.clone(),

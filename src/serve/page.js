@@ -2,7 +2,9 @@
 // of the JSON API (README.md, `edgelit serve`).
 "use strict";
 const $ = (id) => document.getElementById(id);
-const state = { scan: null, report: null, job: null, events: null, profile: null, workArea: [400, 400] };
+const state = {
+  scan: null, report: null, views: [], view: "auto", job: null, events: null, profile: null, workArea: [400, 400],
+};
 
 function say(text, bad) {
   const m = $("message");
@@ -41,7 +43,7 @@ document.querySelectorAll(".tab").forEach((b) =>
     document.querySelectorAll(".tab, .panel").forEach((e) => e.classList.remove("active"));
     b.classList.add("active");
     $(b.dataset.tab).classList.add("active");
-    if (b.dataset.tab === "technician") loadProfiles();
+    if (b.dataset.tab === "technician") loadProfiles().then(loadCalibrationChoices);
   })
 );
 
@@ -85,17 +87,85 @@ function showScan(s) {
   $("outline_offset").value = f.outline_offset !== undefined ? f.outline_offset : 4;
   $("base_tab").value = f.base_tab || "60x8";
   $("mirror").checked = !!f.mirror;
+  $("style").value = f.style || "grid";
+  $("spacing").value = f.spacing !== undefined ? f.spacing : 3;
+  const kinds = (f.lines || "contours").split(",");
+  document.querySelectorAll("#line-kinds input").forEach((c) => (c.checked = kinds.includes(c.value)));
+  state.view = f.view || "auto";
+  $("view").value = [...$("view").options].some((o) => o.value === state.view) ? state.view : "custom";
+  if ($("view").value === "custom") $("view-angles").value = state.view;
+  showViews(s.report.views || []);
   if (s.settings.profile) $("profile").value = s.settings.profile;
   loadMaterials(s.settings.profile, s.settings.material);
   showReport(s.report);
 }
 
+// The candidate views sheet (GET /api/scans/{id}/views.png) and one button per view, in the
+// sheet's order (the report's "views"); a click on either uses that view.
+function showViews(views) {
+  state.views = views;
+  const img = $("views-img"), list = $("views-list");
+  list.innerHTML = "";
+  if (!views.length) {
+    img.hidden = true;
+    $("views-note").hidden = false;
+    return;
+  }
+  $("views-note").hidden = true;
+  img.hidden = false;
+  img.src = "/api/scans/" + state.scan + "/views.png?t=" + Date.now();
+  views.forEach((v, i) => {
+    const b = document.createElement("button");
+    b.className = "view-pick";
+    b.dataset.view = v.name;
+    b.textContent = "#" + (i + 1) + " " + v.name + (v.chosen ? " (auto)" : "");
+    b.title = "score " + v.score.toFixed(4);
+    b.onclick = () => pickView(v.name);
+    list.append(b);
+  });
+  markView();
+}
+
+// The sheet is a grid of at most four columns of equal cells (preview::render_views_sheet).
+$("views-img").addEventListener("click", (e) => {
+  const img = e.target, n = state.views.length;
+  if (!n) return;
+  const cols = Math.min(n, 4), rows = Math.ceil(n / cols);
+  const r = img.getBoundingClientRect();
+  const col = Math.min(cols - 1, Math.floor(((e.clientX - r.left) / r.width) * cols));
+  const row = Math.min(rows - 1, Math.floor(((e.clientY - r.top) / r.height) * rows));
+  const i = row * cols + col;
+  if (i < n) pickView(state.views[i].name);
+});
+
+function pickView(name) {
+  $("view").value = [...$("view").options].some((o) => o.value === name) ? name : "auto";
+  repattern({ view: name, roll: null });
+}
+
+function markView() {
+  document.querySelectorAll(".view-pick").forEach((b) => b.classList.toggle("active", b.dataset.view === state.view));
+}
+
+const vec = (v) => (v ? "(" + v.map((x) => x.toFixed(2)).join(", ") + ")" : "—");
+
 function showReport(report) {
   state.report = report;
   $("preview").src = "/api/scans/" + state.scan + "/preview.png?t=" + Date.now();
-  const p = report.pattern, g = report.gcode;
+  const p = report.pattern, g = report.gcode, q = report.plate_quality || {};
+  const quality =
+    q.fill === undefined
+      ? "—"
+      : "covers " + (100 * q.fill).toFixed(0) + "% of the figure in " + q.pieces + " piece" + (q.pieces === 1 ? "" : "s") +
+        (q.specks ? ", " + q.specks + " specks" : "") + (q.warnings && q.warnings.length ? " — " + q.warnings.join("; ") : "");
   const rows = [
     ["view (az, el, roll)", p.view.map((x) => x.toFixed(0) + "°").join(", ")],
+    ["view_dir", vec(report.view_dir)],
+    ["up_dir", vec(report.up_dir)],
+    ["front found by", (report.front_source || "—") + ", up by " + (report.up_source || "—")],
+    ["confidence", report.confidence !== undefined ? report.confidence.toFixed(2) : "—"],
+    ["style", p.style + ", " + p.spacing_mm + " mm spacing, accents " + p.lines],
+    ["plate quality", quality],
     ["plate", p.plate_mm[0] + " × " + p.plate_mm[1] + " mm, scale " + p.scale.toFixed(3)],
     ["engrave", p.engrave_mm.toFixed(0) + " mm in " + p.engrave_segments + " segments"],
     ["cut", p.cut_mm.toFixed(0) + " mm"],
@@ -112,6 +182,9 @@ function showReport(report) {
   }
   const sel = $("view");
   sel.value = [...sel.options].some((o) => o.value === sel.value) ? sel.value : "auto";
+  $("figures").dataset.style = p.style;
+  $("figures").dataset.view = state.view;
+  markView();
   $("start").disabled = false;
 }
 
@@ -119,7 +192,9 @@ async function repattern(changes) {
   if (!state.scan) return say("load a scan first", true);
   say("…");
   try {
-    showReport(await api("POST", "/api/scans/" + state.scan + "/pattern", changes));
+    const report = await api("POST", "/api/scans/" + state.scan + "/pattern", changes);
+    if (changes.view) state.view = changes.view;
+    showReport(report);
     say("");
   } catch (e) {
     say(e.message, true);
@@ -157,6 +232,14 @@ $("view").addEventListener("change", (e) => {
   if (e.target.value !== "custom") repattern({ view: e.target.value });
 });
 $("view-angles").addEventListener("change", (e) => repattern({ view: e.target.value }));
+$("style").addEventListener("change", (e) => repattern({ style: e.target.value }));
+$("spacing").addEventListener("change", (e) => repattern({ spacing: Number(e.target.value) }));
+document.querySelectorAll("#line-kinds input").forEach((c) =>
+  c.addEventListener("change", () => {
+    const on = [...document.querySelectorAll("#line-kinds input:checked")].map((x) => x.value);
+    repattern({ lines: on.length ? on.join(",") : "none" });
+  })
+);
 $("turn-left").onclick = () => turn(-1, 0, 0);
 $("turn-right").onclick = () => turn(1, 0, 0);
 $("turn-up").onclick = () => turn(0, 1, 0);
@@ -257,6 +340,124 @@ $("set").onclick = async () => {
     $("profile-result").className = "bad";
   }
 };
+
+// ---- calibration grid (technician)
+async function loadCalibrationChoices() {
+  const r = await api("GET", "/api/profiles");
+  const sel = $("cal-profile");
+  const keep = sel.value || $("profile").value;
+  sel.innerHTML = "";
+  for (const p of r.profiles) {
+    const o = document.createElement("option");
+    o.value = o.textContent = p.name;
+    sel.append(o);
+  }
+  if (keep) sel.value = keep;
+  await loadCalibrationMaterials();
+  $("cal-port").innerHTML = $("port").innerHTML;
+  $("cal-port").value = "mock";
+}
+
+async function loadCalibrationMaterials() {
+  try {
+    const p = await api("GET", "/api/profiles/" + encodeURIComponent($("cal-profile").value));
+    const sel = $("cal-material"), keep = sel.value;
+    sel.innerHTML = "";
+    for (const name of Object.keys(p.materials)) {
+      const o = document.createElement("option");
+      o.value = o.textContent = name;
+      sel.append(o);
+    }
+    if (keep && p.materials[keep]) sel.value = keep;
+  } catch (e) {
+    $("cal-result").textContent = e.message;
+    $("cal-result").className = "bad";
+  }
+}
+$("cal-profile").addEventListener("change", loadCalibrationMaterials);
+
+async function buildCalibration(stream) {
+  const port = $("cal-port").value;
+  if (stream && port !== "mock" &&
+      !confirm("Stream the calibration grid to " + port + " on " + $("cal-material").value + "? The laser fires.")) return;
+  const body = {
+    profile: $("cal-profile").value,
+    material: $("cal-material").value,
+    mode: $("cal-mode").value,
+    power: $("cal-power").value,
+    speed: $("cal-speed").value,
+    cell: $("cal-cell").value,
+  };
+  if (stream) body.port = port;
+  $("cal-table").innerHTML = "";
+  try {
+    const c = await api("POST", "/api/calibration", body);
+    $("cal-result").className = "";
+    $("cal-result").textContent =
+      c.cells + " cells (" + c.power_pct.length + " powers × " + c.speed_mm_min.length + " speeds) for " + c.profile +
+      " / " + c.material + ", " + c.lines + " lines, about " + duration(c.est_seconds) + (c.job ? "; streaming (job " + c.job + ")…" : "");
+    $("cal-svg").hidden = false;
+    $("cal-svg").src = "/api/calibration/" + c.id + "/grid.svg";
+    if (c.job) followCalibration(c.id, c.job);
+  } catch (e) {
+    $("cal-result").textContent = e.message;
+    $("cal-result").className = "bad";
+  }
+}
+$("cal-build").onclick = () => buildCalibration(false);
+$("cal-stream").onclick = () => buildCalibration(true);
+
+function followCalibration(id, job) {
+  $("cal-bar").hidden = false;
+  const es = new EventSource("/api/jobs/" + job + "/events");
+  const show = (e) => {
+    const ev = JSON.parse(e.data);
+    $("cal-bar-fill").style.width = ev.percent + "%";
+    $("cal-percent").textContent = ev.percent.toFixed(0) + "% · " + ev.state;
+    return ev;
+  };
+  es.addEventListener("progress", show);
+  es.addEventListener("end", async (e) => {
+    const ev = show(e);
+    es.close();
+    const c = await api("GET", "/api/calibration/" + id);
+    $("cal-result").textContent += " " + (ev.outcome || "ended") + (ev.reason ? ": " + ev.reason : "");
+    if (c.table) showCalibrationTable(c.table);
+  });
+}
+
+// Energy per mm in each cell on the simulated engraver; the cells that cut through are marked.
+function showCalibrationTable(t) {
+  const table = $("cal-table");
+  table.innerHTML = "";
+  const cap = document.createElement("caption");
+  cap.textContent = "J/mm on the simulated engraver (" + t.model.laser_watts + " W, " + t.model.thickness_mm +
+    " mm: " + t.model.cut_through_j_per_mm.toFixed(2) + " J/mm cuts through; * = cut through)";
+  table.append(cap);
+  const head = document.createElement("tr");
+  head.innerHTML = "<th>mm/min \\ %</th>";
+  for (const p of t.power_pct) {
+    const th = document.createElement("th");
+    th.textContent = p;
+    head.append(th);
+  }
+  table.append(head);
+  t.speed_mm_min.forEach((s, r) => {
+    const tr = document.createElement("tr");
+    const th = document.createElement("th");
+    th.textContent = s;
+    tr.append(th);
+    t.power_pct.forEach((_, c) => {
+      const cell = t.cells[r * t.power_pct.length + c];
+      const td = document.createElement("td");
+      td.textContent = cell.energy_j_per_mm.toFixed(2) + (cell.cut_through ? " *" : "");
+      if (cell.cut_through) td.className = "through";
+      td.title = cell.moves + " moves, " + cell.burned_mm.toFixed(0) + " mm burned";
+      tr.append(td);
+    });
+    table.append(tr);
+  });
+}
 
 // ---- machine and job
 async function loadPorts() {

@@ -15,6 +15,7 @@ use crate::mesh::Mesh;
 use crate::output::write_atomic;
 use crate::pattern::save_svg;
 use crate::pipeline::{prepare, write_report, PipelineOptions, RunFiles};
+use crate::plate_quality::plate_quality;
 use crate::profile::Profile;
 use crate::view::{make_pattern, MeshStageOptions, MeshStages, PatternOptions};
 use serde_json::{json, Map, Value};
@@ -78,6 +79,10 @@ pub const PATTERN_KEYS: &[&str] = &[
     "fov",
     "hidden",
     "silhouette",
+    "no_silhouette",
+    "style",
+    "spacing",
+    "lines",
     "outline_offset",
     "base_tab",
     "kerf",
@@ -87,9 +92,6 @@ pub const PATTERN_KEYS: &[&str] = &[
     "scale",
     "mirror",
 ];
-
-/// Keys of the API that need stages not in this build yet.
-const LATER_KEYS: &[(&str, &str)] = &[("style", "[lines]"), ("spacing", "[lines]")];
 
 /// Faces the scan is simplified to, quads of the wireframe: `edgelit run`'s defaults.
 fn mesh_options() -> MeshStageOptions {
@@ -235,11 +237,6 @@ impl ScanStore {
                     }
                 }
                 _ => {
-                    if let Some((_, from)) = LATER_KEYS.iter().find(|(later, _)| later == k) {
-                        return Err(Error::input(format!(
-                            "{k}: not in this build yet (it comes with the {from} stage)"
-                        )));
-                    }
                     return Err(Error::input(format!(
                         "{k}: unknown setting (expected profile, material, or one of {})",
                         PATTERN_KEYS.join(", ")
@@ -247,7 +244,10 @@ impl ScanStore {
                 }
             }
         }
-        let options = pattern_options(&settings.flags)?;
+        let mut options = pattern_options(&settings.flags)?;
+        // The subject's frame found when the scan was processed decides `auto` and the named
+        // views, as in `edgelit run` (and it is not searched for again on every change).
+        options.subject = Some(stages.frame.clone());
         let (_, job_settings) = self.machine(&settings)?;
         let files = &scan.files;
 
@@ -283,7 +283,14 @@ impl ScanStore {
         let preview_ready = preview_ready?;
         let (job, plan_secs) = planned?;
 
+        let quality =
+            plate_quality(&pattern, pattern_report.tab_mm, options.outline.offset_mm, options.outline.kerf_mm);
+        report["plate_quality"] = serde_json::to_value(&quality).expect("report serialises");
         report["pattern"] = serde_json::to_value(&pattern_report).expect("report serialises");
+        // The view's keys at the top, as `edgelit run` writes them.
+        for key in ["view_dir", "up_dir", "front_source", "up_source", "symmetry_error", "confidence"] {
+            report[key] = report["pattern"][key].clone();
+        }
         report["gcode"] = serde_json::to_value(&job.report).expect("report serialises");
         report["timings"]["pattern"] = pattern_secs.into();
         report["timings"]["plan_gcode"] = plan_secs.into();

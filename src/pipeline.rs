@@ -175,11 +175,17 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
         };
         build_job(&pattern, &options.settings, &job_options).context("gcode").map(|j| (j, t.elapsed().as_secs_f64()))
     };
-    // The candidate views for the operator, drawn beside the plan.
+    // The candidate views for the operator, drawn beside the plan; the plate just made is the
+    // candidate of its own view.
     let views_stage = || -> Result<f64> {
         let t = Instant::now();
-        let views = crate::view::candidates::candidate_views(&stages.quads, &stages.triangles, &pattern_options)
-            .context("views")?;
+        let views = crate::view::candidates::candidate_views_reusing(
+            &stages.quads,
+            &stages.triangles,
+            &pattern_options,
+            Some((&pattern, &pattern_report)),
+        )
+        .context("views")?;
         crate::view::candidates::save_views_sheet(&files.views, &views, options.pattern.plate_mm)
             .context("views.png")?;
         Ok(t.elapsed().as_secs_f64())

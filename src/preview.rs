@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::output::write_atomic;
 use crate::pattern::Pattern;
 use glam::DVec2;
+use rayon::prelude::*;
 use std::io::Write;
 use std::path::Path;
 use tiny_skia::{
@@ -187,8 +188,9 @@ pub fn render_views_sheet(cells: &[SheetCell<'_>], plate_mm: [f64; 2]) -> Result
         return Err(Error::input("views: no views to draw"));
     }
     let options = LampOptions { px_per_mm: SHEET_PX_PER_MM, ..LampOptions::default() };
+    // The small lamps are independent pictures: drawn on all cores.
     let lamps: Vec<Pixmap> =
-        cells.iter().map(|c| render_lamp(c.pattern, plate_mm, c.tab, &options)).collect::<Result<_>>()?;
+        cells.par_iter().map(|c| render_lamp(c.pattern, plate_mm, c.tab, &options)).collect::<Result<_>>()?;
     let cell_w = lamps.iter().map(Pixmap::width).max().unwrap_or(1);
     let cell_h = lamps.iter().map(Pixmap::height).max().unwrap_or(1);
     let line_h = 8 * SHEET_TEXT_SCALE + 6;
@@ -390,6 +392,9 @@ fn draw_base(pixmap: &mut Pixmap, (slot_y, x0, x1): (f32, f32, f32), options: &L
 
 /// Strokes `path` as light: for each `(width mm, intensity)` a stroke of the light colour scaled
 /// by `brightness × intensity`, added to what is there.
+/// Strokes narrower than this (pixels) get butt caps and bevel joins (see [`glow_stroke`]).
+const ROUND_CAP_MIN_PX: f32 = 2.5;
+
 fn glow_stroke(
     pixmap: &mut Pixmap,
     path: &tiny_skia::Path,
@@ -409,10 +414,16 @@ fn glow_stroke(
             anti_alias: true,
             ..Paint::default()
         };
+        let width = ((width_mm * k) as f32).max(0.8);
+        // Round ends matter only on a wide stroke: between a hairline (1 px, drawn without a
+        // fill and kept as it was) and ROUND_CAP_MIN_PX a round cap reaches past the end by about
+        // a pixel, at the faint outer glow (the views sheet's 1.6 mm layer at 1.3 px/mm), and its
+        // curves cost most of the fill. The 4 px/mm preview has no stroke in that range.
+        let round = width <= 1.0 || width >= ROUND_CAP_MIN_PX;
         let stroke = Stroke {
-            width: ((width_mm * k) as f32).max(0.8),
-            line_cap: LineCap::Round,
-            line_join: LineJoin::Round,
+            width,
+            line_cap: if round { LineCap::Round } else { LineCap::Butt },
+            line_join: if round { LineJoin::Round } else { LineJoin::Bevel },
             ..Stroke::default()
         };
         pixmap.stroke_path(path, &paint, &stroke, Transform::identity(), None);

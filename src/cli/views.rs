@@ -76,7 +76,10 @@ pub fn run(args: Args) -> Result<Outcome> {
 /// out on the views sheet (the default style framed), with each style's figures in the JSON.
 fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Instant) -> Result<Outcome> {
     options.validate()?;
+    // The fusion as `pattern` makes it: the voxel from this plate, no Hausdorff measurement.
     let mut stages = MeshStageOptions::default();
+    stages.fuse_options.plate_mm = options.plate_mm;
+    stages.fuse_options.hausdorff_samples = 0;
     if let Some(up) = options.up {
         stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }

@@ -1,12 +1,17 @@
 //! The candidate views of a subject, for the operator to compare before anything is cut: the
 //! plate of each named view ([`SHEET_VIEWS`]) made with the same options as the real one, scored
-//! with the frame's view-quality measure (their hidden lines with a coarser depth buffer, as
-//! the pictures are small) ([`crate::mesh::frame::view_scores`]), ranked, and the
+//! with the frame's view-quality measure ([`crate::mesh::frame::view_scores`]), ranked, and the
 //! automatic choice marked. `edgelit views` draws them as a sheet; `run` writes that sheet beside
 //! its preview.
+//!
+//! The pictures are small (about 1.3 px per plate mm), so each candidate is made cheaper than the
+//! real plate where the difference is below a pixel ([`sheet_options`]): a coarser depth buffer
+//! for its hidden lines, no recall figures, the cut without its kerf offset, coarser round
+//! joins. `run` hands in the real plate, which is reused for the view it shows instead of being
+//! made again ([`candidate_views_reusing`]).
 
 use super::orient::{Camera, ModelFrame, ViewChoice, NAMED_VIEWS};
-use super::{choose_view, make_pattern, PatternOptions};
+use super::{choose_view, make_pattern_measured, PatternOptions, PatternReport};
 use crate::error::{Context, Result};
 use crate::mesh::frame::{find_frame, view_scores, FrameOptions};
 use crate::mesh::{Mesh, QuadMesh};
@@ -22,6 +27,21 @@ pub const SHEET_VIEWS: [&str; 7] =
 
 /// The depth-buffer pixel of the sheet's patterns (mm); the sheet draws them at about 1.3 px/mm.
 const SHEET_PIXEL_MM: f64 = 0.8;
+
+/// Segment angle of the sheet patterns' round joins (rad): 0.2 rad on the 4 mm offset leaves the
+/// chords 0.02 mm inside the arc, far under the sheet's 0.8 mm pixel.
+const SHEET_ARC_STEP: f64 = 0.2;
+
+/// The options of a candidate's small picture: those of the real plate with a depth pixel of
+/// [`SHEET_PIXEL_MM`], no kerf offset on the cut (0.1 mm, a tenth of a sheet pixel) and joins
+/// of [`SHEET_ARC_STEP`]; the recall figures are not measured either (see [`candidate_views`]).
+pub fn sheet_options(options: &PatternOptions) -> PatternOptions {
+    let mut o = options.clone();
+    o.hidden.pixel_mm = o.hidden.pixel_mm.max(SHEET_PIXEL_MM);
+    o.outline.kerf_mm = 0.0;
+    o.outline.arc_step = o.outline.arc_step.max(SHEET_ARC_STEP);
+    o
+}
 
 /// One candidate view; serialises to an entry of the `views` JSON.
 #[derive(Debug, Clone, Serialize)]
@@ -45,9 +65,23 @@ pub struct CandidateView {
 }
 
 /// The candidate views of `quads` / `triangles` under `options` (whose `view` is ignored; its
-/// `roll` and `--axis` apply to every view), the automatic choice first, then best score first. When `auto` is not one of the
-/// named views (a scan without a front), it is added as `auto`. Errors as [`make_pattern`].
+/// `roll` and `--axis` apply to every view), the automatic choice first, then best score first.
+/// When `auto` is not one of the named views (a scan without a front), it is added as `auto`.
+/// Each picture is made with [`sheet_options`], without recall figures. Errors as
+/// [`super::make_pattern`].
 pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<Vec<CandidateView>> {
+    candidate_views_reusing(quads, triangles, options, None)
+}
+
+/// [`candidate_views`], given the real plate `made` (pattern and report, made from the same
+/// meshes with the same `options` but its own view): the candidate seen from that plate's view
+/// direction is that plate, not made again at the sheet's resolution.
+pub fn candidate_views_reusing(
+    quads: &QuadMesh,
+    triangles: &Mesh,
+    options: &PatternOptions,
+    made: Option<(&Pattern, &PatternReport)>,
+) -> Result<Vec<CandidateView>> {
     let mut options = options.clone();
     let subject = match options.subject.take() {
         Some(s) => s,
@@ -77,14 +111,24 @@ pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOpti
     if views.iter().all(|(_, c)| named_eye(*c).dot(auto) < 1.0 - 1e-9) {
         views.insert(0, ("auto".to_string(), ViewChoice::Auto));
     }
-    let made: Vec<Result<(String, Pattern, super::PatternReport)>> = views
+    // The real plate stands for the one candidate seen from its view direction (the first such).
+    let reused = made.and_then(|(pattern, report)| {
+        let eye = glam::DVec3::from_array(report.view_dir);
+        views.iter().position(|(_, c)| named_eye(*c).dot(eye) > 1.0 - 1e-9).map(|i| (i, pattern, report))
+    });
+    let sheet = sheet_options(&options);
+    let made: Vec<Result<(String, Pattern, PatternReport)>> = views
         .par_iter()
-        .map(|(name, choice)| {
-            let mut o = options.clone();
+        .enumerate()
+        .map(|(i, (name, choice))| {
+            if let Some((_, pattern, report)) = reused.filter(|r| r.0 == i) {
+                return Ok((name.clone(), pattern.clone(), report.clone()));
+            }
+            let mut o = sheet.clone();
             o.view = *choice;
-            // Small pictures: a coarser depth buffer is enough and much faster.
-            o.hidden.pixel_mm = o.hidden.pixel_mm.max(SHEET_PIXEL_MM);
-            make_pattern(quads, triangles, &o).map(|(p, r)| (name.clone(), p, r)).context(format!("view {name}"))
+            make_pattern_measured(quads, triangles, &o, false)
+                .map(|(p, r)| (name.clone(), p, r))
+                .context(format!("view {name}"))
         })
         .collect();
     let made: Vec<_> = made.into_iter().collect::<Result<_>>()?;
@@ -144,7 +188,11 @@ pub fn views_from_file(
     load: &crate::mesh::load::LoadOptions,
     options: &PatternOptions,
 ) -> Result<Vec<CandidateView>> {
+    // As `pattern` and `run` fuse: the voxel from this plate, no Hausdorff measurement (it reads
+    // the whole scan again and the sheet does not report it).
     let mut stages = super::MeshStageOptions::default();
+    stages.fuse_options.plate_mm = options.plate_mm;
+    stages.fuse_options.hausdorff_samples = 0;
     if let Some(up) = options.up {
         stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }

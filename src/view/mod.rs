@@ -15,7 +15,7 @@ pub mod orient;
 pub mod outline;
 pub mod project;
 
-use self::lines::recall::{measure as measure_recall, Recall, RecallOptions};
+use self::lines::recall::{measure, Recall, RecallOptions};
 use self::lines::{LineInputs, LinesOptions, Style};
 use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, ViewChoice};
 use self::outline::{clip_paths_to_region, clip_to_region, outline, silhouette, OutlineOptions};
@@ -256,6 +256,19 @@ pub struct PatternReport {
 /// wireframe, a mesh seen edge-on, a given `--scale` that does not fit, a negative offset that
 /// leaves nothing.
 pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<(Pattern, PatternReport)> {
+    make_pattern_measured(quads, triangles, options, true)
+}
+
+/// [`make_pattern`], with the recall figures measured only when `measure_recall` is set: the
+/// candidate views' small pictures ([`candidates`]) need none, and the measurement (a ray per
+/// 0.2 mm of contour through a BVH of the mesh) is about a third of the stage. Without it the
+/// report's `recall` figures are `None` / 0 and `recall_seconds` is 0.
+pub(crate) fn make_pattern_measured(
+    quads: &QuadMesh,
+    triangles: &Mesh,
+    options: &PatternOptions,
+    measure_recall: bool,
+) -> Result<(Pattern, PatternReport)> {
     let start = Instant::now();
     options.validate()?;
     if quads.quads.is_empty() {
@@ -349,7 +362,11 @@ pub fn make_pattern(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions
         }
     }
     let t_recall = Instant::now();
-    let recall = measure_recall(triangles, &projector, &sil.pieces, &engrave_view, &RecallOptions::default());
+    let recall = if measure_recall {
+        measure(triangles, &projector, &sil.pieces, &engrave_view, &RecallOptions::default())
+    } else {
+        Recall { contour_recall: None, contour_mm: 0.0, silhouette_recall: None, silhouette_mm: 0.0 }
+    };
     let recall_seconds = t_recall.elapsed().as_secs_f64();
 
     // Centre the cut path's box on the plate, then mirror.

@@ -80,7 +80,6 @@ fn turned_frames_agree(name: &str, mesh: &Mesh, reference: &SubjectFrame) -> Vec
 /// defects: the same up and front relative to the bust within 5°, and the face found every
 /// time (within 20° of −Y brought back).
 #[test]
-#[ignore = "not re-measured since the snap to a file axis was removed (the build box ran out of time); run it with --ignored"]
 fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     let mut failures = Vec::new();
     for seed in [1, 3] {

@@ -89,7 +89,7 @@ fn bad_voxel_sizes_exit_2_naming_the_problem() {
 }
 
 #[test]
-fn buddha_raw_scans_fuse_into_one_piece_and_the_plate_has_no_lone_quads() {
+fn buddha_raw_scans_fuse_into_one_piece_and_the_plate_is_filled_without_lone_quads() {
     let Some(scan) = scans::scan_or_skip("buddha_fuse", "happy-buddha-rawscans-1949k.stl") else { return };
     let dir = tempfile::tempdir().unwrap();
     let out = edgelit().arg("run").arg(&scan).arg("--out").arg(dir.path()).arg("--json").output().unwrap();
@@ -98,16 +98,20 @@ fn buddha_raw_scans_fuse_into_one_piece_and_the_plate_has_no_lone_quads() {
     assert_eq!(r["fuse"]["pieces_out"], 1, "{}", r["fuse"]);
     let q = &r["plate_quality"];
     assert!(q["lone_quads"].as_u64().unwrap() <= 3, "{q}");
+    // 0.94 on 2026-12-17 (0.88 before pinched holes were capped and steps kept as quads).
+    assert!(q["fill"].as_f64().unwrap() >= 0.9, "{q}");
     let human = String::from_utf8_lossy(&out.stderr);
     assert!(human.contains("wireframe covers"), "{human}");
 }
 
-/// The plate figures for the Buddha, not met yet: on 2026-12-17 the plate had fill 0.88
-/// (the figure: 0.9) and largest_share 0.75 (0.95), its engraving in 226 pieces of which 218
-/// are specks under 20 mm (contour pieces that touch no grid line, and grid gaps on the fused
-/// surface). Run with `--ignored` to see where it stands.
+/// The plate figures for the Buddha, not all met yet. On 2026-12-17 (release, this
+/// 2-core box) the plate had fill 0.88 and largest_share 0.75 on main; with pinched holes split
+/// and capped and the quad stage's step rule it has fill 0.94 (the figure: 0.9, met) and
+/// largest_share 0.87 (0.95, not met): its engraving in 269 pieces of which 258 are specks
+/// under 20 mm, mostly contour chains that cross the grid without sharing an end point with
+/// it. Run with `--ignored` to see where it stands.
 #[test]
-#[ignore = "the Buddha's plate figures (fill >= 0.9, largest_share >= 0.95) are not met yet"]
+#[ignore = "the Buddha's largest_share >= 0.95 is not met yet (0.87; fill 0.94 is)"]
 fn buddha_plate_meets_the_fill_and_largest_share_figures() {
     let Some(scan) = scans::scan_or_skip("buddha_figures", "happy-buddha-rawscans-1949k.stl") else { return };
     let dir = tempfile::tempdir().unwrap();

@@ -4,8 +4,9 @@
 //! The cap is a polar grid: rings from the loop in towards its centroid (one ring per voxel of
 //! radius), triangulated ring to ring, then relaxed by Laplacian smoothing with the loop held
 //! fixed, which settles it into a membrane (a discrete minimal surface) spanning the hole, the
-//! smooth fill the scan lacks, with no new boundary. Loops through a vertex with two boundary
-//! exits (pinched borders) are left open: their cap would not be manifold.
+//! smooth fill the scan lacks, with no new boundary. A border through a vertex with two boundary
+//! exits (pinched: two holes touching at a corner, common on surface nets) is split into simple
+//! cycles at that vertex and each is capped on its own ([`boundary_loops`]).
 
 use glam::Vec3;
 
@@ -14,44 +15,74 @@ use glam::Vec3;
 pub struct HoleReport {
     /// Loops capped.
     pub closed: usize,
-    /// Loops left open (larger than the limit, or pinched).
+    /// Loops left open (larger than the limit).
     pub left_open: usize,
 }
 
-/// The boundary loops of `faces`: each a list of point ids in the direction the faces run along
-/// them (face edge `l[i] → l[i+1]`). Loops through a pinched vertex are not returned.
+/// The boundary loops of `faces`: each a simple cycle of point ids in the direction the faces
+/// run along them (face edge `l[i] → l[i+1]`).
+///
+/// A pinched vertex (two or more open half-edges leaving it, where two holes touch at a corner
+/// or one hole's border runs through a vertex twice, common on surface nets) splits its border
+/// into simple cycles: the walk follows open half-edges and cuts off a cycle each time it comes
+/// back to a vertex already on its path, so every open half-edge lands in exactly one loop (the
+/// capped cycles then meet only at the pinched vertex, and each border edge gets its second
+/// face). Chains that do not close (an open half-edge whose end has no open half-edge leaving
+/// it, possible only next to non-manifold edges) are not returned.
 pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
     let directed = sorted_half_edges(faces);
-    let mut next = vec![u32::MAX; point_count];
-    let mut pinched = vec![false; point_count];
-    for &e in directed.iter().filter(|&&e| is_open(&directed, e)) {
-        let (a, b) = ((e >> 32) as u32, e as u32);
-        if next[a as usize] != u32::MAX {
-            pinched[a as usize] = true;
-        }
-        next[a as usize] = b;
+    let open: Vec<(u32, u32)> =
+        directed.iter().filter(|&&e| is_open(&directed, e)).map(|&e| ((e >> 32) as u32, e as u32)).collect();
+    // Open half-edges leaving each vertex, CSR (the sorted order keeps them grouped by start).
+    let mut first = vec![0u32; point_count + 1];
+    for &(a, _) in &open {
+        first[a as usize + 1] += 1;
     }
-    let mut visited = vec![false; point_count];
+    for v in 0..point_count {
+        first[v + 1] += first[v];
+    }
+    let mut used = vec![false; open.len()];
+    // Position of each vertex on the current walk (u32::MAX: not on it).
+    let mut on_path = vec![u32::MAX; point_count];
     let mut loops = Vec::new();
-    for start in 0..point_count {
-        if next[start] == u32::MAX || visited[start] {
+    for start in 0..open.len() {
+        if used[start] {
             continue;
         }
-        let mut lp = Vec::new();
-        let mut v = start;
-        let mut clean = true;
-        while !visited[v] {
-            visited[v] = true;
-            clean &= !pinched[v];
-            lp.push(v as u32);
-            v = next[v] as usize;
-            if v == u32::MAX as usize {
-                clean = false;
-                break;
+        let mut path: Vec<u32> = vec![open[start].0];
+        on_path[open[start].0 as usize] = 0;
+        let mut edge = start;
+        loop {
+            used[edge] = true;
+            let b = open[edge].1;
+            let at = on_path[b as usize];
+            if at != u32::MAX {
+                // Back on the path: the part from `b` on is one simple cycle.
+                let cycle = path.split_off(at as usize);
+                for &v in &cycle {
+                    on_path[v as usize] = u32::MAX;
+                }
+                if cycle.len() >= 3 {
+                    loops.push(cycle);
+                }
+                if path.is_empty() {
+                    break;
+                }
+                // Go on from `b`, which stays on the path as its last vertex.
+                on_path[b as usize] = path.len() as u32;
+                path.push(b);
+            } else {
+                on_path[b as usize] = path.len() as u32;
+                path.push(b);
+            }
+            let v = *path.last().expect("the path is not empty") as usize;
+            match (first[v] as usize..first[v + 1] as usize).find(|&k| !used[k]) {
+                Some(k) => edge = k,
+                None => break,
             }
         }
-        if clean && v == start && lp.len() >= 3 {
-            loops.push(lp);
+        for &v in &path {
+            on_path[v as usize] = u32::MAX;
         }
     }
     loops
@@ -187,5 +218,34 @@ mod tests {
         assert!((capped.surface_area() - 100.0).abs() < 1e-3, "{}", capped.surface_area());
         // Consistent winding: every cap normal points +z as the grid's.
         assert!(capped.normals.iter().all(|n| n.z > 0.99));
+    }
+
+    #[test]
+    fn two_holes_touching_at_a_corner_are_both_capped() {
+        // Two unit squares removed on a diagonal, sharing the corner (4, 4): that vertex has two
+        // open half-edges leaving it (a pinched border).
+        let m = grid(10, 10, 1.0);
+        let inside = |c: Vec3, x: f32, y: f32| c.x > x && c.x < x + 1.0 && c.y > y && c.y < y + 1.0;
+        let faces: Vec<[u32; 3]> = m
+            .faces
+            .iter()
+            .copied()
+            .filter(|f| {
+                let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
+                !inside(c, 3.0, 3.0) && !inside(c, 4.0, 4.0)
+            })
+            .collect();
+        assert_eq!(faces.len(), 200 - 4);
+        let loops = boundary_loops(&faces, m.points.len());
+        // The outer border and the two squares, each a simple cycle of 40, 4 and 4 points.
+        let mut sizes: Vec<usize> = loops.iter().map(Vec::len).collect();
+        sizes.sort_unstable();
+        assert_eq!(sizes, vec![4, 4, 40]);
+        let (mut points, mut faces) = (m.points.clone(), faces);
+        let report = close_holes(&mut points, &mut faces, 4.0, 0.5);
+        assert_eq!(report, HoleReport { closed: 2, left_open: 1 });
+        let t = analyze(&Mesh::new(points, faces));
+        assert_eq!(t.boundary_edges, 40, "only the outer border is open");
+        assert_eq!(t.nonmanifold_edges, 0);
     }
 }

@@ -120,7 +120,7 @@ pub struct FuseReport {
     pub pieces_out: usize,
     /// Holes capped.
     pub holes_closed: usize,
-    /// Holes left open (larger than `close_holes_mm`, or pinched).
+    /// Holes left open (larger than `close_holes_mm`).
     pub holes_left_open: usize,
     /// The hole-size limit used (mm).
     pub close_holes_mm: f64,

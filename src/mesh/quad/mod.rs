@@ -13,7 +13,9 @@
 //!    triangles merged into one quad — i.e. the quad is the four nodes. A cell becomes a quad only
 //!    if all four rays hit and each of its four edges joins one continuous piece of surface: the
 //!    edge is at most [`QuadOptions::max_edge_factor`] times its nominal grid spacing, and the two
-//!    hit faces are connected through faces within a ball around the edge ([`continuity`]).
+//!    hit faces are connected through faces within a ball around the edge ([`continuity`]); an
+//!    edge up to [`QuadOptions::max_step_factor`] times the spacing is a step of the surface seen
+//!    edge-on by the rays, kept when the faces join inside the ball that just holds the edge.
 //!    Other cells stay empty: holes stay holes, gaps between parts are not bridged.
 //!
 //! Limits of the method (inherent in projecting one grid): surface the rays cannot see (the far
@@ -39,6 +41,11 @@ use serde::Serialize;
 pub const REGULAR_MIN_ANGLE_DEG: f64 = 45.0;
 /// See [`REGULAR_MIN_ANGLE_DEG`].
 pub const REGULAR_MAX_ANGLE_DEG: f64 = 135.0;
+/// The ball of the step test ([`QuadOptions::max_step_factor`]): this many times the edge's
+/// length around its midpoint, so the two hits lie inside with a margin of a fifth of the
+/// edge for the surface between them to bulge.
+pub const STEP_BALL: f32 = 0.6;
+
 /// Largest grid accepted, in cells (U × V), and per direction.
 pub const MAX_GRID_CELLS: u64 = 4_000_000;
 /// See [`MAX_GRID_CELLS`].
@@ -109,8 +116,21 @@ pub struct QuadOptions {
     pub axis: AxisChoice,
     /// The grid size (default auto).
     pub grid: GridChoice,
-    /// A grid edge longer than this many times its nominal spacing is a gap, not surface (3).
+    /// A grid edge longer than this many times its nominal spacing is a gap, not surface (3),
+    /// unless it is a step (see [`QuadOptions::max_step_factor`]).
     pub max_edge_factor: f32,
+    /// A grid edge longer than `max_edge_factor` but at most this many times its nominal spacing
+    /// is a step of the surface, kept when its two hits are joined through faces inside the
+    /// ball that just holds the edge ([`STEP_BALL`] × its length around its midpoint) (8).
+    ///
+    /// Why: where the surface turns nearly parallel to the rays (the top of a shoulder, a fold
+    /// of a robe, a raised arm seen by rays from the side), two neighbouring rays land a long
+    /// way apart in depth on one continuous surface. Rejecting those cells left patches of
+    /// missing grid on every raw scan (the fused Buddha lost 152 cells that way); seen along the
+    /// view they are cells of ordinary size. The tight ball keeps the test from joining two
+    /// parts through a detour: a path around an arm's silhouette and back along the body leaves
+    /// a ball only just larger than the edge itself.
+    pub max_step_factor: f32,
     /// Two hit faces are "one continuous piece of surface" when connected through faces that meet
     /// the ball of this many edge lengths (radius) around the edge's midpoint (1.0).
     pub ring_radius_factor: f32,
@@ -131,6 +151,7 @@ impl Default for QuadOptions {
             axis: AxisChoice::Auto,
             grid: GridChoice::Auto,
             max_edge_factor: 3.0,
+            max_step_factor: 8.0,
             ring_radius_factor: 1.0,
             axis_tie_fraction: 0.30,
             wrap_margin: 0.05,
@@ -312,8 +333,14 @@ fn check_options(o: &QuadOptions) -> Result<()> {
         GridChoice::Auto => {}
     }
     let positive = |x: f64| x.is_finite() && x > 0.0;
-    if !positive(o.max_edge_factor as f64) || !positive(o.ring_radius_factor as f64) || !positive(o.wrap_margin) {
-        return Err(Error::input("quad: max_edge_factor, ring_radius_factor and wrap_margin must be > 0"));
+    if !positive(o.max_edge_factor as f64)
+        || !positive(o.max_step_factor as f64)
+        || !positive(o.ring_radius_factor as f64)
+        || !positive(o.wrap_margin)
+    {
+        return Err(Error::input(
+            "quad: max_edge_factor, max_step_factor, ring_radius_factor and wrap_margin must be > 0",
+        ));
     }
     if !(0.0..1.0).contains(&o.axis_tie_fraction) || !(0.0..1.0).contains(&o.flat_tolerance) {
         return Err(Error::input("quad: axis_tie_fraction and flat_tolerance must be in [0, 1)"));
@@ -429,6 +456,7 @@ impl CastContext<'_> {
         let u_edges = rows * u;
         let v_edges = v * cols;
         let max_factor = self.options.max_edge_factor;
+        let step_factor = self.options.max_step_factor.max(max_factor);
         let ring = self.options.ring_radius_factor;
         let states: Vec<EdgeState> = (0..u_edges + v_edges)
             .into_par_iter()
@@ -450,12 +478,18 @@ impl CastContext<'_> {
                     let nominal =
                         if along_u { grid.nominal_u(j, a.point, b.point) } else { grid.nominal_v(j, a.point, b.point) };
                     let len = a.point.distance(b.point);
-                    if len.is_nan() || len <= 1e-6 * nominal || len > max_factor * nominal {
+                    if len.is_nan() || len <= 1e-6 * nominal || len > step_factor * nominal {
                         return EdgeState::TooLong;
                     }
+                    // A long edge is a step only if the surface joins its ends inside the ball
+                    // that just holds it; a failing one stays a long-edge rejection.
+                    let step = len > max_factor * nominal;
+                    let radius = if step { STEP_BALL * len } else { ring * len };
                     let mid = (a.point + b.point) * 0.5;
-                    if search.connected(&self.adjacency, &self.spheres, a.face, b.face, mid, ring * len) {
+                    if search.connected(&self.adjacency, &self.spheres, a.face, b.face, mid, radius) {
                         EdgeState::Joined
+                    } else if step {
+                        EdgeState::TooLong
                     } else {
                         EdgeState::Disconnected
                     }

@@ -285,6 +285,56 @@ fn two_separate_boxes_are_not_bridged() {
     }
 }
 
+/// A stepped tube around z: radius 10 for z in [0, 21], a flat annular shoulder at z = 21, and
+/// radius 3 for z in [21, 40] (open at both ends); `k` segments around.
+fn stepped_tube(k: usize) -> Mesh {
+    let mut b = Builder::new();
+    // The profile (r, z) from bottom to top, 1 mm apart on the tubes, the shoulder in 7 rings.
+    let mut profile: Vec<(f64, f64)> = (0..=21).map(|j| (10.0, j as f64)).collect();
+    profile.extend((1..=7).map(|j| (10.0 - j as f64, 21.0)));
+    profile.extend((1..=19).map(|j| (3.0, 21.0 + j as f64)));
+    let at = |i: usize, (r, z): (f64, f64)| {
+        let a = TAU * (i % k) as f64 / k as f64;
+        DVec3::new(r * a.cos(), r * a.sin(), z)
+    };
+    for w in profile.windows(2) {
+        for i in 0..k {
+            b.quad(at(i, w[0]), at(i + 1, w[0]), at(i + 1, w[1]), at(i, w[1]));
+        }
+    }
+    b.mesh()
+}
+
+#[test]
+fn a_step_seen_edge_on_is_kept_and_a_gap_is_not() {
+    // Rows 2 mm apart (z = 0.04 + 1.996 j: rows 10 and 11 at z = 20.0 and 22.0, either side of
+    // the shoulder): the V edge over the shoulder runs from r = 10 to r = 3, 7.3 mm or 3.6 × the
+    // spacing: a long edge on one continuous surface (the shoulder joins its ends).
+    let mesh = stepped_tube(72);
+    let grid = GridChoice::Cells { u: 36, v: 20 };
+    let o = QuadOptions { axis: AxisChoice::Given(DVec3::Z), ..options(WrapKind::Cylinder, grid) };
+    let with_steps = quadrangulate(&mesh, &o).unwrap().report;
+    assert_eq!(with_steps.cells_hit, with_steps.cells, "{with_steps:?}");
+    assert_eq!(with_steps.quads, with_steps.cells, "every cell is a quad: {with_steps:?}");
+    // Without the step rule the row over the shoulder (36 cells) is rejected as long.
+    let strict = QuadOptions { max_step_factor: 3.0, ..o.clone() };
+    let without = quadrangulate(&mesh, &strict).unwrap().report;
+    assert_eq!((without.quads, without.rejected_long_edge), (with_steps.quads - 36, 36), "{without:?}");
+    // The same two tubes without the shoulder (two separate parts meeting nowhere): the same
+    // depth step, but nothing joins its ends, so the row stays empty.
+    let mut apart = Builder::new();
+    for (r, z0, h) in [(10.0, 0.0, 21), (3.0, 21.0, 19)] {
+        let t = tube(r, f64::from(h), 72, h as usize);
+        for f in &t.faces {
+            let ids = f.map(|v| apart.point(t.points[v as usize].as_dvec3() + DVec3::new(0.0, 0.0, z0)));
+            apart.faces.push(ids);
+        }
+    }
+    let report = quadrangulate(&apart.mesh(), &o).unwrap().report;
+    assert_eq!(report.cells_hit, report.cells, "{report:?}");
+    assert_eq!((report.quads, report.rejected_long_edge), (report.cells - 36, 36), "not bridged: {report:?}");
+}
+
 fn assert_no_bridge(q: &QuadMesh, gap_x: f32) {
     for quad in &q.quads {
         let left = quad.iter().filter(|&&v| q.points[v as usize].x < gap_x).count();

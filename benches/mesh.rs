@@ -5,6 +5,8 @@
 #[path = "../tests/support/scans.rs"]
 mod scans;
 
+#[path = "support/record.rs"]
+mod record;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::repair::{count_degenerate, repair, DegenerateOptions, RepairOptions};
 use edgelit::mesh::stl::parse_stl;
@@ -40,6 +42,7 @@ fn main() {
         .filter(|p| filter.as_ref().is_none_or(|f| p.to_string_lossy().contains(f.as_str())))
         .collect();
     files.sort();
+    let mut rec = record::Record::new("mesh");
     println!(
         "{:<34} {:>9} {:>8} {:>8} {:>8} {:>8} {:>9} {:>8}",
         "scan", "tris", "read", "parse", "weld", "topo", "degen", "repair"
@@ -76,5 +79,9 @@ fn main() {
             t_repair,
             t_load
         );
+        let stem = path.file_stem().unwrap().to_string_lossy();
+        rec.add(&format!("{stem}/load seconds"), t_load, "s");
+        rec.add(&format!("{stem}/repair seconds"), t_repair, "s");
     }
+    rec.finish();
 }

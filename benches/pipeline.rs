@@ -3,6 +3,8 @@
 //! on the real scans, with each stage's share. Skips with a message when ../shared/scans is absent.
 //! Run: `cargo bench --bench pipeline [-- FILTER]`.
 
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 
@@ -22,6 +24,7 @@ fn main() {
     let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let names = ["nefertiti-bust-100k", "igea-head-269k", "armadillo-346k", "bunny-69k", "happy-buddha-rawscans-1949k"];
     let out = tempfile_dir();
+    let mut rec = record::Record::new("pipeline");
     for name in names.iter().filter(|n| filter.as_ref().is_none_or(|f| n.contains(f.as_str()))) {
         let path = dir.join(format!("{name}.stl"));
         let options = PipelineOptions {
@@ -57,8 +60,10 @@ fn main() {
         }
         if best.is_finite() {
             println!("{name:<30} STL -> job.gcode {best:.3} s   ({shares})");
+            rec.add(&format!("{name}/scan to job seconds"), best, "s");
         }
     }
+    rec.finish();
 }
 
 fn tempfile_dir() -> PathBuf {

@@ -8,6 +8,9 @@
 //!
 //! Run: `cargo bench --bench plan`.
 
+#[path = "support/record.rs"]
+mod record;
+
 use edgelit::gcode::{build_job, JobOptions, JobSettings};
 use edgelit::pattern::{Pattern, Polyline};
 use edgelit::plan::{plan, PlanOptions};
@@ -90,7 +93,7 @@ fn hash01(k: usize) -> f64 {
     (x >> 11) as f64 / (1u64 << 53) as f64
 }
 
-fn run(name: &str, pattern: &Pattern) {
+fn run(rec: &mut record::Record, name: &str, pattern: &Pattern) {
     let t = Instant::now();
     let nn = plan(pattern, &PlanOptions { budget_ms: 0, ..PlanOptions::default() });
     let nn_s = t.elapsed().as_secs_f64();
@@ -137,6 +140,18 @@ fn run(name: &str, pattern: &Pattern) {
         "  planning: {:.3} s nearest neighbour only, {:.3} s full; whole job (plan + write + estimate) {:.3} s, {} lines",
         nn_s, full_s, job_s, job.report.lines
     );
+    rec.add(&format!("{name}/plan seconds"), full_s, "s");
+    rec.add(&format!("{name}/job seconds"), job_s, "s");
+    rec.add(
+        &format!("{name}/strokes over lower bound"),
+        r.strokes.strokes as f64 / r.strokes.lower_bound.max(1) as f64,
+        "x",
+    );
+    rec.add(
+        &format!("{name}/travel over nearest neighbour"),
+        r.order.travel_mm / nn.report.order.travel_mm.max(1e-9),
+        "x",
+    );
     println!(
         "  estimate {:.1} s vs length/feed {:.1} s ({:+.1}%)",
         job.report.est_seconds,
@@ -147,9 +162,10 @@ fn run(name: &str, pattern: &Pattern) {
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
+    let mut rec = record::Record::new("plan");
     // ~20,000 segments on the front hemisphere (z > 0 at both ends): 200 x 100 grid.
     let front = sphere(200, 100, &|_, a, b| a.z > 0.0 && b.z > 0.0);
-    run("sphere-front 200x100", &front);
+    run(&mut rec, "sphere-front 200x100", &front);
     let t = Instant::now();
     let svg = edgelit::pattern::to_svg_string(&front, [150.0, 200.0]);
     let write_s = t.elapsed().as_secs_f64();
@@ -158,9 +174,12 @@ fn main() {
     let read_s = t.elapsed().as_secs_f64();
     assert_eq!(back.pattern.engrave.len(), front.engrave.len());
     println!("  pattern SVG ({} KiB): write {:.3} s, read {:.3} s", svg.len() / 1024, write_s, read_s);
+    rec.add("sphere-front 200x100/svg write seconds", write_s, "s");
+    rec.add("sphere-front 200x100/svg read seconds", read_s, "s");
     let all = sphere(100, 50, &|_, _, _| true);
-    run("sphere-all 100x50 (hidden kept)", &all);
-    run("torus 120x60", &torus(120, 60));
+    run(&mut rec, "sphere-all 100x50 (hidden kept)", &all);
+    run(&mut rec, "torus 120x60", &torus(120, 60));
     let noisy = sphere(200, 100, &|k, a, b| a.z > 0.0 && b.z > 0.0 && hash01(k) > 0.15);
-    run("sphere-front 200x100, 15% edges dropped", &noisy);
+    run(&mut rec, "sphere-front 200x100, 15% edges dropped", &noisy);
+    rec.finish();
 }

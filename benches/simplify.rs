@@ -6,6 +6,8 @@
 //! in-process through the CLI code. Skips with a message when the scans folder is absent. The
 //! process uses the `edgelit` binary's allocator settings (`edgelit::alloc::keep_freed_memory`).
 
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 
@@ -38,6 +40,7 @@ fn main() {
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let target = 20_000;
     let scans = ["bunny-69k", "igea-head-269k", "armadillo-346k", "happy-buddha-rawscans-1949k"];
+    let mut rec = record::Record::new("simplify");
     println!("simplify to {target} faces; times are the best of 3 runs (1 for the whole command on the Buddha)");
     for name in scans {
         if filter.as_deref().is_some_and(|f| !name.contains(f)) {
@@ -63,6 +66,8 @@ fn main() {
                 h.hausdorff_mm,
                 hsecs,
             );
+            rec.add(&format!("{name}/{} simplify seconds", method.name()), secs, "s");
+            rec.add(&format!("{name}/{} hausdorff mm", method.name()), h.hausdorff_mm, "mm");
             let out_path = std::env::temp_dir().join(format!("edgelit-bench-{name}-{}.stl", method.name()));
             let runs = if mesh.faces.len() > 1_000_000 { 1 } else { 3 };
             let (csecs, outcome) = best_of(runs, || {
@@ -83,7 +88,9 @@ fn main() {
                 edgelit::cli::simplify::run(args).expect("command runs")
             });
             println!("        whole command {:.3} s  ({})", csecs, outcome.json["timings"]);
+            rec.add(&format!("{name}/{} whole command seconds", method.name()), csecs, "s");
             let _ = std::fs::remove_file(&out_path);
         }
     }
+    rec.finish();
 }

@@ -7,6 +7,9 @@
 //!
 //! Run with `cargo bench --bench stream`.
 
+#[path = "support/record.rs"]
+mod record;
+
 use edgelit::device::grbl::Mode;
 use edgelit::device::job::{run_job, JobOptions, JobOutcome};
 use edgelit::device::link::{Link, SerialParams};
@@ -95,6 +98,7 @@ fn run(text: &str, port: &str, mode: Mode) -> (f64, edgelit::device::job::JobRep
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
+    let mut rec = record::Record::new("stream");
     let n = 5000;
     let text = segment_job(n, 6000.0);
     for (mode, name) in [(Mode::CharacterCounting, "character counting"), (Mode::SendResponse, "send-response")] {
@@ -111,6 +115,7 @@ fn main() {
             s["errors"],
             s["bytes_dropped"]
         );
+        rec.add(&format!("5000 segments, {name}/lines per second"), r.lines_acked as f64 / secs, "lines/s");
     }
     let segments = 600;
     let text = segment_job(segments, 3000.0);
@@ -125,4 +130,8 @@ fn main() {
         s["planner_starved"],
         r.max_rx_in_flight
     );
+    let motion = s["motion_seconds"].as_f64().unwrap();
+    rec.add("600 segments realtime/estimate over motion", r.est_seconds / motion, "x");
+    rec.add("600 segments realtime/planner starved", s["planner_starved"].as_f64().unwrap_or(0.0), "count");
+    rec.finish();
 }

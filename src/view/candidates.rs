@@ -33,8 +33,8 @@ const SHEET_PIXEL_MM: f64 = 0.8;
 const SHEET_ARC_STEP: f64 = 0.2;
 
 /// The options of a candidate's small picture: those of the real plate with a depth pixel of
-/// [`SHEET_PIXEL_MM`], no kerf offset on the cut (0.1 mm, a tenth of a sheet pixel) and joins
-/// of [`SHEET_ARC_STEP`]; the recall figures are not measured either (see [`candidate_views`]).
+/// `SHEET_PIXEL_MM`, no kerf offset on the cut (0.1 mm, a tenth of a sheet pixel) and joins
+/// of `SHEET_ARC_STEP`; the recall figures are not measured either (see [`candidate_views`]).
 pub fn sheet_options(options: &PatternOptions) -> PatternOptions {
     let mut o = options.clone();
     o.hidden.pixel_mm = o.hidden.pixel_mm.max(SHEET_PIXEL_MM);

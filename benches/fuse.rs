@@ -13,25 +13,14 @@
 
 #[path = "../tests/support/scans.rs"]
 mod scans;
+#[path = "support/timing.rs"]
+mod timing;
+use timing::median;
 
 use edgelit::mesh::fuse::{fuse, FuseOptions, FuseReport};
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
 use glam::{DVec3, Vec3};
-use std::time::Instant;
-
-/// Median wall time of `runs` calls of `f`, in seconds, and the last result.
-fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::with_capacity(runs);
-    let mut last = None;
-    for _ in 0..runs {
-        let t = Instant::now();
-        last = Some(f());
-        times.push(t.elapsed().as_secs_f64());
-    }
-    times.sort_by(f64::total_cmp);
-    (times[runs / 2], last.unwrap())
-}
 
 /// One pass of a range scanner: the part of a bumpy sphere (radius about 40 mm) seen within 70°
 /// of `view`, as a `k × k` latitude-longitude patch around it, pushed out along the normal by

@@ -12,6 +12,9 @@
 mod cluster_decimate;
 #[path = "../tests/support/scans.rs"]
 mod scans;
+#[path = "support/timing.rs"]
+mod timing;
+use timing::median;
 
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
@@ -20,19 +23,6 @@ use edgelit::preview::{render_lamp, LampOptions};
 use edgelit::view::lines::Style;
 use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
 use std::time::Instant;
-
-/// Median wall time of `runs` calls of `f`, in seconds, and the last result.
-fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::with_capacity(runs);
-    let mut last = None;
-    for _ in 0..runs {
-        let t = Instant::now();
-        last = Some(f());
-        times.push(t.elapsed().as_secs_f64());
-    }
-    times.sort_by(f64::total_cmp);
-    (times[runs / 2], last.unwrap())
-}
 
 fn bench(name: &str, scan: Mesh) {
     let faces_in = scan.faces.len();

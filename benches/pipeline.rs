@@ -60,7 +60,13 @@ fn main() {
         }
         if best.is_finite() {
             println!("{name:<30} STL -> job.gcode {best:.3} s   ({shares})");
-            rec.add(&format!("{name}/scan to job seconds"), best, "s");
+            let figure = format!("{name}/scan to job seconds");
+            if name.starts_with("happy-buddha") {
+                // [fuse]: the whole scan-to-job on the 1.95 M-triangle scan.
+                rec.add_with_limit(&figure, best, "s", 2.5);
+            } else {
+                rec.add(&figure, best, "s");
+            }
         }
     }
     rec.finish();

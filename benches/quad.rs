@@ -13,6 +13,9 @@
 mod cluster_decimate;
 #[path = "../tests/support/scans.rs"]
 mod scans;
+#[path = "support/timing.rs"]
+mod timing;
+use timing::median;
 
 use edgelit::mesh::bvh::Bvh;
 use edgelit::mesh::load::{load_mesh, save_mesh, LoadOptions};
@@ -22,19 +25,6 @@ use glam::{DVec3, Vec3};
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
 use std::time::Instant;
-
-/// Median wall time of `runs` calls of `f`, in seconds, and the last result.
-fn median<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
-    let mut times = Vec::with_capacity(runs);
-    let mut last = None;
-    for _ in 0..runs {
-        let t = Instant::now();
-        last = Some(f());
-        times.push(t.elapsed().as_secs_f64());
-    }
-    times.sort_by(f64::total_cmp);
-    (times[runs / 2], last.unwrap())
-}
 
 /// A closed, bumpy, elongated blob: `k × l` UV grid, 2·k·(l−1) triangles.
 fn bumpy_blob(k: usize, l: usize) -> Mesh {

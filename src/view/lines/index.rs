@@ -65,7 +65,9 @@ impl SegmentIndex {
 
 /// The parts of `lines` that are not within `distance` of a segment of `index` running within
 /// `max_angle_deg` of them: each segment is cut into steps of at most `step` mm, and a step is
-/// dropped when its midpoint is covered. What is left is returned as polylines.
+/// dropped when its midpoint is covered. What is left is returned as polylines through the
+/// original vertices (a new point only where a covered run starts or ends). A closed line whose
+/// covered part does not include its seam comes back as one piece across the seam.
 pub fn remove_covered(
     lines: &[Vec<DVec2>],
     index: &SegmentIndex,
@@ -74,28 +76,43 @@ pub fn remove_covered(
     step: f64,
 ) -> Vec<Vec<DVec2>> {
     let mut out = Vec::new();
+    let mut covered: Vec<bool> = Vec::new();
     for line in lines {
+        let first_out = out.len();
         let mut current: Vec<DVec2> = Vec::new();
         for w in line.windows(2) {
             let (a, b) = (w[0], w[1]);
             let n = (a.distance(b) / step).ceil().max(1.0) as usize;
+            let at = |i: usize| a.lerp(b, i as f64 / n as f64);
+            covered.clear();
+            covered.extend((0..n).map(|i| index.near((at(i) + at(i + 1)) / 2.0, Some(b - a), distance, max_angle_deg)));
             for i in 0..n {
-                let (p, q) = (a.lerp(b, i as f64 / n as f64), a.lerp(b, (i + 1) as f64 / n as f64));
-                if index.near((p + q) / 2.0, Some(b - a), distance, max_angle_deg) {
+                if covered[i] {
                     if current.len() >= 2 {
                         out.push(std::mem::take(&mut current));
                     }
                     current.clear();
-                } else {
-                    if current.is_empty() {
-                        current.push(p);
-                    }
-                    current.push(q);
+                    continue;
+                }
+                if current.is_empty() {
+                    current.push(at(i));
+                }
+                // A point where the step ends the segment or the next step is covered.
+                if i + 1 == n || covered[i + 1] {
+                    current.push(at(i + 1));
                 }
             }
         }
+        let closed = line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-9;
         if current.len() >= 2 {
-            out.push(current);
+            if closed && out.len() > first_out && out[first_out][0].distance(line[0]) < 1e-12 {
+                // Both sides of the seam are kept: the last piece continues into the first.
+                let head = std::mem::take(&mut out[first_out]);
+                current.extend_from_slice(&head[1..]);
+                out[first_out] = current;
+            } else {
+                out.push(current);
+            }
         }
     }
     out
@@ -124,5 +141,30 @@ mod tests {
         assert!((polyline_length(&kept.concat()) - 6.0).abs() < 1e-9);
         assert!(index.near(DVec2::new(3.0, 0.9), None, 1.0, 90.0));
         assert!(!index.near(DVec2::new(3.0, 0.9), Some(DVec2::Y), 1.0, 30.0));
+    }
+
+    /// A square ring (closed, seam at its first corner) with one side covered comes back as one
+    /// open piece through the seam, through the square's own corners, not resampled.
+    #[test]
+    fn a_closed_ring_cut_on_one_side_stays_one_piece_across_its_seam() {
+        let ring = vec![
+            DVec2::new(0.0, 0.0),
+            DVec2::new(10.0, 0.0),
+            DVec2::new(10.0, 10.0),
+            DVec2::new(0.0, 10.0),
+            DVec2::new(0.0, 0.0),
+        ];
+        // Covers the middle of the side from (10, 0) to (10, 10).
+        let index = SegmentIndex::new(vec![[DVec2::new(10.0, 2.0), DVec2::new(10.0, 8.0)]], 0.5);
+        let kept = remove_covered(&[ring.clone()], &index, 0.1, 10.0, 0.25);
+        assert_eq!(kept.len(), 1, "{kept:?}");
+        let piece = &kept[0];
+        assert!((polyline_length(piece) - 34.0).abs() < 0.3, "{}", polyline_length(piece));
+        assert_eq!(piece.len(), 6, "{piece:?}");
+        assert!(piece[0].x == 10.0 && (piece[0].y - 8.0).abs() < 0.3);
+        assert!(piece.contains(&DVec2::new(0.0, 0.0)) && piece.contains(&DVec2::new(0.0, 10.0)));
+        // Nothing covered: the ring comes back as it was, still closed.
+        let far = SegmentIndex::new(vec![[DVec2::new(50.0, 0.0), DVec2::new(50.0, 10.0)]], 0.5);
+        assert_eq!(remove_covered(&[ring.clone()], &far, 0.1, 10.0, 0.25), vec![ring]);
     }
 }

@@ -350,21 +350,26 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         }
         Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm, rounds)?,
     };
+    let silhouette = SegmentIndex::new(
+        input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
+        options.silhouette_merge_mm,
+    );
     let (style_lines, total) = visible_chains(&style_3d, None, input, on_surface, options);
+    let visible_mm: f64 = style_lines.iter().map(|l| polyline_length(l)).sum();
+    out.hidden_removed_mm += total - visible_mm;
+    // A style line hugging the outer silhouette (a depth ring at the figure's rim, a slice over
+    // the top of the head) would burn it twice, and the hidden-line test flickers along it where
+    // the surface turns edge-on: it gives way to the silhouette line, as the contours do.
+    let style_lines = remove_covered(&style_lines, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
     let style_lines =
         shape::drop_crumbs(style_lines, options.min_chain_mm, options.min_loop_spacings * options.spacing_mm);
     out.style_mm = style_lines.iter().map(|l| polyline_length(l)).sum();
-    out.hidden_removed_mm += total - out.style_mm;
     out.style = style_lines;
 
     // What the accents must not burn again: the style's lines (straight or polylines).
     let mut taken: Vec<[DVec2; 2]> = input.wireframe.to_vec();
     taken.extend(out.style.iter().flat_map(|l| l.windows(2).map(|w| [w[0], w[1]])));
     let taken = SegmentIndex::new(taken, options.merge_mm);
-    let silhouette = SegmentIndex::new(
-        input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
-        options.silhouette_merge_mm,
-    );
     let mut accent = |lines: Vec<Vec<DVec3>>,
                       offsets: Option<Vec<Vec<DVec2>>>,
                       visibility: LineVisibility,

@@ -15,8 +15,11 @@
 //! pieces under [`LinesOptions::min_chain_mm`] are dropped as crumbs, and at the end every open
 //! chain that stops within [`LinesOptions::attach_mm`] of another line is carried across it, so
 //! the style lines hold on to the silhouette and the contours instead of ending a hair short. The
-//! `slices` / `depth` field is averaged over mesh neighbours first
-//! ([`LinesOptions::field_smoothing_rounds`]), so a scan's bumps make no rings of their own.
+//! `slices` / `depth` field can be averaged over mesh neighbours first
+//! ([`LinesOptions::field_smoothing_rounds`], off by default: both fields are linear in the
+//! position, and neighbour averaging on a simplified scan's uneven triangles moves each vertex's
+//! value by a different share of an edge, which bent every slice into a millimetre-scale zig-zag
+//! on the plates; the crumb limit already drops the small rings a scan's bumps make).
 //!
 //! Accents are then de-duplicated so that nothing is burned twice: a contour within
 //! [`LinesOptions::merge_mm`] of a style line running the same way merges with it (the style line
@@ -25,22 +28,26 @@
 //! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
 //! of the visible contour the finished engraving draws, independently of this path.
 //!
-//! Measured before the finish above (2026-12-17, release build on the 2-core box, `edgelit views SCAN --styles
-//! grid,slices,depth`, automatic view, default 3 mm spacing; contour_recall / silhouette_recall):
+//! Measured with the finish above (2026-12-17, release build on the loaded 2-core box, `edgelit
+//! run SCAN --style S`, automatic view, default 3 mm spacing; contour_recall / fill /
+//! largest_share / specks from the run's report; no contour on the one-sided range map):
 //!
 //! | scan | grid | slices | depth | what the plate shows |
 //! |---|---|---|---|---|
-//! | igea | 0.999 / 1.0 | 0.999 / 1.0 | 0.999 / 1.0 | grid: a generic head (straight lines across the face); slices: eyes, nose and lips bend the rings; depth: nose, eye sockets and lips as loops, reads best |
-//! | nefertiti | 1.0 / 1.0 | 1.0 / 1.0 | 1.0 / 1.0 | grid: a coarse grid, the face barely there; slices: faint; depth: eyes, nose, mouth and the crown's curve |
-//! | armadillo | 0.993 / 1.0 | 1.0 / 1.0 | 0.996 / 1.0 | grid: gaps on the legs and arms (uncovered quads); slices: whole body hatched; depth: muscles and shell plates as loops, reads best |
-//! | bunny | 1.0 / 1.0 | 0.997 / 1.0 | 0.997 / 1.0 | slices read best (the back's curve); depth: blotchy islands on the flank |
-//! | face range map | (no contour) / 1.0 | (no contour) / 1.0 | (no contour) / 1.0 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as contour map |
-//! | Buddha (raw) | 0.990 / 1.0 | 0.993 / 1.0 | 0.990 / 1.0 | all three busy; depth shows the belly and the robe's folds as rings |
+//! | igea | 1.000 / 1.000 / 0.997 / 4 | 1.000 / 0.852 / 0.981 / 1 | 1.000 / 0.798 / 0.635 / 1 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
+//! | nefertiti | 1.000 / 1.000 / 1.000 / 4 | 1.000 / 0.811 / 0.859 / 0 | 1.000 / 0.847 / 0.773 / 4 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
+//! | armadillo | 1.000 / 0.636 / 0.985 / 25 | 1.000 / 0.636 / 0.972 / 7 | 1.000 / 0.597 / 0.923 / 8 | grid: the arms, legs and head mostly empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
+//! | bunny | 1.000 / 0.961 / 0.998 / 8 | 0.997 / 0.780 / 0.957 / 4 | 0.997 / 0.788 / 0.724 / 3 | grid: gaps at the ears and head; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
+//! | face range map | – / 0.950 / 0.990 / 1 | – / 0.996 / 0.838 / 11 | – / 0.830 / 0.646 / 12 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as a contour map |
+//! | Buddha (raw) | 0.985 / 0.945 / 0.968 / 75 | 0.989 / 0.539 / 0.891 / 30 | 0.994 / 0.480 / 0.738 / 33 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps |
 //!
-//! Depth reads better than the grid on four of the six (igea, nefertiti, armadillo, face range
-//! map), slices on the bunny; the recall figures do not tell the styles apart (the contours are
-//! engraved as accents in every style). The default stays `grid` for now only because the grid
-//! is what the other stages' tests and the paper's method are written against; see the report.
+//! Slices read as the subject on five of the six (all but perhaps the Buddha, busy in every
+//! style), better than the grid on each, so `slices` is the default. Depth draws a face's eye
+//! sockets best seen from the front but leaves flat parts empty and breaks the rest into islands
+//! (its largest_share is the lowest on every scan). The recall figures do not tell the styles
+//! apart (the contours are engraved as accents in every style). `fill` under-rates the line
+//! styles: its cell is twice the median stroke, about 2 mm for slices and depth against a
+//! 3 mm pitch, so a fully hatched figure scores 0.8 (the grid's cell is 6–10 mm).
 
 pub mod contours;
 pub mod creases;
@@ -202,7 +209,7 @@ pub struct LinesOptions {
     /// Dihedral angle beyond which an edge is a crease (60°).
     pub crease_deg: f64,
     /// Rounds of neighbour averaging of the `slices` / `depth` field on the mesh before its level
-    /// sets are taken (2): the scan's bumps no longer make rings of their own.
+    /// sets are taken (0; see the module docs for why not 2).
     pub field_smoothing_rounds: usize,
     /// Rounds of corner cutting of every drawn chain on the plate (2; [`shape::smooth`]).
     pub smooth_rounds: usize,
@@ -233,7 +240,7 @@ impl Default for LinesOptions {
             contour_radius_px: 1,
             contour_offset_mm: 0.3,
             crease_deg: 60.0,
-            field_smoothing_rounds: 2,
+            field_smoothing_rounds: 0,
             smooth_rounds: 2,
             rejoin_gap_mm: 0.5,
             min_loop_spacings: 2.0,
@@ -305,7 +312,8 @@ pub struct DrawnLines {
 
 /// The visible parts of each of `lines` (3D chains on the mesh, with the plate offsets of their
 /// depth lookup if any), each chain's pieces joined again across the hidden-line removal's small
-/// gaps and smoothed on the plate ([`shape`]); with the projected length of all of `lines`.
+/// gaps, thinned and smoothed on the plate ([`shape`]); with the projected length the hidden-line
+/// removal took out of `lines` (measured before the finish, which shortens a curve a little).
 fn visible_chains(
     lines: &[Vec<DVec3>],
     offsets: Option<&[Vec<DVec2>]>,
@@ -326,13 +334,16 @@ fn visible_chains(
                 input.hidden,
                 visibility,
             );
+            let hidden = total - pieces.iter().map(|p| polyline_length(p)).sum::<f64>();
             let closed = line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-12;
             let joined = shape::rejoin(pieces, options.rejoin_gap_mm, closed);
-            (joined.iter().map(|l| shape::smooth(l, options.smooth_rounds)).collect(), total)
+            let finished =
+                joined.iter().map(|l| shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds)).collect();
+            (finished, hidden)
         })
         .collect();
-    let total = per_line.iter().map(|(_, t)| t).sum();
-    (per_line.into_iter().flat_map(|(l, _)| l).collect(), total)
+    let hidden = per_line.iter().map(|(_, h)| h).sum();
+    (per_line.into_iter().flat_map(|(l, _)| l).collect(), hidden)
 }
 
 /// Draws the style lines (for `slices` and `depth`) and the accents; see the module docs.
@@ -354,9 +365,8 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
         options.silhouette_merge_mm,
     );
-    let (style_lines, total) = visible_chains(&style_3d, None, input, on_surface, options);
-    let visible_mm: f64 = style_lines.iter().map(|l| polyline_length(l)).sum();
-    out.hidden_removed_mm += total - visible_mm;
+    let (style_lines, hidden) = visible_chains(&style_3d, None, input, on_surface, options);
+    out.hidden_removed_mm += hidden;
     // A style line hugging the outer silhouette (a depth ring at the figure's rim, a slice over
     // the top of the head) would burn it twice, and the hidden-line test flickers along it where
     // the surface turns edge-on: it gives way to the silhouette line, as the contours do.
@@ -375,10 +385,10 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
                       visibility: LineVisibility,
                       along_silhouette: bool|
      -> f64 {
-        let (visible, total) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
+        let (visible, hidden) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
         let mut kept: Vec<Vec<DVec2>> =
             visible.into_iter().filter(|l| polyline_length(l) >= options.min_chain_mm).collect();
-        out.hidden_removed_mm += total - kept.iter().map(|l| polyline_length(l)).sum::<f64>();
+        out.hidden_removed_mm += hidden;
         if along_silhouette {
             kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
         }

@@ -1,6 +1,8 @@
 //! The finish of the drawn chains on the plate: what turns level sets of a 20,000-face mesh into
 //! lines a customer reads as smooth curves.
 //!
+//! - [`thin`]: points bunched closer than [`MIN_STEP_MM`] dropped first (where a level set
+//!   passes near a mesh vertex), so that they leave no invisible corners behind;
 //! - [`smooth`]: corner cutting (Chaikin) of the polygonal kinks a level set makes at every
 //!   triangle edge it crosses (on a simplified scan the triangles are 2–3 plate mm across, the
 //!   same as the line pitch, so the kinks show); turns sharper than [`KEEP_CORNER_DEG`] are kept
@@ -12,9 +14,9 @@
 //!   touch it (and cross it by [`OVERSHOOT_MM`]), so the engraving holds together as one piece
 //!   instead of a line ending a hair before the silhouette or a contour.
 
+use super::index::CellGrid;
 use crate::view::outline::point_segment;
 use glam::DVec2;
-use std::collections::HashMap;
 
 /// A vertex where the chain turns by more than this is kept by [`smooth`].
 pub const KEEP_CORNER_DEG: f64 = 50.0;
@@ -24,6 +26,31 @@ pub const OVERSHOOT_MM: f64 = 0.03;
 /// Whether a chain is closed (its last point repeats its first).
 pub fn is_closed(line: &[DVec2]) -> bool {
     line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-9
+}
+
+/// Points of a drawn chain closer than this to the previous point kept are dropped before the
+/// corner cutting ([`thin`]; the depth buffer's pixel).
+pub const MIN_STEP_MM: f64 = 0.1;
+
+/// `line` without the points closer than `min_step` to the last point kept; the two ends stay
+/// (a closed chain stays closed). Where a level set passes close by a mesh vertex its crossings
+/// on the edges around that vertex bunch up into steps of hundredths of a millimetre turning
+/// every way: too small to see, but each is a corner [`smooth`] keeps and a tiny move for the
+/// laser.
+pub fn thin(line: &[DVec2], min_step: f64) -> Vec<DVec2> {
+    let Some((&last, rest)) = line.split_last() else { return Vec::new() };
+    let mut out: Vec<DVec2> = Vec::with_capacity(line.len());
+    for &p in rest {
+        if out.last().is_none_or(|q| q.distance(p) >= min_step) {
+            out.push(p);
+        }
+    }
+    // The end replaces a kept point too close to it (but never the start).
+    if out.len() >= 2 && out[out.len() - 1].distance(last) < min_step {
+        out.pop();
+    }
+    out.push(last);
+    out
 }
 
 /// `rounds` rounds of Chaikin corner cutting of `line`: each segment is replaced by the points at
@@ -126,38 +153,28 @@ pub fn drop_crumbs(lines: Vec<Vec<DVec2>>, min_open_mm: f64, min_loop_mm: f64) -
 
 /// Segments of many chains bucketed by grid cell, each with the chain it belongs to.
 struct Buckets {
-    cell: f64,
     segments: Vec<([DVec2; 2], usize)>,
-    cells: HashMap<(i64, i64), Vec<u32>>,
+    grid: CellGrid,
 }
 
 impl Buckets {
     fn new(chains: &[&[DVec2]], reach: f64) -> Buckets {
-        let cell = reach.max(0.5);
-        let mut b = Buckets { cell, segments: Vec::new(), cells: HashMap::new() };
-        for (c, line) in chains.iter().enumerate() {
-            for w in line.windows(2) {
-                let k = b.segments.len() as u32;
-                b.segments.push(([w[0], w[1]], c));
-                let lo = w[0].min(w[1]) - DVec2::splat(reach);
-                let hi = w[0].max(w[1]) + DVec2::splat(reach);
-                for i in (lo.x / cell).floor() as i64..=(hi.x / cell).floor() as i64 {
-                    for j in (lo.y / cell).floor() as i64..=(hi.y / cell).floor() as i64 {
-                        b.cells.entry((i, j)).or_default().push(k);
-                    }
-                }
-            }
-        }
-        b
+        let segments: Vec<([DVec2; 2], usize)> = chains
+            .iter()
+            .enumerate()
+            .flat_map(|(c, line)| line.windows(2).map(move |w| ([w[0], w[1]], c)))
+            .collect();
+        let r = DVec2::splat(reach);
+        let boxes: Vec<(DVec2, DVec2)> =
+            segments.iter().map(|([a, b], _)| (a.min(*b) - r, a.max(*b) + r)).collect();
+        Buckets { grid: CellGrid::new(&boxes, reach.max(0.5)), segments }
     }
 
     /// The nearest point within `reach` of `p` on a segment of a chain other than `own`, with its
     /// distance.
     fn nearest(&self, p: DVec2, own: usize, reach: f64) -> Option<(DVec2, f64)> {
-        let key = ((p.x / self.cell).floor() as i64, (p.y / self.cell).floor() as i64);
-        let list = self.cells.get(&key)?;
         let mut best: Option<(DVec2, f64)> = None;
-        for &k in list {
+        for &k in self.grid.at(p) {
             let ([a, b], c) = self.segments[k as usize];
             if c == own {
                 continue;
@@ -238,6 +255,29 @@ mod tests {
         for p in &s {
             assert!((p.length() - 10.0).abs() < 0.6, "{p}");
         }
+    }
+
+    /// A straight run with a bunch of points 0.01 mm apart zig-zagging by 0.02 mm in the middle
+    /// thins to its 1 mm steps: no corner is left for the smoothing to keep.
+    #[test]
+    fn thinning_drops_the_bunched_points_and_keeps_the_ends() {
+        let mut line: Vec<DVec2> = (0..=5).map(|k| DVec2::new(k as f64, 0.0)).collect();
+        let zigzag = (1..10).map(|k| DVec2::new(5.0 + 0.01 * k as f64, if k % 2 == 0 { 0.02 } else { -0.02 }));
+        line.extend(zigzag);
+        line.extend((6..=10).map(|k| DVec2::new(k as f64, 0.0)));
+        let thinned = thin(&line, MIN_STEP_MM);
+        assert_eq!(thinned.len(), 11, "{thinned:?}");
+        assert_eq!((thinned[0], thinned[10]), (line[0], *line.last().unwrap()));
+        let max_turn = thinned
+            .windows(3)
+            .map(|w| (w[1] - w[0]).angle_to(w[2] - w[1]).abs().to_degrees())
+            .fold(0.0, f64::max);
+        assert!(max_turn < 2.0, "{max_turn}");
+        // A closed ring stays closed; a chain shorter than the step keeps its two ends.
+        let ring = vec![DVec2::ZERO, DVec2::X, DVec2::ONE, DVec2::Y, DVec2::ZERO];
+        assert_eq!(thin(&ring, MIN_STEP_MM), ring);
+        let tiny = vec![DVec2::ZERO, DVec2::new(0.03, 0.0), DVec2::new(0.05, 0.0)];
+        assert_eq!(thin(&tiny, MIN_STEP_MM), vec![DVec2::ZERO, DVec2::new(0.05, 0.0)]);
     }
 
     #[test]

@@ -24,7 +24,8 @@ fn contours_of(mesh: &Mesh, up: DVec3, view: ViewAngles, scale: f64) -> (Vec<Vec
         silhouette: &[],
         wireframe: &[],
     };
-    (draw(&input, &LinesOptions::default()).unwrap().accents, projector)
+    let options = LinesOptions { style: Style::Grid, ..LinesOptions::default() };
+    (draw(&input, &options).unwrap().accents, projector)
 }
 
 fn distance_to_lines(p: DVec2, lines: &[Vec<DVec2>]) -> f64 {

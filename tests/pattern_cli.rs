@@ -11,7 +11,7 @@ use assert_cmd::Command;
 use edgelit::mesh::load::{load_mesh, save_mesh, LoadOptions};
 use edgelit::mesh::{Mesh, QuadMesh};
 use edgelit::pattern::{load_svg, Pattern};
-use edgelit::view::lines::LineSet;
+use edgelit::view::lines::{LineSet, Style};
 use edgelit::view::orient::ViewChoice;
 use edgelit::view::{make_pattern, PatternOptions};
 use glam::{DVec2, DVec3};
@@ -126,7 +126,9 @@ fn eye(az: f64, el: f64) -> DVec3 {
 fn options_at(az: f64, el: f64) -> PatternOptions {
     let mut o = PatternOptions { view: ViewChoice::Angles { az, el }, up: Some(DVec3::Y), ..PatternOptions::default() };
     o.hidden.chord_factor = 0.0;
-    // The wireframe alone (no contours, no silhouette line: those are tests/lines_cli.rs's).
+    // The wireframe alone (the grid style, no contours, no silhouette line: those are
+    // tests/lines_cli.rs's).
+    o.lines.style = Style::Grid;
     o.silhouette = false;
     o.lines.lines = LineSet { contours: false, creases: false, suggestive: false };
     o
@@ -354,9 +356,10 @@ fn icosphere_pattern_on_a_custom_plate_with_silhouette_and_given_scale() {
     save_mesh(&stl, &edgelit::mesh::shapes::icosphere(4, 30.0)).unwrap();
     let out = dir.path().join("ball.svg");
     let (p, json) =
-        pattern_cli(&stl, &out, &["--plate", "120x140", "--margin", "3", "--outline-offset", "6", "--silhouette"]);
+        pattern_cli(&stl, &out, &["--plate", "120x140", "--margin", "3", "--outline-offset", "6", "--silhouette", "--style", "grid"]);
     check_layout(&p, &json, 6.0, [120.0, 140.0], 3.0);
-    // The silhouette of a sphere is a circle of (plate) radius 30·scale: one closed engrave line.
+    // The silhouette of a sphere is a circle of (plate) radius 30·scale: one closed engrave line
+    // (in the grid style; the slices would add closed rings of their own).
     let scale = json["scale"].as_f64().unwrap();
     let circles: Vec<_> =
         p.engrave.iter().filter(|l| l.points.len() > 50 && l.points[0] == *l.points.last().unwrap()).collect();

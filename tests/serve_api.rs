@@ -131,7 +131,7 @@ fn the_views_sheet_picks_a_view_and_the_line_styles_change_the_plate() {
         assert!(!report[key].is_null(), "no {key:?} in {report}");
     }
     assert!(report["plate_quality"]["fill"].as_f64().unwrap() > 0.5, "{}", report["plate_quality"]);
-    assert_eq!(report["pattern"]["style"], "grid");
+    assert_eq!(report["pattern"]["style"], "slices", "the default style");
 
     // Pick a view of the sheet: the report names its direction, the keys follow.
     let other = views.iter().find(|v| v["chosen"] == false && v["name"] != "top").unwrap();

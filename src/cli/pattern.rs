@@ -65,9 +65,9 @@ pub struct PatternArgs {
     /// Accent lines: any of contours, creases, suggestive (comma-separated), or none.
     #[arg(long, value_name = "KINDS", default_value = "contours")]
     pub lines: String,
-    /// Line style: grid (the paper's U/V quads), slices (sections across the up axis) or depth
-    /// (lines of constant depth).
-    #[arg(long, value_name = "STYLE", default_value = "grid")]
+    /// Line style: slices (sections across the up axis, the default), grid (the paper's U/V quads)
+    /// or depth (lines of constant depth).
+    #[arg(long, value_name = "STYLE", default_value = "slices")]
     pub style: String,
     /// Line pitch of the slices and depth styles on the plate (mm); the grid's is set by --quads.
     #[arg(long, value_name = "MM", default_value_t = 3.0, allow_hyphen_values = true)]

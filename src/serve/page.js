@@ -87,7 +87,7 @@ function showScan(s) {
   $("outline_offset").value = f.outline_offset !== undefined ? f.outline_offset : 4;
   $("base_tab").value = f.base_tab || "60x8";
   $("mirror").checked = !!f.mirror;
-  $("style").value = f.style || "grid";
+  $("style").value = f.style || "slices";
   $("spacing").value = f.spacing !== undefined ? f.spacing : 3;
   const kinds = (f.lines || "contours").split(",");
   document.querySelectorAll("#line-kinds input").forEach((c) => (c.checked = kinds.includes(c.value)));

@@ -34,12 +34,12 @@
 //!
 //! | scan | grid | slices | depth | what the plate shows |
 //! |---|---|---|---|---|
-//! | igea | 1.000 / 1.000 / 0.997 / 4 | 1.000 / 0.852 / 0.981 / 1 | 1.000 / 0.798 / 0.635 / 1 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
-//! | nefertiti | 1.000 / 1.000 / 1.000 / 4 | 1.000 / 0.811 / 0.859 / 0 | 1.000 / 0.847 / 0.773 / 4 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
-//! | armadillo | 1.000 / 0.636 / 0.985 / 25 | 1.000 / 0.636 / 0.972 / 7 | 1.000 / 0.597 / 0.923 / 8 | grid: the arms, legs and head mostly empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
-//! | bunny | 1.000 / 0.961 / 0.998 / 8 | 0.997 / 0.780 / 0.957 / 4 | 0.997 / 0.788 / 0.724 / 3 | grid: gaps at the ears and head; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
-//! | face range map | – / 0.950 / 0.990 / 1 | – / 0.996 / 0.838 / 11 | – / 0.830 / 0.646 / 12 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as a contour map |
-//! | Buddha (raw) | 0.985 / 0.945 / 0.968 / 75 | 0.989 / 0.539 / 0.891 / 30 | 0.994 / 0.480 / 0.738 / 33 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps |
+//! | igea | 0.999 / 1.000 / 0.997 / 4 | 1.000 / 0.850 / 0.992 / 1 | 1.000 / 0.773 / 0.635 / 1 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
+//! | nefertiti | 1.000 / 1.000 / 1.000 / 4 | 1.000 / 0.816 / 0.835 / 1 | 1.000 / 0.847 / 0.773 / 5 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
+//! | armadillo | 0.999 / 0.644 / 0.985 / 25 | 1.000 / 0.628 / 0.972 / 6 | 1.000 / 0.606 / 0.923 / 8 | grid: the arms, legs and head mostly empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
+//! | bunny | 1.000 / 0.961 / 0.998 / 6 | 0.997 / 0.782 / 0.953 / 3 | 0.997 / 0.788 / 0.724 / 1 | grid: gaps at the ears and head; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
+//! | face range map | – / 0.950 / 0.990 / 1 | – / 0.998 / 0.835 / 11 | – / 0.832 / 0.652 / 13 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as a contour map |
+//! | Buddha (raw) | 0.984 / 0.940 / 0.968 / 76 | 0.987 / 0.537 / 0.906 / 32 | 0.992 / 0.491 / 0.738 / 35 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps |
 //!
 //! Slices read as the subject on five of the six (all but perhaps the Buddha, busy in every
 //! style), better than the grid on each, so `slices` is the default. Depth draws a face's eye
@@ -72,7 +72,7 @@ use rayon::prelude::*;
 pub enum Style {
     /// The paper's U/V quads.
     Grid,
-    /// Planar sections across the up axis.
+    /// Planar sections across the up axis (the default).
     Slices,
     /// Lines of constant depth from the view.
     Depth,
@@ -177,7 +177,8 @@ impl LineSet {
 /// Options of the lines; lengths are plate mm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinesOptions {
-    /// The style (grid).
+    /// The style (slices: it read as the subject on more of the six scans than the grid; see the
+    /// module docs).
     pub style: Style,
     /// The accents (contours).
     pub lines: LineSet,
@@ -227,7 +228,7 @@ pub struct LinesOptions {
 impl Default for LinesOptions {
     fn default() -> Self {
         LinesOptions {
-            style: Style::Grid,
+            style: Style::Slices,
             lines: LineSet::default(),
             spacing_mm: 3.0,
             slice_tilt_deg: 30.0,

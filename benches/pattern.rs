@@ -2,14 +2,20 @@
 //!
 //! Prints the time of `view::make_pattern` (view search, fit, silhouette union, outline, depth
 //! buffer, hidden lines, clip) after the mesh stages, on a generated 20,000-triangle bust
-//! (`mesh::demo`) and on the real scans (when present) after a ~20k-face vertex-clustering
-//! decimation, with the split into its parts. Also the lamp preview render.
+//! (`mesh::demo`) and on the six real scans (when present) after the mesh stages as `run` runs
+//! them, with the split into its parts. Also the lamp preview render.
 //!
 //! Figure to meet (issue [pattern]): scan-to-SVG for a 20,000-triangle mesh at most 0.15 s after
 //! the mesh stages.
+//!
+//! Issue [lines]: each style's `make_pattern` (hidden lines, contours, de-duplication, recall) at
+//! most 0.3 s after the mesh stages, and the contours with their hidden-line removal at most
+//! 0.1 s (`lines_seconds` of the grid style: contour extraction, visibility, merges), on the
+//! 20k demo bust and on each of the six scans' meshes as `edgelit run` builds them (fusion when
+//! the scan needs it, simplified to 20,000 faces); recorded as JSON (benches/support/record.rs).
 
-#[path = "../tests/support/cluster_decimate.rs"]
-mod cluster_decimate;
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 #[path = "support/timing.rs"]
@@ -24,12 +30,15 @@ use edgelit::view::lines::Style;
 use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
 use std::time::Instant;
 
-fn bench(name: &str, scan: Mesh) {
+fn bench(rec: &mut record::Record, name: &str, scan: Mesh) {
     let faces_in = scan.faces.len();
     let t = Instant::now();
-    let stages = mesh_stages(scan, &MeshStageOptions::default()).expect("mesh stages");
+    // As `edgelit run` builds the mesh: fusion when needed, no Hausdorff measurement.
+    let mut stage_options = MeshStageOptions::default();
+    stage_options.fuse_options.hausdorff_samples = 0;
+    let stages = mesh_stages(scan, &stage_options).expect("mesh stages");
     let stage_s = t.elapsed().as_secs_f64();
-    let options = PatternOptions::default();
+    let options = PatternOptions { subject: Some(stages.frame.clone()), ..PatternOptions::default() };
     let (pattern_s, (pattern, report)) =
         median(7, || make_pattern(&stages.quads, &stages.triangles, &options).expect("pattern"));
     let (svg_s, svg) = median(7, || to_svg_string(&pattern, options.plate_mm));
@@ -54,9 +63,18 @@ fn bench(name: &str, scan: Mesh) {
     // Issue [lines]: each style's pattern (target <= 0.3 s) and the contours with their
     // hidden-line removal (`lines_seconds` of the grid style; target <= 0.1 s), recall measured.
     for style in Style::ALL {
-        let mut o = PatternOptions::default();
+        let mut o = options.clone();
         o.lines.style = style;
         let (s, (_, r)) = median(5, || make_pattern(&stages.quads, &stages.triangles, &o).expect("pattern"));
+        rec.add_with_limit(&format!("{name}/{} make_pattern seconds", style.name()), s, "s", 0.3);
+        if style == Style::Grid {
+            rec.add_with_limit(&format!("{name}/contours with hidden lines seconds"), r.lines_seconds, "s", 0.1);
+        }
+        rec.add(&format!("{name}/{} lines seconds", style.name()), r.lines_seconds, "s");
+        rec.add(&format!("{name}/{} recall seconds", style.name()), r.recall_seconds, "s");
+        if let Some(c) = r.recall.contour_recall {
+            rec.add(&format!("{name}/{} contour_recall", style.name()), c, "share");
+        }
         println!(
             "  style {:6}: make_pattern {s:.4} s (target <= 0.3 s), of which lines {:.4} s and recall {:.4} s; \
              contour_recall {:?} of {:.0} mm, silhouette {:?}",
@@ -72,18 +90,29 @@ fn bench(name: &str, scan: Mesh) {
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
+    let mut rec = record::Record::new("pattern");
     let (demo, _) = edgelit::mesh::demo::demo_scan(&edgelit::mesh::demo::DemoOptions { triangles: 20_000, seed: 1 });
-    bench("demo bust (generated)", demo);
+    bench(&mut rec, "demo-20k", demo);
     let Some(scans) = scans::scans_dir() else {
         println!("no scans folder: real-scan figures skipped");
+        rec.finish();
         return;
     };
-    for name in ["igea-head-269k", "nefertiti-bust-100k", "armadillo-346k", "bunny-69k"] {
+    for name in [
+        "igea-head-269k",
+        "nefertiti-bust-100k",
+        "armadillo-346k",
+        "bunny-69k",
+        "face-rangemap-raw-166k",
+        "happy-buddha-rawscans-1949k",
+    ] {
         let path = scans.join(format!("{name}.stl"));
         if !path.exists() {
             continue;
         }
         let loaded = load_mesh(&path, &LoadOptions::default()).expect("load");
-        bench(&format!("{name} at ~20k"), cluster_decimate::decimate_to(&loaded.mesh, 20_000));
+        // The scan as it is: the mesh stages simplify it to 20,000 faces as `run` does.
+        bench(&mut rec, name, loaded.mesh);
     }
+    rec.finish();
 }

@@ -355,8 +355,11 @@ fn icosphere_pattern_on_a_custom_plate_with_silhouette_and_given_scale() {
     let stl = dir.path().join("ball.stl");
     save_mesh(&stl, &edgelit::mesh::shapes::icosphere(4, 30.0)).unwrap();
     let out = dir.path().join("ball.svg");
-    let (p, json) =
-        pattern_cli(&stl, &out, &["--plate", "120x140", "--margin", "3", "--outline-offset", "6", "--silhouette", "--style", "grid"]);
+    let (p, json) = pattern_cli(
+        &stl,
+        &out,
+        &["--plate", "120x140", "--margin", "3", "--outline-offset", "6", "--silhouette", "--style", "grid"],
+    );
     check_layout(&p, &json, 6.0, [120.0, 140.0], 3.0);
     // The silhouette of a sphere is a circle of (plate) radius 30·scale: one closed engrave line
     // (in the grid style; the slices would add closed rings of their own).

@@ -256,7 +256,7 @@ mod tests {
         ];
         // Covers the middle of the side from (10, 0) to (10, 10).
         let index = SegmentIndex::new(vec![[DVec2::new(10.0, 2.0), DVec2::new(10.0, 8.0)]], 0.5);
-        let kept = remove_covered(&[ring.clone()], &index, 0.1, 10.0, 0.25);
+        let kept = remove_covered(std::slice::from_ref(&ring), &index, 0.1, 10.0, 0.25);
         assert_eq!(kept.len(), 1, "{kept:?}");
         let piece = &kept[0];
         assert!((polyline_length(piece) - 34.0).abs() < 0.3, "{}", polyline_length(piece));
@@ -265,6 +265,6 @@ mod tests {
         assert!(piece.contains(&DVec2::new(0.0, 0.0)) && piece.contains(&DVec2::new(0.0, 10.0)));
         // Nothing covered: the ring comes back as it was, still closed.
         let far = SegmentIndex::new(vec![[DVec2::new(50.0, 0.0), DVec2::new(50.0, 10.0)]], 0.5);
-        assert_eq!(remove_covered(&[ring.clone()], &far, 0.1, 10.0, 0.25), vec![ring]);
+        assert_eq!(remove_covered(std::slice::from_ref(&ring), &far, 0.1, 10.0, 0.25), vec![ring]);
     }
 }

@@ -338,8 +338,10 @@ fn visible_chains(
             let hidden = total - pieces.iter().map(|p| polyline_length(p)).sum::<f64>();
             let closed = line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-12;
             let joined = shape::rejoin(pieces, options.rejoin_gap_mm, closed);
-            let finished =
-                joined.iter().map(|l| shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds)).collect();
+            let finished = joined
+                .iter()
+                .map(|l| shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds))
+                .collect();
             (finished, hidden)
         })
         .collect();

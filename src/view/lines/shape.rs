@@ -159,14 +159,10 @@ struct Buckets {
 
 impl Buckets {
     fn new(chains: &[&[DVec2]], reach: f64) -> Buckets {
-        let segments: Vec<([DVec2; 2], usize)> = chains
-            .iter()
-            .enumerate()
-            .flat_map(|(c, line)| line.windows(2).map(move |w| ([w[0], w[1]], c)))
-            .collect();
+        let segments: Vec<([DVec2; 2], usize)> =
+            chains.iter().enumerate().flat_map(|(c, line)| line.windows(2).map(move |w| ([w[0], w[1]], c))).collect();
         let r = DVec2::splat(reach);
-        let boxes: Vec<(DVec2, DVec2)> =
-            segments.iter().map(|([a, b], _)| (a.min(*b) - r, a.max(*b) + r)).collect();
+        let boxes: Vec<(DVec2, DVec2)> = segments.iter().map(|([a, b], _)| (a.min(*b) - r, a.max(*b) + r)).collect();
         Buckets { grid: CellGrid::new(&boxes, reach.max(0.5)), segments }
     }
 
@@ -268,10 +264,8 @@ mod tests {
         let thinned = thin(&line, MIN_STEP_MM);
         assert_eq!(thinned.len(), 11, "{thinned:?}");
         assert_eq!((thinned[0], thinned[10]), (line[0], *line.last().unwrap()));
-        let max_turn = thinned
-            .windows(3)
-            .map(|w| (w[1] - w[0]).angle_to(w[2] - w[1]).abs().to_degrees())
-            .fold(0.0, f64::max);
+        let max_turn =
+            thinned.windows(3).map(|w| (w[1] - w[0]).angle_to(w[2] - w[1]).abs().to_degrees()).fold(0.0, f64::max);
         assert!(max_turn < 2.0, "{max_turn}");
         // A closed ring stays closed; a chain shorter than the step keeps its two ends.
         let ring = vec![DVec2::ZERO, DVec2::X, DVec2::ONE, DVec2::Y, DVec2::ZERO];

@@ -92,7 +92,16 @@ fn bad_voxel_sizes_exit_2_naming_the_problem() {
 fn buddha_raw_scans_fuse_into_one_piece_and_the_plate_is_filled_without_lone_quads() {
     let Some(scan) = scans::scan_or_skip("buddha_fuse", "happy-buddha-rawscans-1949k.stl") else { return };
     let dir = tempfile::tempdir().unwrap();
-    let out = edgelit().arg("run").arg(&scan).arg("--out").arg(dir.path()).arg("--json").output().unwrap();
+    // The quad wireframe's coverage of the fused surface: the grid style (the default slices
+    // cover the figure whatever the quads do).
+    let out = edgelit()
+        .arg("run")
+        .arg(&scan)
+        .arg("--out")
+        .arg(dir.path())
+        .args(["--json", "--style", "grid"])
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let r = json_of(&out.stdout);
     assert_eq!(r["fuse"]["pieces_out"], 1, "{}", r["fuse"]);

@@ -32,6 +32,17 @@ fn rows_job() -> String {
 /// far beyond it.
 const STRAY_MM: f64 = 40.0;
 
+/// The largest shift a dropped digit of this job's coordinates can give a point without the
+/// watch seeing it (`.152` as `.52`: 0.368 mm), rounded up; below the watch's 0.5 mm.
+const SILENT_MM: f64 = 0.4;
+
+fn point_to_burn(p: [f64; 2], b: &Burn) -> f64 {
+    let (d, e) = ([b.to[0] - b.from[0], b.to[1] - b.from[1]], [p[0] - b.from[0], p[1] - b.from[1]]);
+    let len2 = d[0] * d[0] + d[1] * d[1];
+    let t = if len2 > 0.0 { ((e[0] * d[0] + e[1] * d[1]) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (p[0] - b.from[0] - t * d[0]).hypot(p[1] - b.from[1] - t * d[1])
+}
+
 #[test]
 fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_finishes() {
     let text = rows_job();
@@ -72,22 +83,77 @@ fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_fini
             assert!(out <= STRAY_MM, "a burn {out:.1} mm outside the job: {b:?} (stops: {kinds:?})");
         }
     }
-    // A silent digit drop stays on its line (a valid line no sender can tell from the real one):
-    // every job segment not burned has a wrong burn ending at one of its ends or on it (a
-    // dropped last digit shortens a move: `X25.304` burned as `X25.34`), so nothing else was
-    // skipped.
-    let near = |p: [f64; 2], q: [f64; 2]| (q[0] - p[0]).hypot(q[1] - p[1]) < TOL;
-    let on = |p: [f64; 2], m: &Burn| {
-        let (d, e) = ([m.to[0] - m.from[0], m.to[1] - m.from[1]], [p[0] - m.from[0], p[1] - m.from[1]]);
-        let len2 = d[0] * d[0] + d[1] * d[1];
-        let t = ((e[0] * d[0] + e[1] * d[1]) / len2).clamp(0.0, 1.0);
-        near(p, [m.from[0] + t * d[0], m.from[1] + t * d[1]])
-    };
+    // A dropped digit that GRBL takes as a valid line is silent unless the machine leaves the
+    // job (the watch) or a later line errors: both stop with the journal at the last line the
+    // positions confirmed, so the resume redoes everything else. What stays is what no sender
+    // can see: a digit that moves a point by less than the watch's 0.5 mm (`Y11.152` as
+    // `Y11.52`: 0.37 mm; `X25.304` as `X25.04`: 0.26 mm). So every point of every job segment
+    // lies within SILENT_MM of a burn, while a skipped 1 mm segment's middle is 0.5 mm from its
+    // neighbours' ends and 1 mm from the next row.
     let extra = burns_not_in_job(&job_moves, &burns);
-    for (i, m) in &job_segments_missing(&job_moves, &burns) {
-        let explained =
-            extra.iter().any(|b| [b.from, b.to].iter().any(|&p| near(p, m.from) || near(p, m.to) || on(p, m)));
-        assert!(explained, "job segment {i} {m:?} missing with no damaged line next to it (stops: {kinds:?})");
+    let missing = job_segments_missing(&job_moves, &burns);
+    for (i, m) in &missing {
+        for k in 0..=20 {
+            let t = k as f64 / 20.0;
+            let p = [m.from[0] + t * (m.to[0] - m.from[0]), m.from[1] + t * (m.to[1] - m.from[1])];
+            let d = burns.iter().map(|b| point_to_burn(p, b)).fold(f64::INFINITY, f64::min);
+            assert!(
+                d < SILENT_MM,
+                "job segment {i} {m:?}: its point {p:?} is {d:.3} mm from every burn (skipped; stops: {kinds:?})"
+            );
+        }
     }
-    eprintln!("drop-byte:500: {runs} runs, stops {kinds:?}, {} burns not in the job", extra.len());
+    eprintln!(
+        "drop-byte:500: {runs} runs, stops {kinds:?}, {} burns not in the job, {} segments moved by a silent drop",
+        extra.len(),
+        missing.len()
+    );
+}
+
+/// Every byte the controller received, from the mock's transcript, without the status polls.
+fn lines_received(mock: &MockProc) -> String {
+    let bytes: Vec<u8> = host_bytes(&mock.path("transcript.txt")).into_iter().filter(|&b| b != b'?').collect();
+    String::from_utf8_lossy(&bytes).into_owned()
+}
+
+#[test]
+fn a_job_with_a_g92_offset_and_arcs_streams_under_the_watch_and_burns_its_arcs() {
+    // G92 makes machine (20,20) the job's X0 Y0; the arc bulges to machine X35.
+    let text =
+        "G21 G90\nG0 X20 Y20\nG92 X0 Y0\nM4 S0\nG1 X10 Y0 S150 F600\nG2 X10 Y-10 I0 J-5\nG1 X0 Y-10\nM5 S0\nG92.1\n";
+    let mock = MockProc::start_at("4x", &["--transcript", "transcript.txt"]);
+    let job = mock.path("job.gcode");
+    std::fs::write(&job, text).unwrap();
+    let (code, json, err) = send(&job, &mock.port, &[]);
+    assert_eq!(code, 0, "{err} {json}");
+    assert_eq!(json["outcome"], "completed");
+    let warnings = json["warnings"].to_string();
+    assert!(!warnings.contains("position watch off"), "the watch stays on: {warnings}");
+    let got = lines_received(&mock);
+    // `$#`/`$G` are read for G92.1 (it needs the stored G54 offset apart from G92); the job's
+    // lines follow, each once, in order.
+    let job_part = "G21G90\nG0X20Y20\nG92X0Y0\nM4S0\nG1X10Y0S150F600\nG2X10Y-10I0J-5\nG1X0Y-10\nM5S0\nG92.1\n";
+    let at = got.find("$#\n$G\nG21G90\n").unwrap_or_else(|| panic!("offsets read just before the job: {got:?}"));
+    assert_eq!(&got[at + 6..], job_part, "exactly the job after the offsets");
+    let (_, burns) = mock.finish();
+    let far = burns.iter().flat_map(|b| [b.from[0], b.to[0]]).fold(f64::NEG_INFINITY, f64::max);
+    assert!((far - 35.0).abs() < 0.01, "the arc burned out to machine X35: {far}");
+    assert!(burns.iter().all(|b| [b.from, b.to].iter().all(|p| p[1] > 9.99 && p[1] < 20.01)), "{burns:?}");
+}
+
+#[test]
+fn a_job_with_stored_offsets_reads_them_first_and_burns_where_they_put_it() {
+    // The job sets G55 to machine (50,40) with G10 L2 and burns there: the watch, following the
+    // offsets from `$#`, lets it run (without them it would judge the burns at machine X0..10).
+    let text = "G21 G90\nG10 L2 P2 X50 Y40\nG55\nG0 X0 Y0\nM4 S0\nG1 X10 S150 F300\nG1 X10 Y5\nM5 S0\nG54\n";
+    let mock = MockProc::start_at("4x", &["--transcript", "transcript.txt"]);
+    let job = mock.path("job.gcode");
+    std::fs::write(&job, text).unwrap();
+    let (code, json, err) = send(&job, &mock.port, &["--allow-system-commands"]);
+    assert_eq!(code, 0, "{err} {json}");
+    assert!(!json["warnings"].to_string().contains("position watch off"), "{json}");
+    let got = lines_received(&mock);
+    assert!(got.contains("$#\n$G\nG21G90\nG10L2P2X50Y40\nG55\n"), "offsets read before the first line: {got:?}");
+    let (_, burns) = mock.finish();
+    assert!(!burns.is_empty() && burns.iter().all(|b| b.from[0] >= 49.99 && b.to[0] <= 60.01), "{burns:?}");
 }

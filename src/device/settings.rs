@@ -182,6 +182,58 @@ pub(crate) fn read_setting_list(conn: &mut Conn, talk: &mut Talk) -> std::result
         .collect())
 }
 
+/// The controller's work offsets, machine coordinates, mm: what `$#` and `$G` say.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct WorkOffsets {
+    /// The active system, 0..6 (`G54`..`G59`), from `$G`.
+    pub wcs: usize,
+    /// `[G54:]` .. `[G59:]`.
+    pub wcs_offsets: [[f64; 3]; 6],
+    /// `[G92:]`.
+    pub g92: [f64; 3],
+}
+
+/// Sends `$#` and `$G`. `Err`: `reading offsets: ...` (no reply, an error, a missing system).
+pub(crate) fn read_offsets(conn: &mut Conn, talk: &mut Talk) -> std::result::Result<WorkOffsets, String> {
+    let msgs = talk.command(conn, "$#", REPLY_TIMEOUT).map_err(|e| format!("reading offsets: {e}"))?;
+    let mut wcs_offsets = [[f64::NAN; 3]; 6];
+    let mut g92 = None;
+    let axes = |body: &str| -> Option<[f64; 3]> {
+        let v: Vec<f64> =
+            body.split(',').map(|t| t.trim().parse::<f64>()).collect::<std::result::Result<_, _>>().ok()?;
+        (v.len() >= 3).then(|| [v[0], v[1], v[2]])
+    };
+    for m in &msgs {
+        if let Message::Bracket(tag, body) = m {
+            match tag.as_str() {
+                "G54" | "G55" | "G56" | "G57" | "G58" | "G59" => {
+                    let i = (tag.as_bytes()[2] - b'4') as usize;
+                    wcs_offsets[i] =
+                        axes(body).ok_or_else(|| format!("reading offsets: [{tag}:{body}] is not X,Y,Z"))?;
+                }
+                "G92" => g92 = Some(axes(body).ok_or_else(|| format!("reading offsets: [G92:{body}] is not X,Y,Z"))?),
+                _ => {}
+            }
+        }
+    }
+    if let Some(i) = wcs_offsets.iter().position(|o| o[0].is_nan()) {
+        return Err(format!("reading offsets: no [G{}:] in the reply to $#", 54 + i));
+    }
+    let g92 = g92.ok_or("reading offsets: no [G92:] in the reply to $#")?;
+    let msgs = talk.command(conn, "$G", REPLY_TIMEOUT).map_err(|e| format!("reading offsets: {e}"))?;
+    let wcs = msgs
+        .iter()
+        .find_map(|m| match m {
+            Message::ParserState(words) => words.split_whitespace().find_map(|w| match w {
+                "G54" | "G55" | "G56" | "G57" | "G58" | "G59" => Some((w.as_bytes()[2] - b'4') as usize),
+                _ => None,
+            }),
+            _ => None,
+        })
+        .ok_or("reading offsets: no G54..G59 in the reply to $G")?;
+    Ok(WorkOffsets { wcs, wcs_offsets, g92 })
+}
+
 /// What `$I` said.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub(crate) struct BuildInfo {

@@ -111,16 +111,16 @@ const ZX: [usize; 3] = [2, 0, 1];
 const YZ: [usize; 3] = [1, 2, 0];
 
 impl Machine {
-    fn new(start: [f64; 3]) -> Self {
+    fn new(start: &MachineStart) -> Self {
         Machine {
-            pos: start,
+            pos: start.pos,
             inches: false,
             relative: false,
             plane: XY,
             motion: 0,
-            wcs: 0,
-            wcs_offsets: [[0.0; 3]; 6],
-            g92: [0.0; 3],
+            wcs: start.wcs.min(5),
+            wcs_offsets: start.wcs_offsets,
+            g92: start.g92,
             laser_on: false,
             s: 0.0,
             last_offset_line: None,
@@ -147,6 +147,102 @@ struct MoveExtent {
     xy: Rect,
     z: [f64; 2],
     burns: bool,
+    /// The move's path in the XY plane.
+    shape: PathShape,
+}
+
+/// Where one move goes in the XY plane, mm: what the position watch holds a status report
+/// against (a point on the path, or how far from it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathShape {
+    /// A straight move (its XY projection).
+    Segment {
+        /// Start point.
+        from: [f64; 2],
+        /// End point.
+        to: [f64; 2],
+    },
+    /// An arc in the XY plane (`G17`, helical Z included): GRBL draws it as chords within
+    /// `$12` (0.002 mm), well inside any tolerance the watch uses.
+    Arc {
+        /// Centre.
+        center: [f64; 2],
+        /// Radius.
+        radius: f64,
+        /// Angle of the start point around the centre, rad.
+        start_angle: f64,
+        /// Signed angle swept, rad (negative clockwise).
+        sweep: f64,
+    },
+    /// An arc in the `G18`/`G19` plane: its XY projection is judged by its extent.
+    Extent(Rect),
+}
+
+impl PathShape {
+    /// Distance from `p` to the path, mm.
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        match *self {
+            PathShape::Segment { from, to } => segment_distance(p, from, to),
+            PathShape::Arc { center, radius, start_angle, sweep } => {
+                let angle = (p[1] - center[1]).atan2(p[0] - center[0]);
+                let ahead = if sweep >= 0.0 { angle - start_angle } else { start_angle - angle };
+                if ahead.rem_euclid(std::f64::consts::TAU) <= sweep.abs() {
+                    return ((p[0] - center[0]).hypot(p[1] - center[1]) - radius).abs();
+                }
+                let end = |a: f64| [center[0] + radius * a.cos(), center[1] + radius * a.sin()];
+                let (a, b) = (end(start_angle), end(start_angle + sweep));
+                (p[0] - a[0]).hypot(p[1] - a[1]).min((p[0] - b[0]).hypot(p[1] - b[1]))
+            }
+            PathShape::Extent(r) => {
+                let dx = (r[0] - p[0]).max(p[0] - r[2]).max(0.0);
+                let dy = (r[1] - p[1]).max(p[1] - r[3]).max(0.0);
+                dx.hypot(dy)
+            }
+        }
+    }
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+pub fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
+    (p[0] - (a[0] + t * dx)).hypot(p[1] - (a[1] + t * dy))
+}
+
+/// One move of a job as the machine runs it: the job line, its XY path and whether it burns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathMove {
+    /// 1-based line of the move.
+    pub line: usize,
+    /// Its path.
+    pub shape: PathShape,
+    /// A feed move with the laser on.
+    pub burns: bool,
+    /// Its XY extent.
+    pub extent: Rect,
+}
+
+/// The coordinate state a job starts from, mm, in whatever frame the caller measures positions in
+/// (the position watch: machine coordinates). [`MachineStart::at`] is the work-area check's
+/// frame: every offset zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MachineStart {
+    /// Where the head is.
+    pub pos: [f64; 3],
+    /// The active work coordinate system, 0..6 (`G54`..`G59`).
+    pub wcs: usize,
+    /// The offsets of `G54`..`G59`.
+    pub wcs_offsets: [[f64; 3]; 6],
+    /// The `G92` offset.
+    pub g92: [f64; 3],
+}
+
+impl MachineStart {
+    /// At `pos`, `G54` active, every offset zero.
+    pub fn at(pos: [f64; 3]) -> MachineStart {
+        MachineStart { pos, wcs: 0, wcs_offsets: [[0.0; 3]; 6], g92: [0.0; 3] }
+    }
 }
 
 fn value(words: &[Word], letter: u8) -> Option<f64> {
@@ -257,6 +353,7 @@ fn line_extent(a: [f64; 3], b: [f64; 3]) -> MoveExtent {
         xy: [a[0].min(b[0]), a[1].min(b[1]), a[0].max(b[0]), a[1].max(b[1])],
         z: [a[2].min(b[2]), a[2].max(b[2])],
         burns: false,
+        shape: PathShape::Segment { from: [a[0], a[1]], to: [b[0], b[1]] },
     }
 }
 
@@ -353,7 +450,13 @@ fn arc_extent(arc: &ArcMove) -> Result<MoveExtent, String> {
         }
     }
     // Helical motion along the linear axis is linear in the angle: its ends bound it.
-    Ok(MoveExtent { xy: [lo[0], lo[1], hi[0], hi[1]], z: [lo[2], hi[2]], burns: false })
+    let xy = [lo[0], lo[1], hi[0], hi[1]];
+    let shape = if [a0, a1] == [0, 1] {
+        PathShape::Arc { center: c, radius: r, start_angle, sweep: travel }
+    } else {
+        PathShape::Extent(xy)
+    };
+    Ok(MoveExtent { xy, z: [lo[2], hi[2]], burns: false, shape })
 }
 
 fn grow(r: &mut Option<Rect>, e: Rect) {
@@ -366,7 +469,7 @@ fn grow(r: &mut Option<Rect>, e: Rect) {
 /// Follows `program` from `start` (mm), calling `visit` with each move's line and extent.
 fn follow(
     program: &Program,
-    start: [f64; 3],
+    start: &MachineStart,
     mut visit: impl FnMut(&Block, &Machine, &MoveExtent) -> bool,
 ) -> Result<JobBounds, Unfollowable> {
     let mut m = Machine::new(start);
@@ -393,13 +496,25 @@ fn follow(
 
 /// The extents of `program` started at `start` (mm). Errors name a line whose arc has no geometry.
 pub fn job_bounds(program: &Program, start: [f64; 3]) -> Result<JobBounds, Unfollowable> {
-    follow(program, start, |_, _, _| true)
+    follow(program, &MachineStart::at(start), |_, _, _| true)
+}
+
+/// Every move of `program` from `start`, in order: where the machine really goes (arcs as arcs,
+/// offsets and relative moves followed), for the position watch. Errors name a line whose arc
+/// has no geometry.
+pub fn job_path(program: &Program, start: &MachineStart) -> Result<Vec<PathMove>, Unfollowable> {
+    let mut out = Vec::new();
+    follow(program, start, |b, _, e| {
+        out.push(PathMove { line: b.line, shape: e.shape, burns: e.burns, extent: e.xy });
+        true
+    })?;
+    Ok(out)
 }
 
 /// The first move of `program` (from `start`) that leaves `[0, area[0]] × [0, area[1]]`, if any.
 pub fn first_outside(program: &Program, start: [f64; 3], area: [f64; 2]) -> Result<Option<Outside>, Unfollowable> {
     let mut found = None;
-    follow(program, start, |b, m, e| {
+    follow(program, &MachineStart::at(start), |b, m, e| {
         let [x0, y0, x1, y1] = e.xy;
         let out = x0 < -SLACK_MM || y0 < -SLACK_MM || x1 > area[0] + SLACK_MM || y1 > area[1] + SLACK_MM;
         if out {
@@ -474,7 +589,7 @@ mod tests {
                     );
                     let p = program(&text);
                     let mut arc = None;
-                    follow(&p, [s[0], s[1], 0.0], |b, _, e| {
+                    follow(&p, &MachineStart::at([s[0], s[1], 0.0]), |b, _, e| {
                         if b.line == 2 {
                             arc = Some(e.xy);
                         }

@@ -20,7 +20,9 @@
 //! (the documented completion window: 22 lines on GRBL 1.1 AVR); every
 //! line before the oldest of them is known completed, and an `Idle` status report means every
 //! acknowledged line is completed. Once a stop begins, nothing more is marked completed
-//! (blocks flushed by the reset never ran).
+//! (blocks flushed by the reset never ran). This window is the fallback: the job supervisor
+//! learns the completed line from the status reports' positions when it has them
+//! ([`crate::device::job::watch::PositionWatch::reached`]).
 
 use super::protocol::{is_damaged_ok, parse_line, LineSplitter, MachineState, Message, Status};
 use std::collections::VecDeque;

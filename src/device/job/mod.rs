@@ -329,7 +329,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             }
         }
         if let Some(u) = &job_model.unfollowed {
-            report.warnings.push(format!("{u}: the travel check and a later --resume cannot rely on positions"));
+            report.warnings.push(format!("{u}: a later --resume of this job is refused"));
         }
         if opts.check {
             preflight::check_mode(&mut conn, &mut talk, opts, &lines, profile)?;
@@ -351,23 +351,27 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             completed_before: report.completed_line,
             ..SupervisorConfig::default()
         };
-        // The watch follows the job model's positions: with coordinate offsets it cannot follow
-        // (G92, G10, G28, ...) it is off; with arcs its bounds rule uses the arcs' real extent
-        // (src/gcode/bounds.rs) and its burn rule skips windows holding an arc (chords are not
-        // the path).
-        let has_arcs = job_model.geometry.iter().flatten().any(|g| g.arc);
-        let start = pre.work_position.map(|p| [p[0], p[1]]);
+        // The watch follows the real geometry in machine coordinates (see [`watch`]): the
+        // controller's stored offsets are read only for a job that switches systems or sets them
+        // (`G54`..`G59`, `G10`, `G92.1`); otherwise the offset in force is the report's WCO.
+        let mut position_watch = None;
+        match watch_start(&mut conn, &mut talk, &pre, &lines) {
+            Ok(Some(machine_start)) => match watch::watch_path(&lines, &machine_start) {
+                Ok(path) => {
+                    let first = [machine_start.pos[0], machine_start.pos[1]];
+                    position_watch = Some(watch::PositionWatch::new(Some(first), path));
+                }
+                Err(e) => report.warnings.push(format!("position watch off: {e}")),
+            },
+            Ok(None) => report
+                .warnings
+                .push("position watch off: the controller's status reports give no machine position".into()),
+            Err(e) => return Err(preflight::lost_or(&conn, &description, e)),
+        }
         let clock = Instant::now();
         let mut sup = Supervisor::new(cfg, lines.clone(), Duration::ZERO);
-        if job_model.unfollowed.is_none() {
-            // With arcs the job model's chords are not the path: the real geometry's bounds
-            // (arcs expanded) instead, the whole job's (a resume's part lies inside them).
-            let bounds = if has_arcs { crate::gcode::streamable::motion_bounds(job_text) } else { job_model.bounds };
-            sup = sup.with_watch(watch::PositionWatch::new(bounds, start, job_model.geometry.clone()));
-        } else {
-            report
-                .warnings
-                .push("position watch off: the job uses coordinate offsets the job model does not follow".into());
+        if let Some(w) = position_watch {
+            sup = sup.with_watch(w);
         }
         let mut progress = progress::Progress::new(opts.progress, job_model.cumulative.clone(), est.seconds);
         let _guard = driver::EmergencyGuard::arm(conn.shared_writer());
@@ -433,6 +437,39 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
         report.warnings.push(what);
     }
     Ok(report)
+}
+
+/// Where the position watch starts (machine coordinates): the head's machine position from the
+/// pre-flight, and the offsets in force: read from the controller (`$#`, `$G`) when `lines`
+/// switch systems or set stored offsets, else the pre-flight's WCO as the active `G54` with no
+/// `G92` (a `G92` or `G10 L20` in the job is relative to the position, so the split does not
+/// matter to them). `Ok(None)`: the reports give no machine position.
+fn watch_start(
+    conn: &mut Conn,
+    talk: &mut Talk,
+    pre: &preflight::Preflight,
+    lines: &[super::grbl::streamer::JobLine],
+) -> std::result::Result<Option<crate::gcode::bounds::MachineStart>, String> {
+    let Some(pos) = pre.position else { return Ok(None) };
+    let needs_stored = lines.iter().any(|l| {
+        super::grbl::streamer::words(&l.send)
+            .iter()
+            .any(|(c, v)| *c == 'G' && matches!(v.as_str(), "54" | "55" | "56" | "57" | "58" | "59" | "10" | "92.1"))
+    });
+    if needs_stored {
+        let o = super::settings::read_offsets(conn, talk)?;
+        return Ok(Some(crate::gcode::bounds::MachineStart {
+            pos,
+            wcs: o.wcs,
+            wcs_offsets: o.wcs_offsets,
+            g92: o.g92,
+        }));
+    }
+    let mut start = crate::gcode::bounds::MachineStart::at(pos);
+    if let Some(w) = pre.work_position {
+        start.wcs_offsets[0] = [pos[0] - w[0], pos[1] - w[1], pos[2] - w[2]];
+    }
+    Ok(Some(start))
 }
 
 /// The journal file as the driver writes it during the stream.

@@ -128,7 +128,7 @@ pub(crate) fn preflight(
     Ok(pre)
 }
 
-fn lost_or(conn: &Conn, link: &str, e: String) -> Refusal {
+pub(crate) fn lost_or(conn: &Conn, link: &str, e: String) -> Refusal {
     match &conn.lost {
         Some(why) => Refusal::Controller(format!("{link}: link lost during pre-flight: {why}")),
         None => Refusal::Settings(e),

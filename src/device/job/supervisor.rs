@@ -25,6 +25,10 @@
 //!   laser state is unknown (an M4 job's power drops to zero once the machine stops).
 //! - **Stall**: `Idle`, lines in flight and no reply for `reply_timeout` (a lost reply or line).
 //!   No `ok` while status reports say Run is not a stall (pitfall 9).
+//! - **Completed line**: with the position watch and positions in the reports, the line before
+//!   the oldest one whose path holds the reported position ([`PositionWatch::reached`]); the
+//!   streamer's fixed window (planner blocks + segment buffer + 1) until the first such report
+//!   or without positions. Nothing is learned once the streamer halted (a rejected line).
 //! - **End**: every line acknowledged and completed; `M5` if the program did not end with it.
 //!   Then one status poll for the final state, and [`JobEvent::Finished`].
 
@@ -158,6 +162,11 @@ pub struct Supervisor {
     end_state: Option<String>,
     watch: Option<PositionWatch>,
     suspect_from: Option<usize>,
+    /// Completion learned from the positions (the watch's [`PositionWatch::reached`]): once a
+    /// report with a position arrived, the completed line is the last one the machine was seen
+    /// past, not the fixed window's estimate.
+    learning: bool,
+    learned: Option<usize>,
 }
 
 impl Supervisor {
@@ -190,6 +199,8 @@ impl Supervisor {
             end_state: None,
             watch: None,
             suspect_from: None,
+            learning: false,
+            learned: None,
         };
         s.events.push_back(JobEvent::Phase { phase: Phase::Streaming });
         s.on_tick(now);
@@ -355,8 +366,18 @@ impl Supervisor {
         }
     }
 
+    /// Index of the last line known completed: learned from the positions once they come, the
+    /// streamer's fixed window (planner blocks + segment buffer + 1) without them.
+    fn completed_index(&self) -> Option<usize> {
+        if self.learning {
+            self.learned
+        } else {
+            self.st.completed()
+        }
+    }
+
     fn completed_line(&self) -> usize {
-        self.st.completed().map_or(self.cfg.completed_before, |i| self.st.lines()[i].number)
+        self.completed_index().map_or(self.cfg.completed_before, |i| self.st.lines()[i].number)
     }
 
     fn sent_line(&self) -> usize {
@@ -669,15 +690,36 @@ impl Supervisor {
         }
     }
 
+    /// The position watch on one report, then what the report shows completed. Nothing is
+    /// learned once the streamer halted (a rejected line: the lines after it that GRBL still ran
+    /// before the hold must not count the rejected one as done).
     fn check_watch(&mut self, now: Duration, speed: Option<f64>) {
         let (Some(watch), Some(mpos)) = (&mut self.watch, self.position) else { return };
-        let wco = self.st.last_wco().unwrap_or([0.0; 3]);
-        let work = [mpos[0] - wco[0], mpos[1] - wco[1], mpos[2] - wco[2]];
-        let Some(v) = watch.check(work, speed, self.st.completed(), self.st.lines_acked()) else { return };
-        let lines = self.st.lines();
-        let l = &lines[v.line_index.min(lines.len() - 1)];
-        let stop = Stop::Position { line: l.number, text: l.text.trim().to_string(), position: v.position, why: v.why };
-        self.suspect_from = Some(lines[v.suspect_from.min(lines.len() - 1)].number);
-        self.controlled_stop(now, stop, true);
+        let completed = if self.learning { self.learned } else { self.st.completed() };
+        let acked = self.st.lines_acked();
+        if let Some(v) = watch.check(mpos, speed, completed, acked) {
+            let lines = self.st.lines();
+            let l = &lines[v.line_index.min(lines.len() - 1)];
+            let stop =
+                Stop::Position { line: l.number, text: l.text.trim().to_string(), position: v.position, why: v.why };
+            self.suspect_from = Some(lines[v.suspect_from.min(lines.len() - 1)].number);
+            return self.controlled_stop(now, stop, true);
+        }
+        if self.st.halt().is_some() {
+            return;
+        }
+        let running = match self.state {
+            MachineState::Idle => None,
+            // From the line after the last one learned (the first report: from the start, not
+            // from the fixed window's guess, which may be ahead of the machine).
+            _ => acked.checked_sub(1).and_then(|last| watch.reached(mpos, self.learned.map_or(0, |c| c + 1), last)),
+        };
+        self.learning = true;
+        let seen = match self.state {
+            // Planner empty: every acknowledged line ran to its end (the streamer marks them).
+            MachineState::Idle => self.st.completed(),
+            _ => running.and_then(|i| i.checked_sub(1)),
+        };
+        self.learned = self.learned.max(seen);
     }
 }

@@ -5,9 +5,10 @@ use super::events::{JobEnd, JobEvent, JobOutcome, Phase, Stop};
 use super::journal::{job_hash, resume_plan, Journal};
 use super::model::ModalState;
 use super::supervisor::{Control, Supervisor, SupervisorConfig};
-use super::watch::PositionWatch;
+use super::watch::{watch_path, PositionWatch};
 use crate::device::grbl::streamer::{prepare_lines, StreamConfig};
 use crate::device::modbus::{Fault, PointValue};
+use crate::gcode::bounds::MachineStart;
 use std::time::Duration;
 
 #[test]
@@ -97,6 +98,20 @@ impl Bench {
     fn small(text: &str) -> Bench {
         let stream = StreamConfig { planner_blocks: 1, segment_buffer: 0, ..StreamConfig::default() };
         Bench::new(text, SupervisorConfig { stream, ..SupervisorConfig::default() })
+    }
+
+    /// A supervisor with the position watch, the machine starting from `start`.
+    fn watched(text: &str, cfg: SupervisorConfig, start: MachineStart) -> Bench {
+        let lines = prepare_lines(text).unwrap();
+        let watch = PositionWatch::new(Some([start.pos[0], start.pos[1]]), watch_path(&lines, &start).unwrap());
+        let mut b = Bench {
+            sup: Supervisor::new(cfg, lines, Duration::ZERO).with_watch(watch),
+            now: Duration::ZERO,
+            wire: Vec::new(),
+            events: Vec::new(),
+        };
+        b.collect();
+        b
     }
 
     fn collect(&mut self) {
@@ -368,22 +383,7 @@ fn an_alarm_resets_at_once_and_an_error_names_the_line() {
 fn the_position_watch_stops_a_machine_burning_far_outside_the_job() {
     // The drop-byte case: `G1 X14.304` arrived as `G1 X14304`; the machine burns past X329.
     let text = "G21 G90\nM4 S0\nG0 X10 Y0\nG1 X14.304 S150 F600\nG1 X20\nG1 X30\nM5\n";
-    let lines = prepare_lines(text).unwrap();
-    let limits = crate::plan::estimate::MachineLimits {
-        max_rate_mm_min: [6000.0; 3],
-        accel_mm_s2: [1000.0; 3],
-        junction_deviation_mm: 0.01,
-        planner_blocks: 15,
-    };
-    let m = super::model::follow(&lines, &ModalState::default(), &limits);
-    let watch = PositionWatch::new(m.bounds, Some([0.0, 0.0]), m.geometry.clone());
-    let mut b = Bench {
-        sup: Supervisor::new(SupervisorConfig::default(), lines, Duration::ZERO).with_watch(watch),
-        now: Duration::ZERO,
-        wire: Vec::new(),
-        events: Vec::new(),
-    };
-    b.collect();
+    let mut b = Bench::watched(text, SupervisorConfig::default(), MachineStart::at([0.0; 3]));
     b.feed(b"ok\r\nok\r\nok\r\nok\r\n");
     b.at(200).feed(&status("Run", 12.0, 150.0));
     assert!(!b.wire.contains(&b'!'), "on the burn move of line 4");
@@ -405,4 +405,142 @@ fn the_position_watch_stops_a_machine_burning_far_outside_the_job() {
         _ => None,
     });
     assert_eq!(suspect, Some(Some(3)), "every line since the last report that passed is suspect (from line 3)");
+}
+
+fn report(state: &str, x: f64, y: f64, s: f64, extra: &str) -> Vec<u8> {
+    format!("<{state}|MPos:{x:.3},{y:.3},0.000|FS:600,{s:.0}{extra}>\r\n").into_bytes()
+}
+
+fn position_stop(b: &Bench) -> Option<(usize, [f64; 3], String)> {
+    b.events.iter().find_map(|e| match e {
+        JobEvent::Finished(JobEnd { stop: Some(Stop::Position { line, position, why, .. }), .. }) => {
+            Some((*line, *position, why.clone()))
+        }
+        _ => None,
+    })
+}
+
+#[test]
+fn the_watch_follows_a_g92_offset_set_mid_job_in_machine_coordinates() {
+    // G92 at (10,10) makes that point X0 Y0: line 5 burns from machine (10,10) to (15,10).
+    let text = "G21 G90\nG0 X10 Y10\nG92 X0 Y0\nM4 S0\nG1 X5 Y0 S150 F600\nG1 X5 Y5\nM5\n";
+    let mut b = Bench::watched(text, SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+    b.feed(b"ok\r\nok\r\nok\r\nok\r\nok\r\nok\r\n");
+    let mark = b.wire.len();
+    // The report's WCO shows the offset; the machine position is on line 5.
+    b.at(200).feed(&report("Run", 12.0, 10.0, 150.0, "|WCO:10.000,10.000,0.000"));
+    b.at(400).feed(&report("Run", 15.0, 12.0, 150.0, ""));
+    assert_eq!(b.since(mark), b"??", "on lines 5 and 6 of the offset job: no stop");
+    // Burning where the job would be without the offset (program X2 Y0 read as machine X2 Y0).
+    b.at(600).feed(&report("Run", 2.0, 0.3, 150.0, ""));
+    assert_eq!(b.since(mark), b"???!", "off every burn move: feed hold at that report");
+    b.completes_the_stop(700, 2.0);
+    let (line, position, why) = position_stop(&b).expect("a position stop");
+    assert_eq!((line, position), (6, [2.0, 0.3, 0.0]));
+    assert!(why.contains("burning (S150)"), "{why}");
+}
+
+#[test]
+fn the_watch_follows_stored_offsets_g55_and_g10_l2_from_the_controllers_values() {
+    // G55 is at machine (100, 50) (from `$#`); G10 L2 P1 moves G54 to (200, 20) and G54 selects it.
+    let text = "G21 G90\nG55\nG0 X0 Y0\nM4 S0\nG1 X10 S100 F600\nG10 L2 P1 X200 Y20\nG54\nG1 X5 Y0\nM5\n";
+    let mut start = MachineStart::at([0.0; 3]);
+    start.wcs_offsets[1] = [100.0, 50.0, 0.0];
+    let mut b = Bench::watched(text, SupervisorConfig::default(), start);
+    b.feed(b"ok\r\nok\r\nok\r\nok\r\nok\r\n");
+    let mark = b.wire.len();
+    b.at(200).feed(&report("Run", 105.0, 50.0, 100.0, ""));
+    // G10 goes alone (an EEPROM write): one reply at a time.
+    for _ in 0..4 {
+        b.feed(b"ok\r\n");
+    }
+    b.at(400).feed(&report("Run", 148.0, 38.0, 100.0, ""));
+    assert!(!b.since(mark).contains(&b'!'), "on line 5 (G55) and line 8 (from G55's X10 to G54's X5 = machine 205,20)");
+    let mark = b.wire.len();
+    b.at(600).feed(&report("Run", 7.0, 0.0, 100.0, ""));
+    assert_eq!(b.since(mark), b"?!", "program X7 Y0 taken as machine coordinates: off the job");
+}
+
+#[test]
+fn the_watch_judges_an_arc_by_its_arc_in_both_forms_not_its_chord() {
+    // A quarter circle around (0,0) from (10,0) to (0,10): the chord passes (5,5), the arc (7.071,7.071).
+    for arc in ["G3 X0 Y10 I-10 J0 S150 F600", "G3 X0 Y10 R10 S150 F600"] {
+        let text = format!("G21 G90\nG0 X10 Y0\nM4 S0\n{arc}\nM5\n");
+        let mut b = Bench::watched(&text, SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+        b.feed(b"ok\r\nok\r\nok\r\nok\r\n");
+        let mark = b.wire.len();
+        b.at(200).feed(&report("Run", 7.071, 7.071, 150.0, ""));
+        b.at(400).feed(&report("Run", 9.5, 2.0, 150.0, ""));
+        assert_eq!(b.since(mark), b"??", "{arc}: on the arc, and 0.29 mm off it (within 0.5 mm)");
+        b.at(600).feed(&report("Run", 5.0, 5.0, 150.0, ""));
+        assert_eq!(b.since(mark), b"???!", "{arc}: on the chord, 2.9 mm inside the arc: stopped");
+        b.completes_the_stop(700, 5.0);
+        let (line, _, why) = position_stop(&b).expect("a position stop");
+        assert_eq!(line, 4, "{arc}");
+        assert!(why.contains("burning"), "{arc}: {why}");
+    }
+}
+
+/// Thirty 1 mm burns along X: line 3 + k ends at X = k.
+fn thirty_mm() -> String {
+    let mut text = String::from("G21 G90\nM4 S0\nG0 X0 Y0\nG1 X1 S100 F600\n");
+    for k in 2..=30 {
+        text.push_str(&format!("G1 X{k}\n"));
+    }
+    text.push_str("M5\n");
+    text
+}
+
+#[test]
+fn the_completed_line_is_learned_from_the_positions_both_below_and_above_the_fixed_window() {
+    let mut b = Bench::watched(&thirty_mm(), SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+    for _ in 0..33 {
+        b.feed(b"ok\r\n");
+    }
+    // The fixed window (15 planner blocks + 6 segments + 1 = 22 motion lines) puts it at line 11.
+    b.at(300);
+    assert_eq!(b.journal_lines().last(), Some(&11), "no report yet: the fixed window");
+    // The machine is on X5..X6 (line 9): only line 8 is certainly finished, not 11.
+    b.feed(&report("Run", 5.5, 0.0, 100.0, "")).at(600);
+    assert_eq!(b.journal_lines().last(), Some(&8), "learned from the position, below the window");
+    // On X25..X26 (line 29): everything up to line 28 ran, far more than the window says.
+    b.feed(&report("Run", 25.5, 0.0, 100.0, "")).at(900);
+    assert_eq!(b.journal_lines().last(), Some(&28), "learned from the position, above the window");
+    // At the end of line 29's segment: the oldest line holding (26, 0) is line 29 itself.
+    b.feed(&report("Run", 26.0, 0.0, 100.0, "")).at(1200);
+    assert_eq!(b.journal_lines().last(), Some(&28), "the end point of line 29 is the start of line 30");
+    b.feed(b"ok\r\n").feed(&report("Idle", 30.0, 0.0, 0.0, ""));
+    assert_eq!(b.end().completed_line, 34, "Idle: every acknowledged line ran");
+    assert_eq!(b.end().outcome, JobOutcome::Completed);
+}
+
+#[test]
+fn a_rejected_line_is_never_learned_completed_from_the_lines_grbl_ran_after_it() {
+    // Line 11 (G1 X8) is rejected; GRBL runs on with lines 12..14 until the hold: the machine is
+    // seen at X8.5, on line 12 of the model, which must not make line 11 count as done.
+    let mut b = Bench::watched(&thirty_mm(), SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+    for _ in 0..10 {
+        b.feed(b"ok\r\n");
+    }
+    b.at(200).feed(&report("Run", 3.5, 0.0, 100.0, "")).at(500);
+    assert_eq!(b.journal_lines().last(), Some(&6), "on line 7 (X3..X4)");
+    let mark = b.wire.len();
+    let mut chunk = b"error:20\r\nok\r\nok\r\nok\r\n".to_vec();
+    chunk.extend(report("Run", 8.5, 0.0, 100.0, ""));
+    b.feed(&chunk);
+    assert_eq!(b.since(mark), b"!", "the error stops the job");
+    b.completes_the_stop(600, 8.6);
+    let end = b.end();
+    assert_eq!(end.completed_line, 6, "nothing learned after the rejected line");
+    assert!(matches!(&end.stop, Some(Stop::LineError { line: 11, .. })), "{:?}", end.stop);
+}
+
+#[test]
+fn without_positions_in_the_reports_the_fixed_window_stays() {
+    let mut b = Bench::watched(&thirty_mm(), SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+    for _ in 0..33 {
+        b.feed(b"ok\r\n");
+    }
+    b.at(300).feed(b"<Run|FS:600,100>\r\n").at(600);
+    assert_eq!(b.journal_lines().last(), Some(&11), "a report with no position learns nothing");
 }

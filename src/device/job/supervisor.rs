@@ -26,7 +26,8 @@
 //! - **Stall**: `Idle`, lines in flight and no reply for `reply_timeout` (a lost reply or line).
 //!   No `ok` while status reports say Run is not a stall (pitfall 9).
 //! - **Completed line**: with the position watch and positions in the reports, the line before
-//!   the oldest one whose path holds the reported position ([`PositionWatch::reached`]); the
+//!   the oldest one (up to the last sent) whose path holds the reported position
+//!   ([`PositionWatch::reached`]), never beyond the last acknowledged line; the
 //!   streamer's fixed window (planner blocks + segment buffer + 1) until the first such report
 //!   or without positions. Nothing is learned once the streamer halted (a rejected line).
 //! - **End**: every line acknowledged and completed; `M5` if the program did not end with it.
@@ -697,12 +698,17 @@ impl Supervisor {
         let (Some(watch), Some(mpos)) = (&mut self.watch, self.position) else { return };
         let completed = if self.learning { self.learned } else { self.st.completed() };
         let acked = self.st.lines_acked();
-        if let Some(v) = watch.check(mpos, speed, completed, acked) {
+        let sent = self.st.lines_sent();
+        if let Some(v) = watch.check(mpos, speed, completed, acked, sent) {
             let lines = self.st.lines();
             let l = &lines[v.line_index.min(lines.len() - 1)];
             let stop =
                 Stop::Position { line: l.number, text: l.text.trim().to_string(), position: v.position, why: v.why };
-            self.suspect_from = Some(lines[v.suspect_from.min(lines.len() - 1)].number);
+            // The positions are what is in doubt now (a stray move can run along later lines'
+            // paths and pass as them): suspect no later than the streamer's fixed window says.
+            let fixed_first = self.st.completed().map_or(0, |c| c + 1);
+            let suspect = v.suspect_from.min(fixed_first);
+            self.suspect_from = Some(lines[suspect.min(lines.len() - 1)].number);
             return self.controlled_stop(now, stop, true);
         }
         if self.st.halt().is_some() {
@@ -712,13 +718,15 @@ impl Supervisor {
             MachineState::Idle => None,
             // From the line after the last one learned (the first report: from the start, not
             // from the fixed window's guess, which may be ahead of the machine).
-            _ => acked.checked_sub(1).and_then(|last| watch.reached(mpos, self.learned.map_or(0, |c| c + 1), last)),
+            // Up to the last line sent: GRBL runs a line before its `ok` reaches us.
+            _ => sent.checked_sub(1).and_then(|last| watch.reached(mpos, self.learned.map_or(0, |c| c + 1), last)),
         };
         self.learning = true;
         let seen = match self.state {
             // Planner empty: every acknowledged line ran to its end (the streamer marks them).
             MachineState::Idle => self.st.completed(),
-            _ => running.and_then(|i| i.checked_sub(1)),
+            // Never beyond the last acknowledged line (an unacknowledged one may yet be rejected).
+            _ => running.and_then(|i| i.checked_sub(1)).and_then(|c| acked.checked_sub(1).map(|a| c.min(a))),
         };
         self.learned = self.learned.max(seen);
     }

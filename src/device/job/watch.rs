@@ -14,12 +14,14 @@
 //! - **Burning**: when the report's `FS` speed is above zero, the position must lie within
 //!   [`BURN_TOLERANCE_MM`] of the path of a burn move (a `G1`/`G2`/`G3` with the laser on) among
 //!   the lines that can be running: from [`WINDOW_BEFORE`] lines before the oldest
-//!   not-yet-completed line up to the last acknowledged one.
+//!   not-yet-completed line up to the last *sent* one (GRBL runs a line as soon as it has it,
+//!   before its `ok` reaches the sender).
 //!
 //! **Completion** ([`PositionWatch::reached`]): the oldest line among those that can be running
-//! whose path holds the reported position within [`REACH_TOLERANCE_MM`] is the one running; every
-//! line before it has run to its end point. Taking the oldest match errs towards "not yet done"
-//! where the path crosses itself.
+//! (up to the last sent) whose path holds the reported position within [`REACH_TOLERANCE_MM`] is
+//! the one running; every line before it has run to its end point. Taking the oldest match errs
+//! towards "not yet done" where the path crosses itself. The supervisor still never counts a
+//! line completed before it is acknowledged.
 //!
 //! A violation names the line last acknowledged and the position, and the first *suspect* line:
 //! the oldest line that could have been running at the last report that passed, so that a
@@ -107,16 +109,19 @@ impl PositionWatch {
     }
 
     /// Checks one report: `position` (machine coordinates, mm), `speed` (the `FS` spindle value),
-    /// `completed` (index of the last line known completed) and `acked` (lines acknowledged).
+    /// `completed` (index of the last line known completed), `acked` (lines acknowledged) and
+    /// `sent` (lines sent: GRBL may be running any of them).
     pub fn check(
         &mut self,
         position: [f64; 3],
         speed: Option<f64>,
         completed: Option<usize>,
         acked: usize,
+        sent: usize,
     ) -> Option<Violation> {
         let first_running = completed.map_or(0, |c| c + 1);
         let last = acked.saturating_sub(1);
+        let last_sent = sent.max(acked).saturating_sub(1);
         let b = self.bounds;
         let (x, y) = (position[0], position[1]);
         let m = BOUNDS_MARGIN_MM;
@@ -130,9 +135,10 @@ impl PositionWatch {
                 self.trusted_from,
             ));
         }
-        if speed.is_some_and(|s| s > 0.0) && acked > 0 && !self.geometry.is_empty() {
-            let from = first_running.saturating_sub(WINDOW_BEFORE).min(last);
-            let window = &self.geometry[from..=last.min(self.geometry.len() - 1)];
+        if speed.is_some_and(|s| s > 0.0) && sent.max(acked) > 0 && !self.geometry.is_empty() {
+            let end = last_sent.min(self.geometry.len() - 1);
+            let from = first_running.saturating_sub(WINDOW_BEFORE).min(end);
+            let window = &self.geometry[from..=end];
             let near = window.iter().flatten().any(|g| g.burns && g.shape.distance([x, y]) <= BURN_TOLERANCE_MM);
             if !near {
                 return Some(violation(
@@ -140,7 +146,7 @@ impl PositionWatch {
                         "burning (S{}) {BURN_TOLERANCE_MM} mm or more away from every burn move of lines {}..{}",
                         speed.unwrap_or(0.0),
                         from + 1,
-                        last + 1
+                        end + 1
                     ),
                     self.trusted_from,
                 ));
@@ -151,7 +157,8 @@ impl PositionWatch {
     }
 
     /// The line running at a report at `position` (machine coordinates): the oldest line from
-    /// index `from` to `last` (inclusive) whose path holds it within [`REACH_TOLERANCE_MM`].
+    /// index `from` to `last` (inclusive; the last line sent) whose path holds it within
+    /// [`REACH_TOLERANCE_MM`].
     /// Every line before it has run to its end. `None`: no line there (nothing learned).
     pub fn reached(&self, position: [f64; 3], from: usize, last: usize) -> Option<usize> {
         let end = last.min(self.geometry.len().checked_sub(1)?);
@@ -196,8 +203,14 @@ mod tests {
         assert!((arc.shape.distance([10.0, 0.0]) - 10.0).abs() < 1e-9, "beyond the sweep: the nearest end");
         let mut w = PositionWatch::new(Some([0.0, 0.0]), path);
         assert_eq!(w.bounds(), Some([0.0, 0.0, 10.0, 20.0]));
-        assert_eq!(w.check([7.0711, 17.0711, 0.0], Some(100.0), Some(3), 5), None);
-        assert!(w.check([5.0, 15.0, 0.0], Some(100.0), Some(3), 5).is_some());
+        assert_eq!(w.check([7.0711, 17.0711, 0.0], Some(100.0), Some(3), 5, 5), None);
+        assert!(w.check([5.0, 15.0, 0.0], Some(100.0), Some(3), 5, 5).is_some());
+        assert_eq!(
+            w.check([7.0711, 17.0711, 0.0], Some(100.0), Some(3), 4, 5),
+            None,
+            "on the arc sent but not yet acknowledged: GRBL may be running it"
+        );
+        assert!(w.check([7.0711, 17.0711, 0.0], Some(100.0), Some(3), 4, 4).is_some(), "the arc not sent yet");
         assert_eq!(w.reached([3.0, 3.0, 0.0], 0, 4), Some(1), "on the G0 of line 2");
         assert_eq!(w.reached([7.0711, 17.0711, 0.0], 0, 4), Some(4));
         assert_eq!(w.reached([5.0, 15.0, 0.0], 0, 4), None);
@@ -219,13 +232,13 @@ mod tests {
             seg([20.0, 10.0], [20.0, 20.0], true),
         ];
         let mut w = PositionWatch::new(Some([0.0, 0.0]), geometry);
-        assert_eq!(w.check([15.0, 10.2, 0.0], Some(150.0), None, 3), None, "on line 1, within 0.5 mm");
-        assert_eq!(w.check([5.0, 5.0, 0.0], Some(0.0), Some(0), 3), None, "a rapid with the laser off");
-        let v = w.check([14.0, 16.0, 0.0], Some(150.0), Some(0), 3).unwrap();
+        assert_eq!(w.check([15.0, 10.2, 0.0], Some(150.0), None, 3, 3), None, "on line 1, within 0.5 mm");
+        assert_eq!(w.check([5.0, 5.0, 0.0], Some(0.0), Some(0), 3, 3), None, "a rapid with the laser off");
+        let v = w.check([14.0, 16.0, 0.0], Some(150.0), Some(0), 3, 3).unwrap();
         assert!(v.why.contains("burning"), "{}", v.why);
         assert_eq!((v.line_index, v.suspect_from), (2, 1), "suspect since the last good report's oldest running line");
-        let v = w.check([20.9, 21.1, 0.0], Some(0.0), Some(1), 3).unwrap();
+        let v = w.check([20.9, 21.1, 0.0], Some(0.0), Some(1), 3, 3).unwrap();
         assert!(v.why.contains("outside the job's bounds"), "{}", v.why);
-        assert_eq!(w.check([20.9, 20.9, 0.0], Some(0.0), Some(1), 3), None, "inside the 1 mm margin");
+        assert_eq!(w.check([20.9, 20.9, 0.0], Some(0.0), Some(1), 3, 3), None, "inside the 1 mm margin");
     }
 }

@@ -408,3 +408,24 @@ fn run_streams_a_scan_whose_name_holds_realtime_characters() {
         String::from_utf8_lossy(&job).contains("; source: ") && String::from_utf8_lossy(&job).contains("bust_v2__")
     );
 }
+
+#[test]
+fn an_alarm_in_the_preflight_reads_as_the_alarm_with_the_full_report() {
+    // ALARM:1 right after the first line (`$$`): one read brings its `ok` and the alarm, which
+    // used to be dropped with the rest of that read ("no reply to $I"); and the report of such a
+    // refusal could not be written (a panic).
+    let mock = MockProc::start(&["--fault", "alarm-after:1", "--transcript", "transcript.txt"]);
+    let job = write(mock.dir.path(), "good.gcode", GOOD.as_bytes());
+    let (code, json, err) = send(&job, &mock.port, &[]);
+    assert_eq!(code, 3, "{err}");
+    assert_eq!(json["outcome"], "refused", "{json}");
+    let reason = json["reason"].as_str().unwrap();
+    assert!(reason.contains("ALARM:1") && reason.contains("hard limit"), "{reason}");
+    assert!(!reason.contains("no reply"), "{reason}");
+    assert_eq!(json["refusal"]["message"], reason, "{json}");
+    assert!(err.contains("ALARM:1"), "{err}");
+    let got = String::from_utf8_lossy(&received(&mock)).into_owned();
+    assert!(!got.contains("G1") && !got.contains("M4"), "no job line reached the controller: {got:?}");
+    let (_, burns) = mock.finish();
+    assert!(burns.is_empty());
+}

@@ -171,6 +171,15 @@ impl Grbl {
         g
     }
 
+    /// [`Grbl::new`] with the head at machine position `pos` (mm) instead of 0,0,0: a machine
+    /// whose controller kept its position (see `SessionConfig::start_position`).
+    pub fn powered_at(config: GrblConfig, pos: [f64; 3]) -> Self {
+        let mut g = Grbl::new(config);
+        g.planner.set_position(pos, &g.settings);
+        g.gc.position = pos;
+        g
+    }
+
     // ----------------------------------------------------------------------------------------
     // Driver interface
 

@@ -126,6 +126,7 @@ fn run(cli: Cli) -> Result<(), String> {
         baud: cli.baud,
         transcript: cli.transcript.clone(),
         burn_log: cli.burn_log.clone(),
+        start_position: [0.0; 3],
     };
     install_signal_handlers();
     let report = match &cli.tcp {

@@ -67,6 +67,11 @@ pub struct SessionConfig {
     pub transcript: Option<PathBuf>,
     /// `--burn-log` file (JSONL, flushed per record).
     pub burn_log: Option<PathBuf>,
+    /// Machine position of the head at power-up, mm (a real controller reports 0,0,0 wherever
+    /// the head stands). A host that keeps one simulated machine across sessions (`edgelit
+    /// serve`'s `mock`) passes the previous session's [`SessionReport::final_position`], as a
+    /// machine that stayed powered between jobs keeps its position.
+    pub start_position: [f64; 3],
 }
 
 impl Default for SessionConfig {
@@ -77,6 +82,7 @@ impl Default for SessionConfig {
             baud: 115_200,
             transcript: None,
             burn_log: None,
+            start_position: [0.0; 3],
         }
     }
 }
@@ -88,6 +94,8 @@ pub struct SessionReport {
     pub summary: Summary,
     /// Every burned move, in order.
     pub burns: Vec<BurnRecord>,
+    /// Machine position of the head when the session ended, mm.
+    pub final_position: [f64; 3],
 }
 
 /// Paces a byte stream at a fixed rate against the wall clock.
@@ -156,7 +164,7 @@ impl<L: Link> Session<L> {
             _ => None,
         });
         Ok(Session {
-            grbl: Grbl::new(config.grbl.clone()),
+            grbl: Grbl::powered_at(config.grbl.clone(), config.start_position),
             link,
             speed: config.speed,
             paced: config.speed == Speed::Factor(1.0),
@@ -320,7 +328,11 @@ impl<L: Link> Session<L> {
             self.link.write_all(&rest)?;
         }
         self.link.drain(drain);
-        Ok(SessionReport { summary: self.grbl.summary(), burns: std::mem::take(&mut self.burns) })
+        Ok(SessionReport {
+            summary: self.grbl.summary(),
+            burns: std::mem::take(&mut self.burns),
+            final_position: self.grbl.position(),
+        })
     }
 }
 

@@ -47,6 +47,18 @@ fn homing_boot_is_locked_and_gcode_gets_error_9() {
 }
 
 #[test]
+fn powered_at_a_position_reports_it_and_moves_from_it() {
+    // A machine that kept its position (edgelit serve's `mock` between jobs).
+    let mut g = Grbl::powered_at(GrblConfig::default(), [12.5, 7.25, 0.0]);
+    assert_eq!(out(&mut g), BANNER);
+    assert_eq!(send(&mut g, "?"), "<Idle|MPos:12.500,7.250,0.000|FS:0,0|WCO:0.000,0.000,0.000>\r\n");
+    assert_eq!(send(&mut g, "G91G0X1\n"), "ok\r\n");
+    finish(&mut g);
+    let p = g.position();
+    assert!((p[0] - 13.5).abs() < 0.01 && (p[1] - 7.25).abs() < 0.01, "a relative move from the kept position: {p:?}");
+}
+
+#[test]
 fn crlf_gives_two_responses_and_empty_lines_get_ok() {
     let mut g = grbl();
     out(&mut g);

@@ -203,6 +203,9 @@ pub const EMERGENCY_BANNER_WAIT: Duration = Duration::from_millis(300);
 /// Request/response over the connection before streaming (pre-flight, check mode switch).
 pub struct Talk {
     splitter: LineSplitter,
+    /// Lines read after the one a wait ended on (one read can bring `ok` and an `ALARM:1`
+    /// behind it): the next wait sees them first.
+    pending: VecDeque<String>,
 }
 
 impl Default for Talk {
@@ -214,7 +217,7 @@ impl Default for Talk {
 impl Talk {
     /// A talk with an empty line buffer.
     pub fn new() -> Talk {
-        Talk { splitter: LineSplitter::new() }
+        Talk { splitter: LineSplitter::new(), pending: VecDeque::new() }
     }
 
     /// Reads messages until `done` says stop or `timeout` passes; returns what was read and
@@ -241,6 +244,14 @@ impl Talk {
         let mut end = started + timeout;
         let cap = started + restart_on_bytes.unwrap_or(timeout).max(timeout);
         let mut got = Vec::new();
+        while let Some(line) = self.pending.pop_front() {
+            let m = parse_line(&line);
+            let stop = done(&m);
+            got.push(m);
+            if stop {
+                return (got, true);
+            }
+        }
         while Instant::now() < end && conn.lost.is_none() {
             let Some(bytes) = conn.recv(Duration::from_millis(10).min(end.saturating_duration_since(Instant::now())))
             else {
@@ -249,11 +260,13 @@ impl Talk {
             if restart_on_bytes.is_some() {
                 end = (Instant::now() + timeout).min(cap);
             }
-            for line in self.splitter.push(&bytes) {
+            let mut lines = self.splitter.push(&bytes).into_iter();
+            while let Some(line) = lines.next() {
                 let m = parse_line(&line);
                 let stop = done(&m);
                 got.push(m);
                 if stop {
+                    self.pending.extend(lines);
                     return (got, true);
                 }
             }

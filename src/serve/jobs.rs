@@ -7,7 +7,10 @@
 //! laser power, the end) are what the page's status is built from.
 //!
 //! One job per machine: a second start on a port that has a job running is refused
-//! ([`StartError::Busy`], HTTP 409). [`Jobs::stop_all`] stops every running job the safe way
+//! ([`StartError::Busy`], HTTP 409). The port `mock` is one simulated machine that stays
+//! powered between jobs: each job's engraver starts with the head where the previous one left
+//! it (so a resume's position check sees the position the journal recorded, as on a real
+//! machine that was not reset; a real GRBL reset by the port's DTR is refused until homed). [`Jobs::stop_all`] stops every running job the safe way
 //! (feed hold, soft reset, laser off, journal: run_job's controlled stop) and waits for them.
 
 use crate::device::grbl::streamer::prepare_lines;
@@ -146,6 +149,9 @@ struct Entry {
 pub struct Jobs {
     entries: Mutex<HashMap<u64, Arc<Entry>>>,
     next: Mutex<u64>,
+    /// Where the simulated machine behind `mock` has its head (machine mm): where the last
+    /// job's engraver left it.
+    mock_head: Arc<Mutex<[f64; 3]>>,
 }
 
 impl Jobs {
@@ -172,6 +178,7 @@ impl Jobs {
             LinkSpec::Mock => Some(mock_device::SessionConfig {
                 speed: request.mock.speed.map_or(mock_device::Speed::Max, mock_device::Speed::Factor),
                 burn_log: request.mock.burn_log.clone(),
+                start_position: *self.mock_head.lock().expect("mock lock"),
                 ..Default::default()
             }),
             _ => None,
@@ -223,7 +230,10 @@ impl Jobs {
         let thread_entry = entry.clone();
         let handle = std::thread::Builder::new()
             .name(format!("job-{id}"))
-            .spawn(move || drive(request, link, control_rx, thread_entry))
+            .spawn({
+                let head = self.mock_head.clone();
+                move || drive(request, link, control_rx, thread_entry, &head)
+            })
             .map_err(|e| StartError::Failed(crate::Error::other(format!("cannot start the job thread: {e}"))))?;
         *entry.thread.lock().expect("job lock") = Some(handle);
         entries.insert(id, entry);
@@ -334,7 +344,14 @@ impl EventFeed {
 
 /// The job thread: run_job (interlocks, pre-flight, supervised stream, safe stop, journal), its
 /// events folded into the status as they come, the final report into the status.
-fn drive(request: JobRequest, link: Link, control: crossbeam_channel::Receiver<Control>, entry: Arc<Entry>) {
+/// `mock_head` takes the simulated engraver's final head position (for the next job on `mock`).
+fn drive(
+    request: JobRequest,
+    link: Link,
+    control: crossbeam_channel::Receiver<Control>,
+    entry: Arc<Entry>,
+    mock_head: &Mutex<[f64; 3]>,
+) {
     let profile = &request.profile;
     let (events, events_rx) = crossbeam_channel::unbounded();
     let opts = JobOptions {
@@ -360,6 +377,9 @@ fn drive(request: JobRequest, link: Link, control: crossbeam_channel::Receiver<C
         })
     };
     let result = run_job(&request.text, profile, link, &opts);
+    if let Some(m) = result.as_ref().ok().and_then(|r| r.mock.as_ref()) {
+        *mock_head.lock().expect("mock lock") = m.final_position;
+    }
     drop(opts); // the last sender: the event thread ends once it has read everything
     if let Ok(folder) = folder {
         let _ = folder.join();

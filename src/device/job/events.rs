@@ -146,9 +146,13 @@ impl Stop {
 #[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Refusal {
-    /// The controller does not answer, or the link failed during pre-flight.
-    #[error("{0}")]
-    Controller(String),
+    /// The controller does not answer, or the link failed during pre-flight. (Struct variants
+    /// only: serde cannot write a tagged newtype variant holding a string.)
+    #[error("{message}")]
+    Controller {
+        /// What failed.
+        message: String,
+    },
     /// The machine is not Idle (Alarm, Hold, Door, Check, Sleep), with what to do.
     #[error("{advice}")]
     NotIdle {
@@ -157,9 +161,12 @@ pub enum Refusal {
         /// The full sentence: the state and what to do.
         advice: String,
     },
-    /// `$$` or `$I` failed.
-    #[error("{0}")]
-    Settings(String),
+    /// `$$` or `$I` failed (or `$#`/`$G` for the position watch).
+    #[error("{message}")]
+    Settings {
+        /// What failed.
+        message: String,
+    },
     /// `$32` differs from the profile's laser mode.
     #[error("$32={machine} but profile {profile} expects laser mode {}: {}",
         if *expected { "on ($32=1)" } else { "off ($32=0)" },
@@ -202,8 +209,11 @@ pub enum Refusal {
         reason: String,
     },
     /// Check mode (`$C`) found bad lines or could not run.
-    #[error("{0}")]
-    CheckMode(String),
+    #[error("{message}")]
+    CheckMode {
+        /// What it found.
+        message: String,
+    },
     /// A resume whose machine position does not match the journal's.
     #[error("--resume: the machine is at X{:.3} Y{:.3} Z{:.3} but the journal left it at X{:.3} Y{:.3} Z{:.3}: a reset or power cycle lost the position; home it ($H) and resume with --trust-position, or pass --trust-position if the position is right", machine[0], machine[1], machine[2], journal[0], journal[1], journal[2])]
     ResumePosition {

@@ -35,7 +35,7 @@ pub use progress::ProgressStyle;
 pub use supervisor::{Control, Supervisor, SupervisorConfig};
 
 use super::conn::{Conn, Talk};
-use super::grbl::streamer::{prepare_lines, Mode, StreamConfig};
+use super::grbl::streamer::{prepare_lines, JobLine, Mode, StreamConfig};
 use super::interlock::Interlocks;
 use super::link::{Link, LinkSpec, SerialParams};
 use crate::error::{Error, Result};
@@ -199,10 +199,27 @@ impl JobReport {
     }
 }
 
+/// Every line of `job_text` and the lines to stream (the resume plan of `opts.resume`, else all).
+/// Errors (exit 2): a line GRBL cannot take, a journal of another job or beyond its end.
+fn job_lines(job_text: &str, opts: &JobOptions) -> Result<(Vec<JobLine>, Vec<JobLine>)> {
+    let all = prepare_lines(job_text).map_err(|bad| {
+        let lines: Vec<String> = bad.iter().map(|b| format!("line {}: {}", b.number, b.reason)).collect();
+        Error::input(lines.join("\n"))
+    })?;
+    let lines = match &opts.resume {
+        Some(j) => resume_plan(&all, job_text, j)?,
+        None => all.clone(),
+    };
+    Ok((all, lines))
+}
+
 /// Opens `port` with the profile's serial parameters (the in-process mock for
 /// [`LinkSpec::Mock`]) and runs the job there: [`run_job`]. Errors as [`run_job`], plus a port
 /// that cannot be opened (exit 1, naming it).
 pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions) -> Result<JobReport> {
+    // A job that cannot stream, or a journal of another job, is refused before the port opens
+    // (opening a serial port resets many controllers).
+    job_lines(job_text, opts)?;
     let link = Link::open(port, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     run_job(job_text, profile, link, opts)
 }
@@ -213,14 +230,7 @@ pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions
 /// journal for another job: exit 2) or a peripherals link that cannot be opened (exit 1). A
 /// journal that cannot be written stops the job (the reason says so) and is reported, not raised.
 pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions) -> Result<JobReport> {
-    let all = prepare_lines(job_text).map_err(|bad| {
-        let lines: Vec<String> = bad.iter().map(|b| format!("line {}: {}", b.number, b.reason)).collect();
-        Error::input(lines.join("\n"))
-    })?;
-    let lines = match &opts.resume {
-        Some(j) => resume_plan(&all, job_text, j)?,
-        None => all.clone(),
-    };
+    let (all, lines) = job_lines(job_text, opts)?;
     let limits = model::machine_limits(profile);
     let job_model = model::follow(&lines, &ModalState::default(), &limits);
     let rx_buffer = profile.rx_buffer as usize;
@@ -448,7 +458,7 @@ fn watch_start(
     conn: &mut Conn,
     talk: &mut Talk,
     pre: &preflight::Preflight,
-    lines: &[super::grbl::streamer::JobLine],
+    lines: &[JobLine],
 ) -> std::result::Result<Option<crate::gcode::bounds::MachineStart>, String> {
     let Some(pos) = pre.position else { return Ok(None) };
     let needs_stored = lines.iter().any(|l| {

@@ -66,7 +66,8 @@ pub(crate) fn preflight(
 ) -> Result<Preflight, Refusal> {
     let mut pre = Preflight::default();
     let timing = ConnectTiming { welcome: opts.welcome_timeout, idle_wait: opts.idle_wait, poll: opts.status_interval };
-    let connected = connect(conn, talk, timing, profile.baud, link).map_err(Refusal::Controller)?;
+    let connected =
+        connect(conn, talk, timing, profile.baud, link).map_err(|message| Refusal::Controller { message })?;
     let state = connected.status.state.expect("parsed status has a state");
     pre.state = state.name();
     pre.position = connected.status.machine_position(None);
@@ -130,8 +131,8 @@ pub(crate) fn preflight(
 
 pub(crate) fn lost_or(conn: &Conn, link: &str, e: String) -> Refusal {
     match &conn.lost {
-        Some(why) => Refusal::Controller(format!("{link}: link lost during pre-flight: {why}")),
-        None => Refusal::Settings(e),
+        Some(why) => Refusal::Controller { message: format!("{link}: link lost during pre-flight: {why}") },
+        None => Refusal::Settings { message: e },
     }
 }
 
@@ -143,7 +144,7 @@ pub(crate) fn check_mode(
     lines: &[JobLine],
     profile: &Profile,
 ) -> Result<(), Refusal> {
-    let refuse = Refusal::CheckMode;
+    let refuse = |message: String| Refusal::CheckMode { message };
     talk.command(conn, "$C", Duration::from_secs(3)).map_err(|e| refuse(format!("entering check mode: {e}")))?;
     let cfg = StreamConfig {
         rx_buffer: profile.rx_buffer as usize,

@@ -29,7 +29,9 @@
 //!   the oldest one (up to the last sent) whose path holds the reported position
 //!   ([`PositionWatch::reached`]), never beyond the last acknowledged line; the
 //!   streamer's fixed window (planner blocks + segment buffer + 1) until the first such report
-//!   or without positions. Nothing is learned once the streamer halted (a rejected line).
+//!   or without positions. Nothing is learned once the streamer halted (a rejected line); from
+//!   then on the later of the learned line and the fixed window's counts (both proofs stop
+//!   before the halt), so a resume after any stop starts past every line either proved done.
 //! - **End**: every line acknowledged and completed; `M5` if the program did not end with it.
 //!   Then one status poll for the final state, and [`JobEvent::Finished`].
 
@@ -368,13 +370,20 @@ impl Supervisor {
     }
 
     /// Index of the last line known completed: learned from the positions once they come, the
-    /// streamer's fixed window (planner blocks + segment buffer + 1) without them.
+    /// streamer's fixed window (planner blocks + segment buffer + 1) without them. Once the
+    /// stream halted or a stop began, positions teach nothing more (GRBL runs on past a rejected
+    /// line until the hold), so the later of the two proofs counts: the last line the positions
+    /// showed finished and the last one the streamer's counting proved finished (pushed out of
+    /// the window, or acknowledged before an `Idle` report) before the halt; both lie before
+    /// the halt, never at or past a rejected line.
     fn completed_index(&self) -> Option<usize> {
-        if self.learning {
-            self.learned
-        } else {
-            self.st.completed()
+        if !self.learning {
+            return self.st.completed();
         }
+        if self.stop.is_some() || self.st.halt().is_some() {
+            return self.learned.max(self.st.completed());
+        }
+        self.learned
     }
 
     fn completed_line(&self) -> usize {

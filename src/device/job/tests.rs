@@ -12,6 +12,25 @@ use crate::gcode::bounds::MachineStart;
 use std::time::Duration;
 
 #[test]
+fn every_refusal_serialises_with_its_kind_and_message() {
+    // A tagged newtype variant holding a string cannot be written by serde: `send` panicked on
+    // every controller or settings refusal (`mock-grbl --fault alarm-after:1`).
+    use super::events::Refusal;
+    let message = "$I answered ALARM:1".to_string();
+    for (r, kind) in [
+        (Refusal::Controller { message: message.clone() }, "controller"),
+        (Refusal::Settings { message: message.clone() }, "settings"),
+        (Refusal::CheckMode { message: message.clone() }, "check_mode"),
+    ] {
+        let v = serde_json::to_value(&r).unwrap();
+        assert_eq!(v, serde_json::json!({ "kind": kind, "message": message }));
+        assert_eq!(r.to_string(), message);
+    }
+    let r = Refusal::ResumePosition { machine: [0.0; 3], journal: [1.0, 2.0, 0.0] };
+    assert_eq!(serde_json::to_value(&r).unwrap()["kind"], "resume_position");
+}
+
+#[test]
 fn modal_state_follows_and_restores() {
     let lines = prepare_lines("G21 G90\nM4 S0\nG0 X10 Y10\nG1 X20 S150 F1800\nM8\nG91\nG1 X5\n").unwrap();
     let mut st = ModalState::default();
@@ -533,6 +552,27 @@ fn a_rejected_line_is_never_learned_completed_from_the_lines_grbl_ran_after_it()
     let end = b.end();
     assert_eq!(end.completed_line, 6, "nothing learned after the rejected line");
     assert!(matches!(&end.stop, Some(Stop::LineError { line: 11, .. })), "{:?}", end.stop);
+}
+
+#[test]
+fn after_a_halt_the_fixed_window_counts_when_it_proves_more_than_the_positions() {
+    // 30 lines acknowledged: the last 22 motion lines (9..30) may be running, 8 is proved done
+    // by counting. One early report showed the machine on line 4 only (a fast machine, sparse
+    // reports). The error on line 31 stops the stream: positions teach nothing more, and the
+    // resume must start after line 8, not after line 3 (else every resume redoes the same lines).
+    let mut b = Bench::watched(&thirty_mm(), SupervisorConfig::default(), MachineStart::at([0.0; 3]));
+    for _ in 0..30 {
+        b.feed(b"ok\r\n");
+    }
+    b.at(200).feed(&report("Run", 0.5, 0.0, 100.0, "")).at(500);
+    assert_eq!(b.journal_lines().last(), Some(&3), "while streaming: the positions' line");
+    let mark = b.wire.len();
+    b.feed(b"error:20\r\n");
+    assert_eq!(b.since(mark), b"!", "the error stops the job");
+    b.completes_the_stop(600, 20.0);
+    let end = b.end();
+    assert!(matches!(&end.stop, Some(Stop::LineError { line: 31, .. })), "{:?}", end.stop);
+    assert_eq!(end.completed_line, 8, "the later of line 3 (positions) and line 8 (the window)");
 }
 
 #[test]

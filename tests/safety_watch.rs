@@ -46,7 +46,7 @@ fn point_to_burn(p: [f64; 2], b: &Burn) -> f64 {
 #[test]
 fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_finishes() {
     let text = rows_job();
-    let mock = MockProc::start_at("4x", &["--fault", "drop-byte:500"]);
+    let mock = MockProc::start_at("4x", &["--fault", "drop-byte:500", "--transcript", "transcript.txt"]);
     let job = mock.path("job.gcode");
     std::fs::write(&job, &text).unwrap();
     let journal = mock.path("job.journal.json");
@@ -74,6 +74,9 @@ fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_fini
         runs += 1;
     }
     assert!(kinds.iter().any(|k| k == "position"), "a dropped byte burned off the job and was caught: {kinds:?}");
+    let strays = reports_until_the_hold(&transcript_chunks(&mock.path("transcript.txt")));
+    assert!(!strays.is_empty(), "no status report showed the machine outside the job");
+    assert!(strays.iter().all(|&n| n <= 1), "reports after the first stray one before the feed hold: {strays:?}");
     let (_, burns) = mock.finish();
     let job_moves = job_burns(&text);
     let (x0, y0, x1, y1) = (10.304, 10.152, 40.304, 15.152);
@@ -104,10 +107,61 @@ fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_fini
         }
     }
     eprintln!(
-        "drop-byte:500: {runs} runs, stops {kinds:?}, {} burns not in the job, {} segments moved by a silent drop",
+        "drop-byte:500: {runs} runs, stops {kinds:?}, {} burns not in the job, {} segments moved by a silent drop, \
+         reports after each stray one before the hold {strays:?}",
         extra.len(),
         missing.len()
     );
+}
+
+/// The job's X/Y extent with the head's start at the origin, plus the watch's 1 mm margin.
+const WATCHED: [f64; 4] = [-1.0, -1.0, 41.304, 16.152];
+
+/// For each status report that shows the machine outside [`WATCHED`] while the job streams:
+/// how many more reports the controller sent before the host's feed hold `!` (0: the hold came
+/// right after the stray report; the issue asks for a stop within two reports, so at most 1).
+/// A stream counts from the pre-flight's `$$` to its `!`, judged from its first report inside
+/// (a resume starts where the last stop left the head); reports during a stop are not judged.
+fn reports_until_the_hold(chunks: &[(bool, Vec<u8>)]) -> Vec<usize> {
+    let mut out = Vec::new();
+    let (mut streaming, mut inside_seen, mut pending): (bool, bool, Option<usize>) = (false, false, None);
+    let (mut from_device, mut host_tail) = (Vec::new(), Vec::new());
+    for (to_device, bytes) in chunks {
+        if *to_device {
+            // A `$$\n` split across two chunks still counts.
+            host_tail.extend_from_slice(bytes);
+            let seen = host_tail.windows(3).any(|w| w == b"$$\n");
+            host_tail.drain(..host_tail.len().saturating_sub(2));
+            if seen {
+                streaming = true;
+                inside_seen = false;
+            }
+            if bytes.contains(&b'!') && streaming {
+                out.extend(pending.take());
+                streaming = false;
+            }
+            continue;
+        }
+        from_device.extend_from_slice(bytes);
+        while let Some(end) = from_device.iter().position(|&b| b == b'\n') {
+            let line: Vec<u8> = from_device.drain(..=end).collect();
+            let line = String::from_utf8_lossy(&line);
+            let Some(mpos) = line.split('|').find_map(|f| f.strip_prefix("MPos:")) else { continue };
+            let p: Vec<f64> =
+                mpos.trim_end_matches(['>', '\r', '\n']).split(',').filter_map(|v| v.parse().ok()).collect();
+            if !streaming || p.len() < 2 {
+                continue;
+            }
+            let outside = p[0] < WATCHED[0] || p[1] < WATCHED[1] || p[0] > WATCHED[2] || p[1] > WATCHED[3];
+            match &mut pending {
+                Some(n) => *n += 1,
+                None if outside && inside_seen => pending = Some(0),
+                None => inside_seen |= !outside,
+            }
+        }
+    }
+    out.extend(pending);
+    out
 }
 
 /// Every byte the controller received, from the mock's transcript, without the status polls.

@@ -14,7 +14,7 @@ use stream_support::*;
 const FIRST_JOURNAL_WAIT: Duration = Duration::from_secs(120);
 
 fn signal_mid_job(signal: libc::c_int, name: &str) {
-    let mock = MockProc::start_at("realtime", &[]);
+    let mock = MockProc::start_at("realtime", &["--transcript", "transcript.txt"]);
     let job_text = segment_job(300, 3000.0); // 6 s of motion
     let job = mock.path("job.gcode");
     std::fs::write(&job, &job_text).unwrap();
@@ -59,6 +59,12 @@ fn signal_mid_job(signal: libc::c_int, name: &str) {
         in_job.len()
     );
     assert!(burns_not_in_job(&in_job, &burned).is_empty(), "{name}: nothing burned that is not in the job");
+    // The safe stop, byte-exact: from the feed hold on, the controller received only the soft
+    // reset and M5 (status polls aside), no job line.
+    let host = host_bytes(&mock.path("transcript.txt"));
+    let hold = host.iter().position(|&b| b == b'!').unwrap_or_else(|| panic!("{name}: no feed hold sent"));
+    let after: Vec<u8> = host[hold + 1..].iter().copied().filter(|&b| b != b'?').collect();
+    assert_eq!(after, b"\x18M5\n", "{name}: after the hold: {:?}", String::from_utf8_lossy(&after));
     // The journal finishes the job.
     let (code, json, err) = send(&job, &mock.port, &["--resume", journal.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}\n{json}");

@@ -312,14 +312,22 @@ pub fn assert_burns_match(job_text: &str, burns: &[Burn], what: &str) {
 /// `<wall> <sim> > <escaped bytes>` for host-to-device chunks); empty when the file is missing
 /// (the port was never opened).
 pub fn host_bytes(transcript: &Path) -> Vec<u8> {
+    transcript_chunks(transcript).into_iter().filter(|(to_device, _)| *to_device).flat_map(|(_, b)| b).collect()
+}
+
+/// Every chunk of a mock transcript in order: (true for host to device, its bytes).
+pub fn transcript_chunks(transcript: &Path) -> Vec<(bool, Vec<u8>)> {
     let text = std::fs::read_to_string(transcript).unwrap_or_default();
-    let mut bytes = Vec::new();
+    let mut chunks = Vec::new();
     for line in text.lines() {
         let mut parts = line.splitn(4, ' ');
         let (_, _, dir, body) = (parts.next(), parts.next(), parts.next(), parts.next().unwrap_or(""));
-        if dir != Some(">") {
-            continue;
-        }
+        let to_device = match dir {
+            Some(">") => true,
+            Some("<") => false,
+            _ => continue,
+        };
+        let mut bytes = Vec::new();
         let b = body.as_bytes();
         let mut i = 0;
         while i < b.len() {
@@ -341,6 +349,7 @@ pub fn host_bytes(transcript: &Path) -> Vec<u8> {
                 i += 1;
             }
         }
+        chunks.push((to_device, bytes));
     }
-    bytes
+    chunks
 }

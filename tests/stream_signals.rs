@@ -110,3 +110,53 @@ fn a_closed_stdout_pipe_neither_stops_the_job_nor_loses_the_report() {
     let (_, burns) = mock.finish();
     assert_burns_match(&job_text, &burns, "closed stdout");
 }
+
+/// The journal's folder deleted mid-job (issue [safety] item 3): the job stops first (nothing may
+/// burn unrecorded), the same safe stop byte for byte, then the report says the journal could not
+/// be written; exit 3.
+#[test]
+fn a_journal_that_becomes_unwritable_is_a_safe_stop_then_a_report() {
+    let mock = MockProc::start_at("realtime", &["--transcript", "transcript.txt"]);
+    let job_text = segment_job(300, 3000.0); // 6 s of motion
+    let job = mock.path("job.gcode");
+    std::fs::write(&job, &job_text).unwrap();
+    let folder = mock.path("journals");
+    std::fs::create_dir(&folder).unwrap();
+    let journal = folder.join("job.journal.json");
+    let child = Command::new(env!("CARGO_BIN_EXE_edgelit"))
+        .args(["send", job.to_str().unwrap(), "--port", &mock.port, "--json", "--journal", journal.to_str().unwrap()])
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !journal.exists() {
+        assert!(start.elapsed() < FIRST_JOURNAL_WAIT, "no journal: the job never started");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    std::fs::remove_dir_all(&folder).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {err}"));
+    assert_eq!(json["stop"]["kind"], "journal", "{json}");
+    let reason = json["reason"].as_str().unwrap();
+    assert!(reason.contains("could not be written") && reason.contains("journals"), "{reason}");
+    assert_eq!(json["laser_off"], true, "{json}");
+    assert_eq!(json["state"], "Idle");
+    assert!(err.contains("could not be written"), "{err}");
+    let host = host_bytes(&mock.path("transcript.txt"));
+    let hold = host.iter().position(|&b| b == b'!').expect("a feed hold");
+    let after: Vec<u8> = host[hold + 1..].iter().copied().filter(|&b| b != b'?').collect();
+    assert_eq!(after, b"\x18M5\n", "after the hold: {:?}", String::from_utf8_lossy(&after));
+    let (_, burned) = mock.finish();
+    let in_job = job_burns(&job_text);
+    assert!(
+        !burned.is_empty() && burned.len() < in_job.len(),
+        "stopped mid-job ({} of {})",
+        burned.len(),
+        in_job.len()
+    );
+    assert!(burns_not_in_job(&in_job, &burned).is_empty(), "nothing burned that is not in the job");
+}

@@ -429,3 +429,30 @@ fn an_alarm_in_the_preflight_reads_as_the_alarm_with_the_full_report() {
     let (_, burns) = mock.finish();
     assert!(burns.is_empty());
 }
+
+#[test]
+fn a_stored_offset_that_moves_the_job_outside_is_refused_before_a_motion_line() {
+    // A technician's earlier script stored G55 at machine X280 Y50. A job that selects G55 and
+    // burns X0..40 passes the static check (it takes stored offsets as zero) but would burn to
+    // X320 of a 300 mm machine: the pre-flight reads the offsets ($#) and refuses it.
+    let mock = mock();
+    let script = write(mock.dir.path(), "set-g55.gcode", b"G10 L2 P2 X280 Y50\n");
+    let (code, _, err) = send(&script, &mock.port, &["--allow-system-commands"]);
+    assert_eq!(code, 0, "{err}");
+    let before = received(&mock).len();
+    let text = "G21 G90\nG55\nM4 S0\nG0 X0 Y0\nG1 X40 Y0 S150 F600\nM5 S0\nG54\n";
+    let job = write(mock.dir.path(), "g55.gcode", text.as_bytes());
+    let (code, json, err) = send(&job, &mock.port, &[]);
+    assert_eq!(code, 3, "{err}");
+    assert_eq!(json["outcome"], "refused", "{json}");
+    let reason = json["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("line 5") && reason.contains("X up to 320.000") && reason.contains("G55 at X280.000 Y50.000"),
+        "{reason}"
+    );
+    let got: Vec<u8> = received(&mock)[before..].iter().copied().filter(|&b| b != b'?').collect();
+    let got = String::from_utf8_lossy(&got).into_owned();
+    assert!(got.lines().all(|l| l.starts_with('$')), "only the pre-flight's queries reached the machine: {got:?}");
+    let (_, burns) = mock.finish();
+    assert!(burns.is_empty(), "{burns:?}");
+}

@@ -366,8 +366,12 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
         // (`G54`..`G59`, `G10`, `G92.1`); otherwise the offset in force is the report's WCO.
         let mut position_watch = None;
         match watch_start(&mut conn, &mut talk, &pre, &lines) {
-            Ok(Some(machine_start)) => match watch::watch_path(&lines, &machine_start) {
+            Ok(Some((machine_start, stored))) => match watch::watch_path(&lines, &machine_start) {
                 Ok(path) => {
+                    if stored {
+                        // The static work-area check took every stored offset as zero.
+                        preflight::check_stored_offsets(&path, &lines, &machine_start, profile)?;
+                    }
                     let first = [machine_start.pos[0], machine_start.pos[1]];
                     position_watch = Some(watch::PositionWatch::new(Some(first), path));
                 }
@@ -453,13 +457,14 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
 /// pre-flight, and the offsets in force: read from the controller (`$#`, `$G`) when `lines`
 /// switch systems or set stored offsets, else the pre-flight's WCO as the active `G54` with no
 /// `G92` (a `G92` or `G10 L20` in the job is relative to the position, so the split does not
-/// matter to them). `Ok(None)`: the reports give no machine position.
+/// matter to them). `Ok(None)`: the reports give no machine position. The flag: the offsets
+/// were read from the controller.
 fn watch_start(
     conn: &mut Conn,
     talk: &mut Talk,
     pre: &preflight::Preflight,
     lines: &[JobLine],
-) -> std::result::Result<Option<crate::gcode::bounds::MachineStart>, String> {
+) -> std::result::Result<Option<(crate::gcode::bounds::MachineStart, bool)>, String> {
     let Some(pos) = pre.position else { return Ok(None) };
     let needs_stored = lines.iter().any(|l| {
         super::grbl::streamer::words(&l.send)
@@ -468,18 +473,16 @@ fn watch_start(
     });
     if needs_stored {
         let o = super::settings::read_offsets(conn, talk)?;
-        return Ok(Some(crate::gcode::bounds::MachineStart {
-            pos,
-            wcs: o.wcs,
-            wcs_offsets: o.wcs_offsets,
-            g92: o.g92,
-        }));
+        return Ok(Some((
+            crate::gcode::bounds::MachineStart { pos, wcs: o.wcs, wcs_offsets: o.wcs_offsets, g92: o.g92 },
+            true,
+        )));
     }
     let mut start = crate::gcode::bounds::MachineStart::at(pos);
     if let Some(w) = pre.work_position {
         start.wcs_offsets[0] = [pos[0] - w[0], pos[1] - w[1], pos[2] - w[2]];
     }
-    Ok(Some(start))
+    Ok(Some((start, false)))
 }
 
 /// The journal file as the driver writes it during the stream.

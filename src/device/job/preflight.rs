@@ -54,6 +54,58 @@ pub(crate) fn check_resume_position(
     Err(Refusal::ResumePosition { machine, journal })
 }
 
+/// The work-area check again, with the controller's stored offsets (`$#`) that the job
+/// selects (`G54`..`G59`, read before the first line): `path` is the job's path in machine
+/// coordinates ([`super::watch::watch_path`]), held in the `G54` frame (the frame of the static
+/// check and of the profile's work area) against `[0, work_area_mm]`. A `G55` stored at X280
+/// moves a job the static check passed (it took every offset as zero) 280 mm to the right.
+pub(crate) fn check_stored_offsets(
+    path: &[Option<crate::gcode::bounds::PathMove>],
+    lines: &[JobLine],
+    start: &crate::gcode::bounds::MachineStart,
+    profile: &Profile,
+) -> Result<(), Refusal> {
+    const SLACK_MM: f64 = 1e-3;
+    let g54 = start.wcs_offsets[0];
+    let [w, h] = profile.work_area_mm;
+    for (i, m) in path.iter().enumerate() {
+        let Some(m) = m else { continue };
+        let e = [m.extent[0] - g54[0], m.extent[1] - g54[1], m.extent[2] - g54[0], m.extent[3] - g54[1]];
+        let mut over = Vec::new();
+        if e[0] < -SLACK_MM {
+            over.push(format!("X down to {:.3} mm", e[0]));
+        }
+        if e[1] < -SLACK_MM {
+            over.push(format!("Y down to {:.3} mm", e[1]));
+        }
+        if e[2] > w + SLACK_MM {
+            over.push(format!("X up to {:.3} mm", e[2]));
+        }
+        if e[3] > h + SLACK_MM {
+            over.push(format!("Y up to {:.3} mm", e[3]));
+        }
+        if !over.is_empty() {
+            let offsets: Vec<String> = (0..6)
+                .filter(|&k| start.wcs_offsets[k] != [0.0; 3])
+                .map(|k| {
+                    let o = start.wcs_offsets[k];
+                    format!("G{} at X{:.3} Y{:.3}", 54 + k, o[0], o[1])
+                })
+                .collect();
+            let line = lines.get(i).map_or(0, |l| l.number);
+            return Err(Refusal::Travel {
+                over: vec![format!(
+                    "line {line}: with the controller's stored offsets ({}; read with $#) the move reaches {}, outside the work area 0..{w:.3} x 0..{h:.3} mm of profile {}",
+                    if offsets.is_empty() { "all zero".to_string() } else { offsets.join(", ") },
+                    over.join(", "),
+                    profile.name
+                )],
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Pre-flight (module doc). `bounds` are the job's X/Y bounds from the job model; the
 /// real-geometry bounds (arcs, offsets, G91) of `src/gcode/bounds.rs` replace them there.
 pub(crate) fn preflight(

@@ -79,6 +79,11 @@ fn refuses_laser_mode_off_travel_overflow_and_a_small_rx_buffer() {
     let r = run(&mock, &segment_job(20, 3000.0), &opts());
     assert_eq!(r.outcome, JobOutcome::Refused);
     assert!(r.reason.as_deref().unwrap().starts_with("$32=0"), "{:?}", r.reason);
+    assert!(
+        r.reason.as_deref().unwrap().contains("would burn along every rapid move"),
+        "the danger, plainly: {:?}",
+        r.reason
+    );
 
     let mock = spawn(Settings::k40(), 128, Speed::Max);
     let r = run(&mock, "G21 G90\nM4 S0\nG1 X350 Y10 S100 F1000\nM5\n", &opts());

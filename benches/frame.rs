@@ -17,6 +17,12 @@
 //! 1.5 s limit is not met); `run` 8.22 s without the load, frame 0.15 s + views.png 3.44 s, so up
 //! to 3.6 s more than before the frame (the 0.2 s limit is not met: the seven sheet plates).
 //!
+//! After the up was made the subject's own (face line, supports, no snap to a file axis), measured
+//! 2026-12-17 through the same best-of-5 on the scans simplified by `run` (load average about 14,
+//! seven builds on the two cores): find_frame 0.34 s on the demo, 0.33-0.40 s on the six scans
+//! (0.15 s not met under that load; the new up cues add two 12-step region fits and a 360-direction
+//! support scan, small next to the mirror-plane search; not re-measured on a quiet box).
+//!
 //! Best of 5 (frame) or 3 (scans) runs. Real scans are skipped with a message when the folder is
 //! absent. Run: `cargo bench --bench frame [-- FILTER]`.
 

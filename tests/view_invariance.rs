@@ -80,7 +80,6 @@ fn turned_frames_agree(name: &str, mesh: &Mesh, reference: &SubjectFrame) -> Vec
 /// defects: the same up and front relative to the bust within 5°, and the face found every
 /// time (within 20° of −Y brought back).
 #[test]
-#[ignore = "not met yet: 10 of 40 turns off (the up line snaps to a file axis within 25° on the unturned bust; a turned copy's line snaps to whichever axis is near; with a 3° snap all 40 pass, but the real-scan table breaks)"]
 fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     let mut failures = Vec::new();
     for seed in [1, 3] {
@@ -93,36 +92,67 @@ fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     assert!(failures.is_empty(), "{} of {} turns off:\n{}", failures.len(), 2 * TURNS, failures.join("\n"));
 }
 
-/// The six scans: the unturned frame against the table of ../shared/scans/README.md (front
-/// within 20°, the bunny within 100°; up within 5°), then the same frame (within 5°) on twenty
-/// turned and moved copies of each.
-#[test]
-#[ignore = "not met yet: 91 of 120 turns off (igea 20, nefertiti 20, face 20, bunny 15, Buddha 10, armadillo 6): the geometric up line of igea, nefertiti and the face is 9-20° off the file's up, which only the 25° snap to a file axis gives"]
-fn the_real_scans_keep_their_face_and_up_under_any_turn() {
-    let table: [(&str, DVec3, DVec3, f64); 6] = [
-        ("igea-head-269k.stl", DVec3::Z, DVec3::Y, 20.0),
-        ("nefertiti-bust-100k.stl", DVec3::NEG_Y, DVec3::Z, 20.0),
-        ("armadillo-346k.stl", DVec3::NEG_Z, DVec3::Y, 20.0),
-        ("face-rangemap-raw-166k.stl", DVec3::Z, DVec3::Y, 20.0),
-        ("bunny-69k.stl", DVec3::NEG_X, DVec3::Y, 100.0),
-        ("happy-buddha-rawscans-1949k.stl", DVec3::Z, DVec3::Y, 20.0),
-    ];
-    let mut failures = Vec::new();
-    for (file, front, up, tolerance) in table {
-        let Some(path) = scans::scan_or_skip("the_real_scans_keep_their_face_and_up_under_any_turn", file) else {
-            return;
-        };
-        let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
-        let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
-        let reference = &stages.frame;
-        let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
-        if du >= 5.0 || df >= tolerance {
-            failures.push(format!(
-                "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
-                reference.up_source, reference.front_source
-            ));
-        }
-        failures.extend(turned_frames_agree(file, &stages.triangles, reference));
+/// One real scan (by its row in `scans::SUBJECTS`): the unturned frame against the table of
+/// ../shared/scans/README.md (front within the row's tolerance, up within 5°), then the same
+/// frame (within 5°) on twenty turned and moved copies. The 1.95 M-triangle Buddha only in
+/// release builds (its stages are slow unoptimised).
+fn real_scan_keeps_its_face_and_up(test: &str, file: &str) {
+    let (_, front, up, tolerance) = *scans::SUBJECTS.iter().find(|row| row.0 == file).expect("a scan of the table");
+    if file.starts_with("happy-buddha") && cfg!(debug_assertions) {
+        eprintln!("{test}: {file} only in release builds");
+        return;
     }
-    assert!(failures.is_empty(), "{} turns off:\n{}", failures.len(), failures.join("\n"));
+    let Some(path) = scans::scan_or_skip(test, file) else { return };
+    let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
+    let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
+    let reference = &stages.frame;
+    let mut failures = Vec::new();
+    let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
+    if du >= 5.0 || df >= tolerance {
+        failures.push(format!(
+            "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
+            reference.up_source, reference.front_source
+        ));
+    }
+    failures.extend(turned_frames_agree(file, &stages.triangles, reference));
+    assert!(failures.is_empty(), "{} of {} off:\n{}", failures.len(), TURNS + 1, failures.join("\n"));
+}
+
+#[test]
+fn igea_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("igea_keeps_its_face_and_up_under_any_turn", "igea-head-269k.stl");
+}
+
+#[test]
+fn nefertiti_keeps_her_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("nefertiti_keeps_her_face_and_up_under_any_turn", "nefertiti-bust-100k.stl");
+}
+
+#[test]
+fn the_armadillo_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("the_armadillo_keeps_its_face_and_up_under_any_turn", "armadillo-346k.stl");
+}
+
+#[test]
+#[ignore = "not met: all 20 turns agree with the unturned frame within 5°, but the unturned up is 10.2° off the table's +Y: the up from the subject (across the scan direction, in its mirror plane) — the face is rolled about 7° in its file (mirror-plane normal 0.992, -0.124, 0.003), which the table, judged on axis renders, does not see"]
+fn the_face_range_map_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up(
+        "the_face_range_map_keeps_its_face_and_up_under_any_turn",
+        "face-rangemap-raw-166k.stl",
+    );
+}
+
+#[test]
+#[ignore = "not met: 8 of 20 turns off (up 15-26°): the bunny's mirror-plane error (0.028) is next to the 0.025 limit; some turned copies find a plane under it and take the in-plane path instead of the flat-base one"]
+fn the_bunny_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("the_bunny_keeps_its_face_and_up_under_any_turn", "bunny-69k.stl");
+}
+
+#[test]
+#[ignore = "not met: unturned up 5.6° off the table (the fused Buddha's mirror plane is 5.6° from the file's Y, so no up in that plane is within 5°); 1 of 20 turns upside down (no flat pedestal left after fusion; the sign is the flatter end's, margin 0.6)"]
+fn the_buddha_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up(
+        "the_buddha_keeps_its_face_and_up_under_any_turn",
+        "happy-buddha-rawscans-1949k.stl",
+    );
 }

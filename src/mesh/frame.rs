@@ -13,19 +13,40 @@
 //!    becomes the one that bisects the pairs. `symmetry_error` is the mean mirror distance over
 //!    the diagonal of the bounding box; under [`FrameOptions::symmetry_max_error`] the plane is
 //!    used (up and front then lie in it).
-//! 2. **Up.** Its line first: for a one-sided scan, across the direction it was scanned from (in
-//!    the mirror plane); else the flat cut base of a bust or pedestal when there is one — the
-//!    direction whose end slab holds the largest flat area facing outward
-//!    ([`FrameOptions::base_min_fraction`] of the surface at least), taken only at an end of the
-//!    long axis in the mirror plane (a flat back or side is not a base) — refined to the base's
-//!    mean normal (`up_source` `base`); else the long axis of the subject, in the mirror plane
-//!    (`symmetry`) or the principal axis (`pca`). Scanners store their subject along a world
-//!    axis, so a line within `SNAP_DEGREES` of one becomes that axis (the cut bases of Igea and
-//!    Nefertiti are tilted some 20° from the file's up, which the scans' own table calls up). The
-//!    sign comes from the subject: the end of the line with more flat, outward-facing surface in
-//!    its last `END_SLAB` of the extent is the bottom (a cut base, a pedestal, feet, a belly);
-//!    only when the two ends are within `SIGN_MIN_MARGIN` of each other does the file's
-//!    convention (the positive world axis is up) break the tie (`+file` in `up_source`).
+//! 2. **Up**, from the subject only (a turned copy gives the same up relative to the subject; the
+//!    file's axes never move the line). Its line first:
+//!    - a one-sided scan (a range map): across the direction it was scanned from, in the mirror
+//!      plane (`normals`);
+//!    - a mirror-symmetric subject: the **face's own vertical** — the long direction, in the
+//!      mirror plane, of the surface facing the front (normals within `FACE_COS`; of the two
+//!      sides, the more elongated region: a face or a chest is taller than wide, the back of a
+//!      head is round), iterated from the long axis until it settles (`face`). Then, when a
+//!      **support** lies within `SUPPORT_MAX_DEGREES` of that line — a flat outward region at an
+//!      end holding `SUPPORT_MIN_FRACTION` of the surface in the last `SUPPORT_SLAB` of the
+//!      extent: a figure's soles, a pedestal, a level cut base — its mean normal is the exact up
+//!      and its end the bottom (`base`);
+//!    - otherwise the largest flat outward region when it holds `base_min_fraction`
+//!      (`base`), else the principal axis (`pca`).
+//!
+//!    Which cue wins where, measured against the scans' table (`../shared/scans/README.md`,
+//!    angles of each cue to the table's up on the unturned scans, area-weighted samples): the
+//!    long axis in the mirror plane is 30° off on Igea, 7° on Nefertiti, 16° on the armadillo,
+//!    5° on the Buddha; the cut bases of Igea and Nefertiti are not what a viewer calls level
+//!    (Nefertiti's largest flat, her crown, is 18° off, upside down); the face's vertical is
+//!    within 2° on Igea and Nefertiti but 18° on the armadillo and 9° on the Buddha, which
+//!    lean forward, and there the soles / the pedestal are within 1°. Hence: face first, a
+//!    support near it to finish. The sign comes from the subject: the bottom of the face's
+//!    vertical is its narrower end across the mirror plane (a neck under a head, legs under a
+//!    body, a chin under a brow; `WIDTH_MIN_MARGIN`). Supports are taken in this order: a large
+//!    one (`PEDESTAL_MIN_FRACTION`) at the narrower end (Nefertiti's base: her flat crown, at
+//!    the wider end, is larger), a large one at the wider end (a pedestal; the demo bust's base
+//!    under shoulders wider than its head), a small one (`SUPPORT_MIN_FRACTION`) at the
+//!    narrower end (the armadillo's soles; Igea's flat hair, at the wider end, holds under
+//!    2%). Without a plane, the
+//!    end of the line with more flat, outward-facing surface in its last `END_SLAB` of the
+//!    extent is the bottom (a cut base, feet, a belly). Only when that cue is within
+//!    `SIGN_MIN_MARGIN` does the file's convention (the positive world axis is up) pick the
+//!    sign — never the line — (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
 //!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
 //!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
@@ -46,8 +67,23 @@ use rayon::prelude::*;
 use rstar::primitives::GeomWithData;
 use rstar::RTree;
 
-/// A line within this many degrees of a file axis is taken as that axis (the file's weak tie-break).
-const SNAP_DEGREES: f64 = 25.0;
+/// The face's region: samples whose normal is within this cosine of the face side (about 73°).
+const FACE_COS: f64 = 0.3;
+/// A support (base, pedestal, feet) in the mirror plane: the samples within this fraction of the
+/// extent from the end, with normals within `SUPPORT_COS` of outward...
+const SUPPORT_SLAB: f64 = 0.01;
+/// ...(20°)...
+const SUPPORT_COS: f64 = 0.939_692_620_785_908_4;
+/// ...holding at least this fraction of the surface at the narrower end of the face's vertical...
+const SUPPORT_MIN_FRACTION: f64 = 0.007;
+/// ...(at the wider end of the face's vertical: a pedestal, this much; Igea's flat hair holds
+/// 2%)...
+const PEDESTAL_MIN_FRACTION: f64 = 0.03;
+/// ...whose line is within this many degrees of the face's vertical.
+const SUPPORT_MAX_DEGREES: f64 = 25.0;
+/// The narrower end of the face's vertical is its bottom when the two ends' widths differ by
+/// this fraction of the extent at least; below, the flatter end decides.
+const WIDTH_MIN_MARGIN: f64 = 0.06;
 /// The end slabs compared for the sign of up: this fraction of the extent from each end...
 const END_SLAB: f64 = 0.03;
 /// ...and surface in it facing outward within 45° of the line.
@@ -91,7 +127,7 @@ pub struct SubjectFrame {
     pub symmetry_normal: Option<DVec3>,
     /// Mean mirror distance over the bounding-box diagonal of the best plane found.
     pub symmetry_error: f64,
-    /// How up was found: `base`, `symmetry`, `pca`, `file`.
+    /// How up was found: `base`, `face`, `normals`, `pca`, `file` (`+file`: the file chose the sign).
     pub up_source: &'static str,
     /// How the front was found: `normals`, `symmetry+detail`, `detail`, `file`.
     pub front_source: &'static str,
@@ -116,6 +152,11 @@ pub struct FrameCues {
     pub front_detail: f64,
     /// Surface detail seen from the back.
     pub back_detail: f64,
+    /// Area fraction of the support (base, pedestal, feet) that gave up, 0 without one.
+    pub support_fraction: f64,
+    /// Width of the top third minus the bottom third of the face's vertical, across the
+    /// mirror plane, over the extent (0 without a plane).
+    pub width_margin: f64,
 }
 
 /// The frame of `mesh` (see the module docs). Never fails: a mesh without volume gets the
@@ -144,63 +185,89 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
     let one_sided = mean_normal.length() >= options.one_sided_min;
     let mut cues = FrameCues { mean_normal: mean_normal.length(), ..FrameCues::default() };
     let cos_flat = 25f64.to_radians().cos();
-    let (line, mut up_source, line_margin) = if one_sided {
+    // Surface detail per sample: the front's measure.
+    let detail = s.detail(mesh);
+    // `known_down`: the up line came with its sign (a base or feet, whose outward normal is down).
+    let (line, up_source, line_margin, known_down) = if one_sided {
         // A range map: up lies across the direction it was scanned from.
         let toward = mean_normal.normalize();
         let line = if symmetric { plane_n.cross(toward) } else { pf.axes[0] - toward * pf.axes[0].dot(toward) };
-        (line.normalize_or(pf.axes[0]), "normals", 0.8)
-    } else {
-        let axis = if symmetric { s.long_axis_in_plane(plane_n) } else { pf.axes[0] };
-        let candidates: Vec<DVec3> = if symmetric {
-            let a = perpendicular_to(plane_n);
-            let b = plane_n.cross(a);
-            (0..72).map(|k| (k as f64 * std::f64::consts::TAU / 72.0).sin_cos()).map(|(s, c)| a * c + b * s).collect()
+        let line = line.normalize_or(pf.axes[0]);
+        // Its bottom: the narrower end across the mirror plane (a chin under a brow).
+        let (narrow_up, wide_margin) = if symmetric { s.narrower_end_up(plane_n, line) } else { (line, 0.0) };
+        cues.width_margin = wide_margin;
+        if wide_margin >= WIDTH_MIN_MARGIN {
+            (narrow_up, "normals", 0.8, true)
         } else {
-            fibonacci_sphere(300)
-        };
+            (line, "normals", 0.8, false)
+        }
+    } else if symmetric {
+        // The face's own vertical: the long direction, in the mirror plane, of the surface that
+        // faces the viewer; then a base or feet close to that line, when there is one, as the
+        // exact up (a pedestal, the soles of a figure, a bust's cut when it is level).
+        let face = s.face_line(plane_n, s.long_axis_in_plane(plane_n, 0..s.len()));
+        // The bottom of that line is its narrower end (across the mirror plane): a neck under a
+        // head, legs under a body, a chin under a brow.
+        let (narrow_up, wide_margin) = s.narrower_end_up(plane_n, face);
+        cues.width_margin = wide_margin;
+        // A large support at the narrower end (a bust's base); else a large one at the wider
+        // end (a pedestal, a base under shoulders wider than the head); else a small one at the
+        // narrower end (a figure's soles).
+        let support = s
+            .support_in_plane(plane_n, face, -narrow_up, PEDESTAL_MIN_FRACTION)
+            .or_else(|| s.support_in_plane(plane_n, face, narrow_up, PEDESTAL_MIN_FRACTION))
+            .or_else(|| s.support_in_plane(plane_n, face, -narrow_up, SUPPORT_MIN_FRACTION));
+        match support {
+            Some((down, fraction)) => {
+                cues.support_fraction = fraction;
+                (-down, "base", 0.8, true)
+            }
+            None if wide_margin >= WIDTH_MIN_MARGIN => (narrow_up, "face", 0.6, true),
+            None => (face, "face", 0.6, false),
+        }
+    } else {
+        // Without a plane, the largest flat region facing outward is the base; else the long axis.
+        let candidates = fibonacci_sphere(300);
         let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
         let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
-        let u = candidates[k];
-        // A flat base counts when it is at an end of the long axis in the mirror plane (not a flat
-        // back or side); without a plane, the largest flat region is the base.
-        if best >= options.base_min_fraction && (!symmetric || u.dot(axis).abs() >= 35f64.to_radians().cos()) {
-            let down = s.base_mean_normal(-u, 0.05, cos_flat).unwrap_or(-u);
-            let mut up = -down;
-            if symmetric {
-                up = (up - plane_n * up.dot(plane_n)).normalize_or(u);
+        if best >= options.base_min_fraction {
+            let mut down = -candidates[k];
+            // The base's own normal, independent of the lattice direction that found it.
+            for _ in 0..4 {
+                down = s.base_mean_normal(down, 0.05, cos_flat).unwrap_or(down);
             }
-            (up, "base", 0.8)
+            (-down, "base", 0.8, false)
         } else {
-            (axis, if symmetric { "symmetry" } else { "pca" }, 0.5)
+            (pf.axes[0], "pca", 0.5, false)
         }
     };
-    // The file's axes are only a weak tie-break (a turned copy has none to offer): a line within
-    // SNAP_DEGREES of a world axis becomes that axis (a turned copy's line then differs from
-    // the unturned one by less than that, well inside the 5° the views need).
+    let mut up_source = up_source;
+    let line = line.normalize();
+    // The sign, from the subject: a support found in the mirror plane is the bottom; otherwise
+    // the flatter end of the line is (a bust's or a pedestal's cut base, a figure's feet, a
+    // sitting animal's belly; see `END_SLAB`). When the two ends are within SIGN_MIN_MARGIN of
+    // each other the cue is ambiguous and the file's convention (the positive direction of the
+    // nearest world axis is up) breaks the tie: only the sign, never the line.
     let nearest = nearest_world_axis(line);
-    let snapped = line.dot(nearest).abs() >= SNAP_DEGREES.to_radians().cos();
-    let line = if snapped { nearest * line.dot(nearest).signum() } else { line.normalize() };
-    // The sign, from the subject: the flatter end of the line is the bottom (a bust's or a
-    // pedestal's cut base, a figure's feet, a sitting animal's belly; see `END_SLAB`). When the
-    // two ends are within SIGN_MIN_MARGIN of each other the cue is ambiguous and the file's
-    // convention (the positive direction of the nearest world axis is up) breaks the tie.
     let lo = s.base_fraction(-line, END_SLAB, END_COS);
     let hi = s.base_fraction(line, END_SLAB, END_COS);
     let margin = (lo - hi).abs() / lo.max(hi).max(1e-12);
-    let (mut up, sign_margin) = if margin >= SIGN_MIN_MARGIN {
+    let (mut up, sign_margin) = if known_down {
+        (line, 1.0)
+    } else if margin >= SIGN_MIN_MARGIN {
         (if lo >= hi { line } else { -line }, 0.5 + 0.5 * margin.min(1.0))
     } else {
         up_source = match up_source {
             "base" => "base+file",
             "normals" => "normals+file",
-            "symmetry" => "symmetry+file",
+            "face" => "face+file",
             _ => "pca+file",
         };
         (if line.dot(nearest.abs()) >= 0.0 { line } else { -line }, 0.5 * margin)
     };
-    if up_source == "base" && lo < hi {
+    if up_source == "base" && !known_down && lo < hi {
         // The flat region found was the top (a cut crown), not a base.
-        up_source = if symmetric { "symmetry" } else { "pca" };
+        up_source = "pca";
     }
     cues.base_fraction = lo.max(hi);
     cues.top_fraction = lo.min(hi);
@@ -213,7 +280,6 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
     let (front, front_source, front_margin) = if one_sided && m_h.length() > 1e-9 {
         (m_h.normalize(), "normals", (m_h.length()).min(1.0))
     } else if symmetric {
-        let detail = s.detail(mesh);
         let f = horizontal(up.cross(plane_n));
         let (df, db) = (s.facing_detail(&detail, f), s.facing_detail(&detail, -f));
         cues.front_detail = df.max(db);
@@ -221,7 +287,6 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
         let margin = (df - db).abs() / df.max(db).max(1e-12);
         (if df >= db { f } else { -f }, "symmetry+detail", margin)
     } else {
-        let detail = s.detail(mesh);
         let a = perpendicular_to(up);
         let b = up.cross(a);
         let dirs: Vec<DVec3> =
@@ -410,21 +475,142 @@ impl Samples {
         (sum.length() > 0.0).then(|| sum.normalize())
     }
 
-    /// The direction of the largest spread of the samples within the plane of normal `n`.
-    fn long_axis_in_plane(&self, n: DVec3) -> DVec3 {
+    /// The direction of the largest spread of the samples `members` within the plane of normal `n`.
+    fn long_axis_in_plane(&self, n: DVec3, members: impl Iterator<Item = usize> + Clone) -> DVec3 {
+        self.long_axis_in_plane_with_ratio(n, members).0
+    }
+
+    /// [`Self::long_axis_in_plane`] and the ratio of the largest spread to the smallest (in the
+    /// plane; how elongated the samples are).
+    fn long_axis_in_plane_with_ratio(&self, n: DVec3, members: impl Iterator<Item = usize> + Clone) -> (DVec3, f64) {
         let a = perpendicular_to(n);
         let b = n.cross(a);
-        let mean = self.points.iter().sum::<DVec3>() / self.len() as f64;
+        let count = members.clone().count().max(1) as f64;
+        let mean = members.clone().map(|i| self.points[i]).sum::<DVec3>() / count;
         let (mut saa, mut sab, mut sbb) = (0.0, 0.0, 0.0);
-        for p in &self.points {
-            let d = *p - mean;
+        for i in members {
+            let d = self.points[i] - mean;
             let (x, y) = (d.dot(a), d.dot(b));
             saa += x * x;
             sab += x * y;
             sbb += y * y;
         }
         let angle = 0.5 * (2.0 * sab).atan2(saa - sbb);
-        (a * angle.cos() + b * angle.sin()).normalize()
+        let (mid, half) = ((saa + sbb) / 2.0, (((saa - sbb) / 2.0).powi(2) + sab * sab).sqrt());
+        let ratio = (mid + half) / (mid - half).max(1e-300);
+        ((a * angle.cos() + b * angle.sin()).normalize(), ratio)
+    }
+
+    /// The face's own vertical, in the mirror plane of normal `n`, from the line `start`: the
+    /// long direction (in the plane) of the surface facing one side (normals within `FACE_COS`
+    /// of it), iterated with the side perpendicular to the new line until it settles; run from
+    /// both sides, the more elongated region wins. A face, a bust's front and a figure's chest
+    /// are taller than wide, and their extent does not depend on how the neck was cut.
+    fn face_line(&self, n: DVec3, start: DVec3) -> DVec3 {
+        // From each side of the start line; the face's side is the more elongated region (a
+        // face, a chest is taller than wide; the back of a head is round).
+        let run = |side: f64| {
+            let mut up = start;
+            let mut f = (up.cross(n) * side).normalize_or_zero();
+            let mut elongation = 0.0;
+            for _ in 0..12 {
+                if f == DVec3::ZERO {
+                    break;
+                }
+                let face = f;
+                let members = (0..self.len()).filter(move |&i| self.normals[i].dot(face) > FACE_COS);
+                if members.clone().count() < 10 {
+                    break;
+                }
+                let (mut next, ratio) = self.long_axis_in_plane_with_ratio(n, members);
+                if next.dot(up) < 0.0 {
+                    next = -next;
+                }
+                elongation = ratio;
+                let moved = next.angle_between(up);
+                up = next;
+                let g = up.cross(n).normalize_or_zero();
+                f = if g.dot(f) >= 0.0 { g } else { -g };
+                if moved < 1e-4 {
+                    break;
+                }
+            }
+            (up, elongation)
+        };
+        let (a, b) = (run(1.0), run(-1.0));
+        if a.1 >= b.1 {
+            a.0
+        } else {
+            b.0
+        }
+    }
+
+    /// The up of the line `line` (in the mirror plane of normal `n`) whose bottom is its narrower
+    /// end: the extent across the plane of the samples in the bottom third of the line against
+    /// the top third; `(up, |difference| / extent along the line)`.
+    fn narrower_end_up(&self, n: DVec3, line: DVec3) -> (DVec3, f64) {
+        let (lo, hi) = self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = p.dot(line);
+            (lo.min(t), hi.max(t))
+        });
+        let third = (hi - lo) / 3.0;
+        let spread = |inside: &dyn Fn(f64) -> bool| {
+            let (a, b) = self.points.iter().filter(|p| inside(p.dot(line))).fold(
+                (f64::INFINITY, f64::NEG_INFINITY),
+                |(a, b), p| {
+                    let w = p.dot(n);
+                    (a.min(w), b.max(w))
+                },
+            );
+            if b >= a {
+                b - a
+            } else {
+                0.0
+            }
+        };
+        let top = spread(&|t| t >= hi - third);
+        let bottom = spread(&|t| t <= lo + third);
+        let margin = (top - bottom).abs() / (hi - lo).max(1e-12);
+        (if top >= bottom { line } else { -line }, margin)
+    }
+
+    /// A support in the mirror plane of normal `n` at the `bottom` end of the line `near`: among
+    /// the directions in the plane (1° apart), the local peaks of the flat outward area at that
+    /// end (`SUPPORT_SLAB`, `SUPPORT_COS`), each refined to its members' mean normal (in the
+    /// plane); of those holding `min_fraction` of the surface, within
+    /// `SUPPORT_MAX_DEGREES` of `near` and on the side of `bottom`, the largest:
+    /// `(down, fraction)`. A figure's soles, a pedestal, a level cut base; a flat crown at the
+    /// top, or a flat back, is not taken.
+    fn support_in_plane(&self, n: DVec3, near: DVec3, bottom: DVec3, min_fraction: f64) -> Option<(DVec3, f64)> {
+        let a = perpendicular_to(n);
+        let b = n.cross(a);
+        let dirs: Vec<DVec3> =
+            (0..360).map(|k| (k as f64).to_radians().sin_cos()).map(|(s, c)| a * c + b * s).collect();
+        let flat: Vec<f64> = dirs.iter().map(|&d| self.base_fraction(d, SUPPORT_SLAB, SUPPORT_COS)).collect();
+        let mut best: Option<(f64, DVec3, f64)> = None;
+        for k in 0..360 {
+            let (prev, next) = (flat[(k + 359) % 360], flat[(k + 1) % 360]);
+            // A peak is kept from half the limit: refined to its own normal it may grow.
+            if flat[k] < 0.5 * min_fraction || flat[k] < prev || flat[k] <= next {
+                continue;
+            }
+            let mut down = dirs[k];
+            for _ in 0..4 {
+                let m = self.base_mean_normal(down, SUPPORT_SLAB, SUPPORT_COS).unwrap_or(down);
+                down = (m - n * m.dot(n)).normalize_or(down);
+            }
+            let fraction = self.base_fraction(down, SUPPORT_SLAB, SUPPORT_COS);
+            let off = down.dot(near).abs().min(1.0).acos().to_degrees();
+            let at_bottom = down.dot(bottom) > 0.0;
+            if fraction >= min_fraction
+                && off <= SUPPORT_MAX_DEGREES
+                && at_bottom
+                && best.is_none_or(|(_, _, f)| fraction > f)
+            {
+                best = Some((off, down, fraction));
+            }
+        }
+        best.map(|(_, d, f)| (d, f))
     }
 
     /// Local curvature of each sample's face: one minus the cosine between the face's normal and

@@ -41,3 +41,16 @@ pub fn scan_or_skip(test: &str, file: &str) -> Option<PathBuf> {
     }
     Some(path)
 }
+
+/// The six scans' subjects as judged by eye (../shared/scans/README.md, file coordinates):
+/// `(file, front, up, front tolerance in degrees)`, the front being the unit direction from the
+/// subject toward the viewer who sees it. The bunny's face reads from a three-quarter or a profile
+/// too, hence its wide tolerance.
+pub const SUBJECTS: [(&str, glam::DVec3, glam::DVec3, f64); 6] = [
+    ("igea-head-269k.stl", glam::DVec3::Z, glam::DVec3::Y, 20.0),
+    ("nefertiti-bust-100k.stl", glam::DVec3::NEG_Y, glam::DVec3::Z, 20.0),
+    ("armadillo-346k.stl", glam::DVec3::NEG_Z, glam::DVec3::Y, 20.0),
+    ("face-rangemap-raw-166k.stl", glam::DVec3::Z, glam::DVec3::Y, 20.0),
+    ("bunny-69k.stl", glam::DVec3::NEG_X, glam::DVec3::Y, 100.0),
+    ("happy-buddha-rawscans-1949k.stl", glam::DVec3::Z, glam::DVec3::Y, 20.0),
+];

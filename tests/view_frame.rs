@@ -64,26 +64,31 @@ fn scans_without_a_front_fall_back_to_the_file_axes_with_a_warning() {
     }
 }
 
-/// The real scans, simplified as `run` does: the front within 20° of the table's (the bunny
-/// within 100°), up within 5°: Igea, Nefertiti, the armadillo and the bunny. The face range map
-/// and the Buddha are in [`the_face_and_the_buddha_face_the_viewer_upright`].
+/// The real scans as `run` builds them (the mesh stages: the Buddha's raw passes fused and its
+/// holes capped, then repaired and simplified): the front within 20° of the table's (the bunny
+/// within 100°), up within 5°: Igea, Nefertiti, the armadillo, the bunny and the Buddha (the
+/// 1.95 M-triangle Buddha only in release builds: its stages are slow unoptimised; it stands on
+/// its pedestal, not on its head). The face range map is in
+/// [`the_face_range_map_faces_the_viewer_upright`].
 #[test]
 fn the_real_scans_face_the_viewer_upright() {
     scans_face_the_viewer_upright(
         "the_real_scans_face_the_viewer_upright",
-        &["igea-head-269k.stl", "nefertiti-bust-100k.stl", "armadillo-346k.stl", "bunny-69k.stl"],
+        &[
+            "igea-head-269k.stl",
+            "nefertiti-bust-100k.stl",
+            "armadillo-346k.stl",
+            "bunny-69k.stl",
+            "happy-buddha-rawscans-1949k.stl",
+        ],
     );
 }
 
-/// The face range map and the Buddha against the table (the 1.95 M-triangle Buddha only in
-/// release builds: its simplification is slow unoptimised).
+/// The face range map against the table.
 #[test]
-#[ignore = "not met: the face's up is 10.2° off the table's +Y and the Buddha's 5.6° off: both subjects' mirror planes are tilted from the file's Y (by about 7° and 5.6°), so an up in the plane cannot be within 5° of it; the table was judged on axis renders"]
-fn the_face_and_the_buddha_face_the_viewer_upright() {
-    scans_face_the_viewer_upright(
-        "the_face_and_the_buddha_face_the_viewer_upright",
-        &["face-rangemap-raw-166k.stl", "happy-buddha-rawscans-1949k.stl"],
-    );
+#[ignore = "not met: the up is 10.0° off the table's +Y, the same on all 20 turns (view_invariance): the face is rolled about 7° in its file, as its mirror plane (normal 0.993, -0.118, 0.003 in the run mesh) and its principal axis (6.8°) both say, and the up, taken across the mean normal (7° below +Z: the chin and neck pieces face down), tips 7° back; the table's +Y was judged by eye on axis renders, the subject's own cues give no up within 5° of it"]
+fn the_face_range_map_faces_the_viewer_upright() {
+    scans_face_the_viewer_upright("the_face_range_map_faces_the_viewer_upright", &["face-rangemap-raw-166k.stl"]);
 }
 
 fn scans_face_the_viewer_upright(test: &str, files: &[&str]) {

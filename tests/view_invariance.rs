@@ -97,6 +97,12 @@ fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
 /// frame (within 5°) on twenty turned and moved copies. The 1.95 M-triangle Buddha only in
 /// release builds (its stages are slow unoptimised).
 fn real_scan_keeps_its_face_and_up(test: &str, file: &str) {
+    real_scan_frame_under_turns(test, file, true);
+}
+
+/// [`real_scan_keeps_its_face_and_up`], the unturned frame checked against the table only when
+/// `against_table`.
+fn real_scan_frame_under_turns(test: &str, file: &str, against_table: bool) {
     let (_, front, up, tolerance) = *scans::SUBJECTS.iter().find(|row| row.0 == file).expect("a scan of the table");
     if file.starts_with("happy-buddha") && cfg!(debug_assertions) {
         eprintln!("{test}: {file} only in release builds");
@@ -108,7 +114,7 @@ fn real_scan_keeps_its_face_and_up(test: &str, file: &str) {
     let reference = &stages.frame;
     let mut failures = Vec::new();
     let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
-    if du >= 5.0 || df >= tolerance {
+    if against_table && (du >= 5.0 || df >= tolerance) {
         failures.push(format!(
             "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
             reference.up_source, reference.front_source
@@ -133,23 +139,26 @@ fn the_armadillo_keeps_its_face_and_up_under_any_turn() {
     real_scan_keeps_its_face_and_up("the_armadillo_keeps_its_face_and_up_under_any_turn", "armadillo-346k.stl");
 }
 
+/// The face range map: its twenty turned copies give its unturned frame; that frame's up is 10°
+/// off the table's (see `the_face_range_map_faces_the_viewer_upright` in tests/view_frame.rs,
+/// ignored with the reason), so the table is not checked here.
 #[test]
-#[ignore = "not met: all 20 turns agree with the unturned frame within 5°, but the unturned up is 10.2° off the table's +Y: the up from the subject (across the scan direction, in its mirror plane) — the face is rolled about 7° in its file (mirror-plane normal 0.992, -0.124, 0.003), which the table, judged on axis renders, does not see"]
-fn the_face_range_map_keeps_its_face_and_up_under_any_turn() {
-    real_scan_keeps_its_face_and_up(
-        "the_face_range_map_keeps_its_face_and_up_under_any_turn",
+fn the_face_range_map_keeps_its_frame_under_any_turn() {
+    real_scan_frame_under_turns(
+        "the_face_range_map_keeps_its_frame_under_any_turn",
         "face-rangemap-raw-166k.stl",
+        false,
     );
 }
 
 #[test]
-#[ignore = "not met: 8 of 20 turns off (up 15-26°): the bunny's mirror-plane error (0.028) is next to the 0.025 limit; some turned copies find a plane under it and take the in-plane path instead of the flat-base one"]
 fn the_bunny_keeps_its_face_and_up_under_any_turn() {
     real_scan_keeps_its_face_and_up("the_bunny_keeps_its_face_and_up_under_any_turn", "bunny-69k.stl");
 }
 
+/// The Buddha as `run` builds it (its raw passes fused, holes capped): on its pedestal, not on
+/// its head, unturned and turned.
 #[test]
-#[ignore = "not met: unturned up 5.6° off the table (the fused Buddha's mirror plane is 5.6° from the file's Y, so no up in that plane is within 5°); 1 of 20 turns upside down (no flat pedestal left after fusion; the sign is the flatter end's, margin 0.6)"]
 fn the_buddha_keeps_its_face_and_up_under_any_turn() {
     real_scan_keeps_its_face_and_up(
         "the_buddha_keeps_its_face_and_up_under_any_turn",

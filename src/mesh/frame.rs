@@ -21,32 +21,42 @@
 //!      mirror plane, of the surface facing the front (normals within `FACE_COS`; of the two
 //!      sides, the more elongated region: a face or a chest is taller than wide, the back of a
 //!      head is round), iterated from the long axis until it settles (`face`). Then, when a
-//!      **support** lies within `SUPPORT_MAX_DEGREES` of that line — a flat outward region at an
-//!      end holding `SUPPORT_MIN_FRACTION` of the surface in the last `SUPPORT_SLAB` of the
-//!      extent: a figure's soles, a pedestal, a level cut base — its mean normal is the exact up
+//!      **support** lies within `SUPPORT_MAX_DEGREES` of that line — a planar outward region
+//!      at an end (a band `SUPPORT_SLAB` of the extent thick, normals within 20° of outward):
+//!      a figure's soles, a pedestal, a level cut base — its own mean normal is the exact up
 //!      and its end the bottom (`base`);
-//!    - otherwise the largest flat outward region when it holds `base_min_fraction`
-//!      (`base`), else the principal axis (`pca`).
+//!    - otherwise (no plane, or a weak one: over `WEAK_PLANE` of the limit) the largest flat
+//!      outward region when it holds `base_min_fraction` (`base`), else the principal axis
+//!      (`pca`).
 //!
-//!    Which cue wins where, measured against the scans' table (`../shared/scans/README.md`,
-//!    angles of each cue to the table's up on the unturned scans, area-weighted samples): the
-//!    long axis in the mirror plane is 30° off on Igea, 7° on Nefertiti, 16° on the armadillo,
-//!    5° on the Buddha; the cut bases of Igea and Nefertiti are not what a viewer calls level
-//!    (Nefertiti's largest flat, her crown, is 18° off, upside down); the face's vertical is
-//!    within 2° on Igea and Nefertiti but 18° on the armadillo and 9° on the Buddha, which
-//!    lean forward, and there the soles / the pedestal are within 1°. Hence: face first, a
-//!    support near it to finish. The sign comes from the subject: the bottom of the face's
+//!    **The order of the cues, and why**, measured on the meshes `run` builds (fused where it
+//!    fuses, repaired, simplified; angles to the table's up in `../shared/scans/README.md`,
+//!    area-weighted samples). The long axis in the mirror plane is 30° off on Igea, 7° on
+//!    Nefertiti, 16° on the armadillo; the face's vertical is within 1° on Igea and Nefertiti
+//!    but 19° on the armadillo, which leans forward. A support beats every other cue, the
+//!    face's vertical and its narrower end included, because what a subject stands on is what
+//!    a viewer calls level and its outward side is the bottom: it gives the line and the sign
+//!    at once. It must come first for seated and standing figures on a pedestal, which are
+//!    wider at the base than at the head: the narrower-end rule alone stands the fused Buddha
+//!    on its head. Supports are tried in this order:
+//!    1. a large one (`PEDESTAL_MIN_FRACTION`, 3% of the surface) flush with the narrower end:
+//!       a bust's cut base (Nefertiti's, 0.4° off; her flat crown at the wider end is larger
+//!       but is the top);
+//!    2. a large planar one at the wider end, up to `PEDESTAL_RECESS` behind the end: a
+//!       pedestal (the fused Buddha's capped underside holds 3–4% of the surface, set back 5%
+//!       of the height behind the pedestal's rim, and is 1° off; the demo bust's base under
+//!       shoulders wider than its head). Igea's flat hair at the wider end holds 2%: not taken;
+//!    3. a small one (`SUPPORT_MIN_FRACTION`) flush with the narrower end: the armadillo's
+//!       soles (2° off).
+//!
+//!    Its normal is the region's own, not forced into the mirror plane (the fused Buddha's
+//!    plane is 4° from its pedestal's normal). Without a support, the bottom of the face's
 //!    vertical is its narrower end across the mirror plane (a neck under a head, legs under a
-//!    body, a chin under a brow; `WIDTH_MIN_MARGIN`). Supports are taken in this order: a large
-//!    one (`PEDESTAL_MIN_FRACTION`) at the narrower end (Nefertiti's base: her flat crown, at
-//!    the wider end, is larger), a large one at the wider end (a pedestal; the demo bust's base
-//!    under shoulders wider than its head), a small one (`SUPPORT_MIN_FRACTION`) at the
-//!    narrower end (the armadillo's soles; Igea's flat hair, at the wider end, holds under
-//!    2%). Without a plane, the
-//!    end of the line with more flat, outward-facing surface in its last `END_SLAB` of the
-//!    extent is the bottom (a cut base, feet, a belly). Only when that cue is within
-//!    `SIGN_MIN_MARGIN` does the file's convention (the positive world axis is up) pick the
-//!    sign — never the line — (`+file` in `up_source`).
+//!    body, a chin under a brow) when the widths differ by `WIDTH_MIN_MARGIN` (Igea, 1° off).
+//!    Otherwise the end of the line with more flat, outward-facing surface in its last
+//!    `END_SLAB` of the extent is the bottom (a cut base, feet, a belly). Only when that cue
+//!    is within `SIGN_MIN_MARGIN` does the file's convention (the positive world axis is up)
+//!    pick the sign — never the line — (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
 //!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
 //!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
@@ -81,9 +91,17 @@ const SUPPORT_MIN_FRACTION: f64 = 0.007;
 const PEDESTAL_MIN_FRACTION: f64 = 0.03;
 /// ...whose line is within this many degrees of the face's vertical.
 const SUPPORT_MAX_DEGREES: f64 = 25.0;
+/// A pedestal's planar underside may lie this fraction of the extent behind the end (a rim
+/// around a recessed or capped base).
+const PEDESTAL_RECESS: f64 = 0.12;
 /// The narrower end of the face's vertical is its bottom when the two ends' widths differ by
 /// this fraction of the extent at least; below, the flatter end decides.
 const WIDTH_MIN_MARGIN: f64 = 0.06;
+/// A mirror plane whose error is above this fraction of the limit is weak: when the subject has a
+/// flat base, that base decides up as without a plane (the bunny's plane, 0.022-0.031 of the
+/// diagonal over its turned copies against the 0.025 limit, is found on some and not others;
+/// the other scans' planes stay under 0.018).
+const WEAK_PLANE: f64 = 0.8;
 /// The end slabs compared for the sign of up: this fraction of the extent from each end...
 const END_SLAB: f64 = 0.03;
 /// ...and surface in it facing outward within 45° of the line.
@@ -178,7 +196,7 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
 
     // 1. The mirror plane.
     let (_plane_o, plane_n, symmetry_error) = mirror_plane(&s, &tree, &pf.axes, diag);
-    let symmetric = symmetry_error <= options.symmetry_max_error;
+    let mut symmetric = symmetry_error <= options.symmetry_max_error;
 
     // 2. Up: its line, then its sign.
     let mean_normal = s.normals.iter().sum::<DVec3>() / s.len() as f64;
@@ -201,44 +219,64 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
         } else {
             (line, "normals", 0.8, false)
         }
-    } else if symmetric {
-        // The face's own vertical: the long direction, in the mirror plane, of the surface that
-        // faces the viewer; then a base or feet close to that line, when there is one, as the
-        // exact up (a pedestal, the soles of a figure, a bust's cut when it is level).
-        let face = s.face_line(plane_n, s.long_axis_in_plane(plane_n, 0..s.len()));
-        // The bottom of that line is its narrower end (across the mirror plane): a neck under a
-        // head, legs under a body, a chin under a brow.
-        let (narrow_up, wide_margin) = s.narrower_end_up(plane_n, face);
-        cues.width_margin = wide_margin;
-        // A large support at the narrower end (a bust's base); else a large one at the wider
-        // end (a pedestal, a base under shoulders wider than the head); else a small one at the
-        // narrower end (a figure's soles).
-        let support = s
-            .support_in_plane(plane_n, face, -narrow_up, PEDESTAL_MIN_FRACTION)
-            .or_else(|| s.support_in_plane(plane_n, face, narrow_up, PEDESTAL_MIN_FRACTION))
-            .or_else(|| s.support_in_plane(plane_n, face, -narrow_up, SUPPORT_MIN_FRACTION));
-        match support {
-            Some((down, fraction)) => {
+    } else {
+        // Without a plane, the largest flat region facing outward is the base (its own normal,
+        // independent of the lattice direction that found it).
+        let flat_base = || {
+            let candidates = fibonacci_sphere(300);
+            let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
+            let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
+            (best >= options.base_min_fraction).then(|| {
+                let mut down = -candidates[k];
+                for _ in 0..4 {
+                    down = s.base_mean_normal(down, 0.05, cos_flat).unwrap_or(down);
+                }
+                down
+            })
+        };
+        let in_plane = symmetric.then(|| {
+            // The face's own vertical: the long direction, in the mirror plane, of the surface
+            // that faces the viewer; then a base or feet close to that line, when there is one,
+            // as the exact up (a pedestal, the soles of a figure, a bust's cut when it is level).
+            let face = s.face_line(plane_n, s.long_axis_in_plane(plane_n, 0..s.len()));
+            // The bottom of that line is its narrower end (across the mirror plane): a neck
+            // under a head, legs under a body, a chin under a brow.
+            let (narrow_up, wide_margin) = s.narrower_end_up(plane_n, face);
+            // A large support at the narrower end (a bust's base); else a large planar one at
+            // the wider end, its underside possibly recessed behind a rim (a pedestal under a
+            // seated figure, a base under shoulders wider than the head); else a small one at
+            // the narrower end (a figure's soles).
+            let support = s
+                .support_in_plane(plane_n, face, -narrow_up, PEDESTAL_MIN_FRACTION, SUPPORT_SLAB)
+                .or_else(|| s.support_in_plane(plane_n, face, narrow_up, PEDESTAL_MIN_FRACTION, PEDESTAL_RECESS))
+                .or_else(|| s.support_in_plane(plane_n, face, -narrow_up, SUPPORT_MIN_FRACTION, SUPPORT_SLAB));
+            (face, narrow_up, wide_margin, support)
+        });
+        match in_plane {
+            // A weak plane (near the limit: the crouching bunny, whose turned copies find it or
+            // not) with a flat base: that base, as without a plane, so that a turned copy does
+            // not switch cues (the face's line of an animal is no guide to its up).
+            Some(_) if symmetry_error > WEAK_PLANE * options.symmetry_max_error && flat_base().is_some() => {
+                symmetric = false;
+                (-flat_base().expect("checked"), "base", 0.8, false)
+            }
+            Some((_, _, wide_margin, Some((down, fraction)))) => {
+                cues.width_margin = wide_margin;
                 cues.support_fraction = fraction;
                 (-down, "base", 0.8, true)
             }
-            None if wide_margin >= WIDTH_MIN_MARGIN => (narrow_up, "face", 0.6, true),
-            None => (face, "face", 0.6, false),
-        }
-    } else {
-        // Without a plane, the largest flat region facing outward is the base; else the long axis.
-        let candidates = fibonacci_sphere(300);
-        let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
-        let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
-        if best >= options.base_min_fraction {
-            let mut down = -candidates[k];
-            // The base's own normal, independent of the lattice direction that found it.
-            for _ in 0..4 {
-                down = s.base_mean_normal(down, 0.05, cos_flat).unwrap_or(down);
+            Some((face, narrow_up, wide_margin, None)) => {
+                cues.width_margin = wide_margin;
+                if wide_margin >= WIDTH_MIN_MARGIN {
+                    (narrow_up, "face", 0.6, true)
+                } else {
+                    (face, "face", 0.6, false)
+                }
             }
-            (-down, "base", 0.8, false)
-        } else {
-            (pf.axes[0], "pca", 0.5, false)
+            None => match flat_base() {
+                Some(down) => (-down, "base", 0.8, false),
+                None => (pf.axes[0], "pca", 0.5, false),
+            },
         }
     };
     let mut up_source = up_source;
@@ -576,17 +614,28 @@ impl Samples {
 
     /// A support in the mirror plane of normal `n` at the `bottom` end of the line `near`: among
     /// the directions in the plane (1° apart), the local peaks of the flat outward area at that
-    /// end (`SUPPORT_SLAB`, `SUPPORT_COS`), each refined to its members' mean normal (in the
-    /// plane); of those holding `min_fraction` of the surface, within
+    /// end ([`Self::planar_support`]: a band `SUPPORT_SLAB` thick within `recess` of the extent
+    /// from the end, normals within `SUPPORT_COS` of outward), each refined in the plane and
+    /// then taken as its members' own mean normal (out of the plane: a pedestal's underside is
+    /// level even when the figure on it is not quite symmetric, the fused Buddha's plane is 4°
+    /// from its pedestal's normal); of those holding `min_fraction` of the surface, within
     /// `SUPPORT_MAX_DEGREES` of `near` and on the side of `bottom`, the largest:
-    /// `(down, fraction)`. A figure's soles, a pedestal, a level cut base; a flat crown at the
-    /// top, or a flat back, is not taken.
-    fn support_in_plane(&self, n: DVec3, near: DVec3, bottom: DVec3, min_fraction: f64) -> Option<(DVec3, f64)> {
+    /// `(down, fraction)`. A figure's soles, a pedestal (its recessed underside too), a level cut
+    /// base; a flat crown at the top, or a flat back, is not taken.
+    fn support_in_plane(
+        &self,
+        n: DVec3,
+        near: DVec3,
+        bottom: DVec3,
+        min_fraction: f64,
+        recess: f64,
+    ) -> Option<(DVec3, f64)> {
         let a = perpendicular_to(n);
         let b = n.cross(a);
         let dirs: Vec<DVec3> =
             (0..360).map(|k| (k as f64).to_radians().sin_cos()).map(|(s, c)| a * c + b * s).collect();
-        let flat: Vec<f64> = dirs.iter().map(|&d| self.base_fraction(d, SUPPORT_SLAB, SUPPORT_COS)).collect();
+        let flat: Vec<f64> =
+            dirs.iter().map(|&d| self.planar_support(d, recess).len() as f64 / self.len() as f64).collect();
         let mut best: Option<(f64, DVec3, f64)> = None;
         for k in 0..360 {
             let (prev, next) = (flat[(k + 359) % 360], flat[(k + 1) % 360]);
@@ -594,12 +643,16 @@ impl Samples {
             if flat[k] < 0.5 * min_fraction || flat[k] < prev || flat[k] <= next {
                 continue;
             }
+            // Refined in the plane (a free refinement wanders between a figure's two soles),
+            // then the region's own mean normal, out of the plane, is the down.
             let mut down = dirs[k];
             for _ in 0..4 {
-                let m = self.base_mean_normal(down, SUPPORT_SLAB, SUPPORT_COS).unwrap_or(down);
+                let m: DVec3 = self.planar_support(down, recess).iter().map(|&i| self.normals[i]).sum();
                 down = (m - n * m.dot(n)).normalize_or(down);
             }
-            let fraction = self.base_fraction(down, SUPPORT_SLAB, SUPPORT_COS);
+            let members = self.planar_support(down, recess);
+            let fraction = members.len() as f64 / self.len() as f64;
+            down = members.iter().map(|&i| self.normals[i]).sum::<DVec3>().normalize_or(down);
             let off = down.dot(near).abs().min(1.0).acos().to_degrees();
             let at_bottom = down.dot(bottom) > 0.0;
             if fraction >= min_fraction
@@ -611,6 +664,36 @@ impl Samples {
             }
         }
         best.map(|(_, d, f)| (d, f))
+    }
+
+    /// The largest planar region facing `down` near the end of the subject in direction `down`:
+    /// of the samples within `recess` of the extent from that end whose normals are within
+    /// `SUPPORT_COS` of `down`, those in the most populated band `SUPPORT_SLAB` of the extent
+    /// thick (their indices). With `recess` = `SUPPORT_SLAB` it is the flat end itself; deeper,
+    /// it also finds a pedestal's underside set back behind its rim (the fused Buddha's capped
+    /// base lies 5% of its height above the rim's lowest point).
+    fn planar_support(&self, down: DVec3, recess: f64) -> Vec<usize> {
+        let (lo, hi) = self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = p.dot(down);
+            (lo.min(t), hi.max(t))
+        });
+        let extent = (hi - lo).max(1e-300);
+        let mut near: Vec<(f64, usize)> = (0..self.len())
+            .filter(|&i| self.normals[i].dot(down) >= SUPPORT_COS)
+            .map(|i| ((hi - self.points[i].dot(down)) / extent, i))
+            .filter(|&(depth, _)| depth <= recess)
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut best, mut at, mut j) = (0, 0, 0);
+        for i in 0..near.len() {
+            while near[i].0 - near[j].0 > SUPPORT_SLAB {
+                j += 1;
+            }
+            if i + 1 - j > best {
+                (best, at) = (i + 1 - j, j);
+            }
+        }
+        near[at..at + best].iter().map(|&(_, i)| i).collect()
     }
 
     /// Local curvature of each sample's face: one minus the cosine between the face's normal and

@@ -224,7 +224,7 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
         // independent of the lattice direction that found it).
         let flat_base = || {
             let candidates = fibonacci_sphere(300);
-            let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
+            let flat: Vec<f64> = candidates.par_iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
             let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
             (best >= options.base_min_fraction).then(|| {
                 let mut down = -candidates[k];
@@ -234,6 +234,14 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
                 down
             })
         };
+        // A weak plane (near the limit: the crouching bunny, whose turned copies find it or not)
+        // with a flat base: that base, as without a plane, so that a turned copy does not switch
+        // cues (the face's line of an animal is no guide to its up).
+        let weak = symmetric && symmetry_error > WEAK_PLANE * options.symmetry_max_error;
+        let base = if !symmetric || weak { flat_base() } else { None };
+        if weak && base.is_some() {
+            symmetric = false;
+        }
         let in_plane = symmetric.then(|| {
             // The face's own vertical: the long direction, in the mirror plane, of the surface
             // that faces the viewer; then a base or feet close to that line, when there is one,
@@ -253,13 +261,6 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
             (face, narrow_up, wide_margin, support)
         });
         match in_plane {
-            // A weak plane (near the limit: the crouching bunny, whose turned copies find it or
-            // not) with a flat base: that base, as without a plane, so that a turned copy does
-            // not switch cues (the face's line of an animal is no guide to its up).
-            Some(_) if symmetry_error > WEAK_PLANE * options.symmetry_max_error && flat_base().is_some() => {
-                symmetric = false;
-                (-flat_base().expect("checked"), "base", 0.8, false)
-            }
             Some((_, _, wide_margin, Some((down, fraction)))) => {
                 cues.width_margin = wide_margin;
                 cues.support_fraction = fraction;
@@ -273,7 +274,7 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
                     (face, "face", 0.6, false)
                 }
             }
-            None => match flat_base() {
+            None => match base {
                 Some(down) => (-down, "base", 0.8, false),
                 None => (pf.axes[0], "pca", 0.5, false),
             },
@@ -635,7 +636,7 @@ impl Samples {
         let dirs: Vec<DVec3> =
             (0..360).map(|k| (k as f64).to_radians().sin_cos()).map(|(s, c)| a * c + b * s).collect();
         let flat: Vec<f64> =
-            dirs.iter().map(|&d| self.planar_support(d, recess).len() as f64 / self.len() as f64).collect();
+            dirs.par_iter().map(|&d| self.planar_support(d, recess).len() as f64 / self.len() as f64).collect();
         let mut best: Option<(f64, DVec3, f64)> = None;
         for k in 0..360 {
             let (prev, next) = (flat[(k + 359) % 360], flat[(k + 1) % 360]);

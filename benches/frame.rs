@@ -23,6 +23,16 @@
 //! (0.15 s not met under that load; the new up cues add two 12-step region fits and a 360-direction
 //! support scan, small next to the mirror-plane search; not re-measured on a quiet box).
 //!
+//! After a support was made to win over the narrower-end rule (the fused Buddha on its pedestal)
+//! and the flat-base and support direction scans were made parallel, measured 2026-12-17 15:00
+//! (release, load average 4-8 from other builds on the two cores), best of 5: find_frame 0.133 s
+//! on the demo, 0.123 (Igea), 0.109 (Nefertiti), 0.147 (armadillo), 0.107 (face range map),
+//! 0.131 (bunny) and 0.114 s (Buddha) on the ~20,000-face meshes `run` builds: under the 0.15 s
+//! limit on all seven. The Buddha's `views`: load 1.08 s, mesh stages 3.02 s (frame 0.15 s),
+//! candidate views and sheet 1.49 s (the 1.5 s limit for the whole command is not met); `run`
+//! 5.23 s without the load, frame 0.12 s and views.png 1.89 s beside the planner, so up to 2.0 s
+//! more than without them (the 0.2 s limit is not met: the sheet's plates).
+//!
 //! Best of 5 (frame) or 3 (scans) runs. Real scans are skipped with a message when the folder is
 //! absent. Run: `cargo bench --bench frame [-- FILTER]`.
 

@@ -84,6 +84,28 @@ fn the_real_scans_face_the_viewer_upright() {
     );
 }
 
+/// The regression that had the subject's own up reverted: the Buddha as `run` builds it (its raw
+/// passes fused, holes capped, then simplified) is wider at its seated base than at its head, so
+/// the narrower-end rule stood it on its head. Its pedestal's planar underside (recessed behind
+/// the rim) must win: up within 5° of +Y, found from a support of at least 3% of the surface.
+/// Release builds only (the 1.95 M-triangle scan's stages are slow unoptimised).
+#[test]
+fn the_fused_buddha_stands_on_its_pedestal() {
+    let test = "the_fused_buddha_stands_on_its_pedestal";
+    if cfg!(debug_assertions) {
+        eprintln!("{test}: only in release builds");
+        return;
+    }
+    let Some(path) = scans::scan_or_skip(test, "happy-buddha-rawscans-1949k.stl") else { return };
+    let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
+    let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
+    assert!(stages.fuse.is_some(), "run fuses the Buddha's raw passes");
+    let f = &stages.frame;
+    assert!(degrees(f.up, DVec3::Y) < 5.0, "{f:?}");
+    assert_eq!(f.up_source, "base", "{f:?}");
+    assert!(f.cues.support_fraction >= 0.03, "{f:?}");
+}
+
 /// The face range map against the table.
 #[test]
 #[ignore = "not met: the up is 10.0° off the table's +Y, the same on all 20 turns (view_invariance): the face is rolled about 7° in its file, as its mirror plane (normal 0.993, -0.118, 0.003 in the run mesh) and its principal axis (6.8°) both say, and the up, taken across the mean normal (7° below +Z: the chin and neck pieces face down), tips 7° back; the table's +Y was judged by eye on axis renders, the subject's own cues give no up within 5° of it"]

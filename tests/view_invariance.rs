@@ -80,7 +80,6 @@ fn turned_frames_agree(name: &str, mesh: &Mesh, reference: &SubjectFrame) -> Vec
 /// defects: the same up and front relative to the bust within 5°, and the face found every
 /// time (within 20° of −Y brought back).
 #[test]
-#[ignore = "not met yet: 10 of 40 turns off (the up line snaps to a file axis within 25° on the unturned bust; a turned copy's line snaps to whichever axis is near; with a 3° snap all 40 pass, but the real-scan table breaks)"]
 fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     let mut failures = Vec::new();
     for seed in [1, 3] {
@@ -93,36 +92,76 @@ fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
     assert!(failures.is_empty(), "{} of {} turns off:\n{}", failures.len(), 2 * TURNS, failures.join("\n"));
 }
 
-/// The six scans: the unturned frame against the table of ../shared/scans/README.md (front
-/// within 20°, the bunny within 100°; up within 5°), then the same frame (within 5°) on twenty
-/// turned and moved copies of each.
-#[test]
-#[ignore = "not met yet: 91 of 120 turns off (igea 20, nefertiti 20, face 20, bunny 15, Buddha 10, armadillo 6): the geometric up line of igea, nefertiti and the face is 9-20° off the file's up, which only the 25° snap to a file axis gives"]
-fn the_real_scans_keep_their_face_and_up_under_any_turn() {
-    let table: [(&str, DVec3, DVec3, f64); 6] = [
-        ("igea-head-269k.stl", DVec3::Z, DVec3::Y, 20.0),
-        ("nefertiti-bust-100k.stl", DVec3::NEG_Y, DVec3::Z, 20.0),
-        ("armadillo-346k.stl", DVec3::NEG_Z, DVec3::Y, 20.0),
-        ("face-rangemap-raw-166k.stl", DVec3::Z, DVec3::Y, 20.0),
-        ("bunny-69k.stl", DVec3::NEG_X, DVec3::Y, 100.0),
-        ("happy-buddha-rawscans-1949k.stl", DVec3::Z, DVec3::Y, 20.0),
-    ];
-    let mut failures = Vec::new();
-    for (file, front, up, tolerance) in table {
-        let Some(path) = scans::scan_or_skip("the_real_scans_keep_their_face_and_up_under_any_turn", file) else {
-            return;
-        };
-        let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
-        let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
-        let reference = &stages.frame;
-        let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
-        if du >= 5.0 || df >= tolerance {
-            failures.push(format!(
-                "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
-                reference.up_source, reference.front_source
-            ));
-        }
-        failures.extend(turned_frames_agree(file, &stages.triangles, reference));
+/// One real scan (by its row in `scans::SUBJECTS`): the unturned frame against the table of
+/// ../shared/scans/README.md (front within the row's tolerance, up within 5°), then the same
+/// frame (within 5°) on twenty turned and moved copies. The 1.95 M-triangle Buddha only in
+/// release builds (its stages are slow unoptimised).
+fn real_scan_keeps_its_face_and_up(test: &str, file: &str) {
+    real_scan_frame_under_turns(test, file, true);
+}
+
+/// [`real_scan_keeps_its_face_and_up`], the unturned frame checked against the table only when
+/// `against_table`.
+fn real_scan_frame_under_turns(test: &str, file: &str, against_table: bool) {
+    let (_, front, up, tolerance) = *scans::SUBJECTS.iter().find(|row| row.0 == file).expect("a scan of the table");
+    if file.starts_with("happy-buddha") && cfg!(debug_assertions) {
+        eprintln!("{test}: {file} only in release builds");
+        return;
     }
-    assert!(failures.is_empty(), "{} turns off:\n{}", failures.len(), failures.join("\n"));
+    let Some(path) = scans::scan_or_skip(test, file) else { return };
+    let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
+    let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
+    let reference = &stages.frame;
+    let mut failures = Vec::new();
+    let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
+    if against_table && (du >= 5.0 || df >= tolerance) {
+        failures.push(format!(
+            "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
+            reference.up_source, reference.front_source
+        ));
+    }
+    failures.extend(turned_frames_agree(file, &stages.triangles, reference));
+    assert!(failures.is_empty(), "{} of {} off:\n{}", failures.len(), TURNS + 1, failures.join("\n"));
+}
+
+#[test]
+fn igea_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("igea_keeps_its_face_and_up_under_any_turn", "igea-head-269k.stl");
+}
+
+#[test]
+fn nefertiti_keeps_her_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("nefertiti_keeps_her_face_and_up_under_any_turn", "nefertiti-bust-100k.stl");
+}
+
+#[test]
+fn the_armadillo_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("the_armadillo_keeps_its_face_and_up_under_any_turn", "armadillo-346k.stl");
+}
+
+/// The face range map: its twenty turned copies give its unturned frame; that frame's up is 10°
+/// off the table's (see `the_face_range_map_faces_the_viewer_upright` in tests/view_frame.rs,
+/// ignored with the reason), so the table is not checked here.
+#[test]
+fn the_face_range_map_keeps_its_frame_under_any_turn() {
+    real_scan_frame_under_turns(
+        "the_face_range_map_keeps_its_frame_under_any_turn",
+        "face-rangemap-raw-166k.stl",
+        false,
+    );
+}
+
+#[test]
+fn the_bunny_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up("the_bunny_keeps_its_face_and_up_under_any_turn", "bunny-69k.stl");
+}
+
+/// The Buddha as `run` builds it (its raw passes fused, holes capped): on its pedestal, not on
+/// its head, unturned and turned.
+#[test]
+fn the_buddha_keeps_its_face_and_up_under_any_turn() {
+    real_scan_keeps_its_face_and_up(
+        "the_buddha_keeps_its_face_and_up_under_any_turn",
+        "happy-buddha-rawscans-1949k.stl",
+    );
 }

@@ -13,19 +13,50 @@
 //!    becomes the one that bisects the pairs. `symmetry_error` is the mean mirror distance over
 //!    the diagonal of the bounding box; under [`FrameOptions::symmetry_max_error`] the plane is
 //!    used (up and front then lie in it).
-//! 2. **Up.** Its line first: for a one-sided scan, across the direction it was scanned from (in
-//!    the mirror plane); else the flat cut base of a bust or pedestal when there is one — the
-//!    direction whose end slab holds the largest flat area facing outward
-//!    ([`FrameOptions::base_min_fraction`] of the surface at least), taken only at an end of the
-//!    long axis in the mirror plane (a flat back or side is not a base) — refined to the base's
-//!    mean normal (`up_source` `base`); else the long axis of the subject, in the mirror plane
-//!    (`symmetry`) or the principal axis (`pca`). Scanners store their subject along a world
-//!    axis, so a line within `SNAP_DEGREES` of one becomes that axis (the cut bases of Igea and
-//!    Nefertiti are tilted some 20° from the file's up, which the scans' own table calls up). The
-//!    sign comes from the subject: the end of the line with more flat, outward-facing surface in
-//!    its last `END_SLAB` of the extent is the bottom (a cut base, a pedestal, feet, a belly);
-//!    only when the two ends are within `SIGN_MIN_MARGIN` of each other does the file's
-//!    convention (the positive world axis is up) break the tie (`+file` in `up_source`).
+//! 2. **Up**, from the subject only (a turned copy gives the same up relative to the subject; the
+//!    file's axes never move the line). Its line first:
+//!    - a one-sided scan (a range map): across the direction it was scanned from, in the mirror
+//!      plane (`normals`);
+//!    - a mirror-symmetric subject: the **face's own vertical** — the long direction, in the
+//!      mirror plane, of the surface facing the front (normals within `FACE_COS`; of the two
+//!      sides, the more elongated region: a face or a chest is taller than wide, the back of a
+//!      head is round), iterated from the long axis until it settles (`face`). Then, when a
+//!      **support** lies within `SUPPORT_MAX_DEGREES` of that line — a planar outward region
+//!      at an end (a band `SUPPORT_SLAB` of the extent thick, normals within 20° of outward):
+//!      a figure's soles, a pedestal, a level cut base — its own mean normal is the exact up
+//!      and its end the bottom (`base`);
+//!    - otherwise (no plane, or a weak one: over `WEAK_PLANE` of the limit) the largest flat
+//!      outward region when it holds `base_min_fraction` (`base`), else the principal axis
+//!      (`pca`).
+//!
+//!    **The order of the cues, and why**, measured on the meshes `run` builds (fused where it
+//!    fuses, repaired, simplified; angles to the table's up in `../shared/scans/README.md`,
+//!    area-weighted samples). The long axis in the mirror plane is 30° off on Igea, 7° on
+//!    Nefertiti, 16° on the armadillo; the face's vertical is within 1° on Igea and Nefertiti
+//!    but 19° on the armadillo, which leans forward. A support beats every other cue, the
+//!    face's vertical and its narrower end included, because what a subject stands on is what
+//!    a viewer calls level and its outward side is the bottom: it gives the line and the sign
+//!    at once. It must come first for seated and standing figures on a pedestal, which are
+//!    wider at the base than at the head: the narrower-end rule alone stands the fused Buddha
+//!    on its head. Supports are tried in this order:
+//!    1. a large one (`PEDESTAL_MIN_FRACTION`, 3% of the surface) flush with the narrower end:
+//!       a bust's cut base (Nefertiti's, 0.4° off; her flat crown at the wider end is larger
+//!       but is the top);
+//!    2. a large planar one at the wider end, up to `PEDESTAL_RECESS` behind the end: a
+//!       pedestal (the fused Buddha's capped underside holds 3–4% of the surface, set back 5%
+//!       of the height behind the pedestal's rim, and is 1° off; the demo bust's base under
+//!       shoulders wider than its head). Igea's flat hair at the wider end holds 2%: not taken;
+//!    3. a small one (`SUPPORT_MIN_FRACTION`) flush with the narrower end: the armadillo's
+//!       soles (2° off).
+//!
+//!    Its normal is the region's own, not forced into the mirror plane (the fused Buddha's
+//!    plane is 4° from its pedestal's normal). Without a support, the bottom of the face's
+//!    vertical is its narrower end across the mirror plane (a neck under a head, legs under a
+//!    body, a chin under a brow) when the widths differ by `WIDTH_MIN_MARGIN` (Igea, 1° off).
+//!    Otherwise the end of the line with more flat, outward-facing surface in its last
+//!    `END_SLAB` of the extent is the bottom (a cut base, feet, a belly). Only when that cue
+//!    is within `SIGN_MIN_MARGIN` does the file's convention (the positive world axis is up)
+//!    pick the sign — never the line — (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
 //!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
 //!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
@@ -46,8 +77,31 @@ use rayon::prelude::*;
 use rstar::primitives::GeomWithData;
 use rstar::RTree;
 
-/// A line within this many degrees of a file axis is taken as that axis (the file's weak tie-break).
-const SNAP_DEGREES: f64 = 25.0;
+/// The face's region: samples whose normal is within this cosine of the face side (about 73°).
+const FACE_COS: f64 = 0.3;
+/// A support (base, pedestal, feet) in the mirror plane: the samples within this fraction of the
+/// extent from the end, with normals within `SUPPORT_COS` of outward...
+const SUPPORT_SLAB: f64 = 0.01;
+/// ...(20°)...
+const SUPPORT_COS: f64 = 0.939_692_620_785_908_4;
+/// ...holding at least this fraction of the surface at the narrower end of the face's vertical...
+const SUPPORT_MIN_FRACTION: f64 = 0.007;
+/// ...(at the wider end of the face's vertical: a pedestal, this much; Igea's flat hair holds
+/// 2%)...
+const PEDESTAL_MIN_FRACTION: f64 = 0.03;
+/// ...whose line is within this many degrees of the face's vertical.
+const SUPPORT_MAX_DEGREES: f64 = 25.0;
+/// A pedestal's planar underside may lie this fraction of the extent behind the end (a rim
+/// around a recessed or capped base).
+const PEDESTAL_RECESS: f64 = 0.12;
+/// The narrower end of the face's vertical is its bottom when the two ends' widths differ by
+/// this fraction of the extent at least; below, the flatter end decides.
+const WIDTH_MIN_MARGIN: f64 = 0.06;
+/// A mirror plane whose error is above this fraction of the limit is weak: when the subject has a
+/// flat base, that base decides up as without a plane (the bunny's plane, 0.022-0.031 of the
+/// diagonal over its turned copies against the 0.025 limit, is found on some and not others;
+/// the other scans' planes stay under 0.018).
+const WEAK_PLANE: f64 = 0.8;
 /// The end slabs compared for the sign of up: this fraction of the extent from each end...
 const END_SLAB: f64 = 0.03;
 /// ...and surface in it facing outward within 45° of the line.
@@ -91,7 +145,7 @@ pub struct SubjectFrame {
     pub symmetry_normal: Option<DVec3>,
     /// Mean mirror distance over the bounding-box diagonal of the best plane found.
     pub symmetry_error: f64,
-    /// How up was found: `base`, `symmetry`, `pca`, `file`.
+    /// How up was found: `base`, `face`, `normals`, `pca`, `file` (`+file`: the file chose the sign).
     pub up_source: &'static str,
     /// How the front was found: `normals`, `symmetry+detail`, `detail`, `file`.
     pub front_source: &'static str,
@@ -116,6 +170,11 @@ pub struct FrameCues {
     pub front_detail: f64,
     /// Surface detail seen from the back.
     pub back_detail: f64,
+    /// Area fraction of the support (base, pedestal, feet) that gave up, 0 without one.
+    pub support_fraction: f64,
+    /// Width of the top third minus the bottom third of the face's vertical, across the
+    /// mirror plane, over the extent (0 without a plane).
+    pub width_margin: f64,
 }
 
 /// The frame of `mesh` (see the module docs). Never fails: a mesh without volume gets the
@@ -137,70 +196,117 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
 
     // 1. The mirror plane.
     let (_plane_o, plane_n, symmetry_error) = mirror_plane(&s, &tree, &pf.axes, diag);
-    let symmetric = symmetry_error <= options.symmetry_max_error;
+    let mut symmetric = symmetry_error <= options.symmetry_max_error;
 
     // 2. Up: its line, then its sign.
     let mean_normal = s.normals.iter().sum::<DVec3>() / s.len() as f64;
     let one_sided = mean_normal.length() >= options.one_sided_min;
     let mut cues = FrameCues { mean_normal: mean_normal.length(), ..FrameCues::default() };
     let cos_flat = 25f64.to_radians().cos();
-    let (line, mut up_source, line_margin) = if one_sided {
+    // Surface detail per sample: the front's measure.
+    let detail = s.detail(mesh);
+    // `known_down`: the up line came with its sign (a base or feet, whose outward normal is down).
+    let (line, up_source, line_margin, known_down) = if one_sided {
         // A range map: up lies across the direction it was scanned from.
         let toward = mean_normal.normalize();
         let line = if symmetric { plane_n.cross(toward) } else { pf.axes[0] - toward * pf.axes[0].dot(toward) };
-        (line.normalize_or(pf.axes[0]), "normals", 0.8)
+        let line = line.normalize_or(pf.axes[0]);
+        // Its bottom: the narrower end across the mirror plane (a chin under a brow).
+        let (narrow_up, wide_margin) = if symmetric { s.narrower_end_up(plane_n, line) } else { (line, 0.0) };
+        cues.width_margin = wide_margin;
+        if wide_margin >= WIDTH_MIN_MARGIN {
+            (narrow_up, "normals", 0.8, true)
+        } else {
+            (line, "normals", 0.8, false)
+        }
     } else {
-        let axis = if symmetric { s.long_axis_in_plane(plane_n) } else { pf.axes[0] };
-        let candidates: Vec<DVec3> = if symmetric {
-            let a = perpendicular_to(plane_n);
-            let b = plane_n.cross(a);
-            (0..72).map(|k| (k as f64 * std::f64::consts::TAU / 72.0).sin_cos()).map(|(s, c)| a * c + b * s).collect()
-        } else {
-            fibonacci_sphere(300)
+        // Without a plane, the largest flat region facing outward is the base (its own normal,
+        // independent of the lattice direction that found it).
+        let flat_base = || {
+            let candidates = fibonacci_sphere(300);
+            let flat: Vec<f64> = candidates.par_iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
+            let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
+            (best >= options.base_min_fraction).then(|| {
+                let mut down = -candidates[k];
+                for _ in 0..4 {
+                    down = s.base_mean_normal(down, 0.05, cos_flat).unwrap_or(down);
+                }
+                down
+            })
         };
-        let flat: Vec<f64> = candidates.iter().map(|&u| s.base_fraction(-u, 0.05, cos_flat)).collect();
-        let (k, &best) = flat.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("candidates");
-        let u = candidates[k];
-        // A flat base counts when it is at an end of the long axis in the mirror plane (not a flat
-        // back or side); without a plane, the largest flat region is the base.
-        if best >= options.base_min_fraction && (!symmetric || u.dot(axis).abs() >= 35f64.to_radians().cos()) {
-            let down = s.base_mean_normal(-u, 0.05, cos_flat).unwrap_or(-u);
-            let mut up = -down;
-            if symmetric {
-                up = (up - plane_n * up.dot(plane_n)).normalize_or(u);
+        // A weak plane (near the limit: the crouching bunny, whose turned copies find it or not)
+        // with a flat base: that base, as without a plane, so that a turned copy does not switch
+        // cues (the face's line of an animal is no guide to its up).
+        let weak = symmetric && symmetry_error > WEAK_PLANE * options.symmetry_max_error;
+        let base = if !symmetric || weak { flat_base() } else { None };
+        if weak && base.is_some() {
+            symmetric = false;
+        }
+        let in_plane = symmetric.then(|| {
+            // The face's own vertical: the long direction, in the mirror plane, of the surface
+            // that faces the viewer; then a base or feet close to that line, when there is one,
+            // as the exact up (a pedestal, the soles of a figure, a bust's cut when it is level).
+            let face = s.face_line(plane_n, s.long_axis_in_plane(plane_n, 0..s.len()));
+            // The bottom of that line is its narrower end (across the mirror plane): a neck
+            // under a head, legs under a body, a chin under a brow.
+            let (narrow_up, wide_margin) = s.narrower_end_up(plane_n, face);
+            // A large support at the narrower end (a bust's base); else a large planar one at
+            // the wider end, its underside possibly recessed behind a rim (a pedestal under a
+            // seated figure, a base under shoulders wider than the head); else a small one at
+            // the narrower end (a figure's soles).
+            let support = s
+                .support_in_plane(plane_n, face, -narrow_up, PEDESTAL_MIN_FRACTION, SUPPORT_SLAB)
+                .or_else(|| s.support_in_plane(plane_n, face, narrow_up, PEDESTAL_MIN_FRACTION, PEDESTAL_RECESS))
+                .or_else(|| s.support_in_plane(plane_n, face, -narrow_up, SUPPORT_MIN_FRACTION, SUPPORT_SLAB));
+            (face, narrow_up, wide_margin, support)
+        });
+        match in_plane {
+            Some((_, _, wide_margin, Some((down, fraction)))) => {
+                cues.width_margin = wide_margin;
+                cues.support_fraction = fraction;
+                (-down, "base", 0.8, true)
             }
-            (up, "base", 0.8)
-        } else {
-            (axis, if symmetric { "symmetry" } else { "pca" }, 0.5)
+            Some((face, narrow_up, wide_margin, None)) => {
+                cues.width_margin = wide_margin;
+                if wide_margin >= WIDTH_MIN_MARGIN {
+                    (narrow_up, "face", 0.6, true)
+                } else {
+                    (face, "face", 0.6, false)
+                }
+            }
+            None => match base {
+                Some(down) => (-down, "base", 0.8, false),
+                None => (pf.axes[0], "pca", 0.5, false),
+            },
         }
     };
-    // The file's axes are only a weak tie-break (a turned copy has none to offer): a line within
-    // SNAP_DEGREES of a world axis becomes that axis (a turned copy's line then differs from
-    // the unturned one by less than that, well inside the 5° the views need).
+    let mut up_source = up_source;
+    let line = line.normalize();
+    // The sign, from the subject: a support found in the mirror plane is the bottom; otherwise
+    // the flatter end of the line is (a bust's or a pedestal's cut base, a figure's feet, a
+    // sitting animal's belly; see `END_SLAB`). When the two ends are within SIGN_MIN_MARGIN of
+    // each other the cue is ambiguous and the file's convention (the positive direction of the
+    // nearest world axis is up) breaks the tie: only the sign, never the line.
     let nearest = nearest_world_axis(line);
-    let snapped = line.dot(nearest).abs() >= SNAP_DEGREES.to_radians().cos();
-    let line = if snapped { nearest * line.dot(nearest).signum() } else { line.normalize() };
-    // The sign, from the subject: the flatter end of the line is the bottom (a bust's or a
-    // pedestal's cut base, a figure's feet, a sitting animal's belly; see `END_SLAB`). When the
-    // two ends are within SIGN_MIN_MARGIN of each other the cue is ambiguous and the file's
-    // convention (the positive direction of the nearest world axis is up) breaks the tie.
     let lo = s.base_fraction(-line, END_SLAB, END_COS);
     let hi = s.base_fraction(line, END_SLAB, END_COS);
     let margin = (lo - hi).abs() / lo.max(hi).max(1e-12);
-    let (mut up, sign_margin) = if margin >= SIGN_MIN_MARGIN {
+    let (mut up, sign_margin) = if known_down {
+        (line, 1.0)
+    } else if margin >= SIGN_MIN_MARGIN {
         (if lo >= hi { line } else { -line }, 0.5 + 0.5 * margin.min(1.0))
     } else {
         up_source = match up_source {
             "base" => "base+file",
             "normals" => "normals+file",
-            "symmetry" => "symmetry+file",
+            "face" => "face+file",
             _ => "pca+file",
         };
         (if line.dot(nearest.abs()) >= 0.0 { line } else { -line }, 0.5 * margin)
     };
-    if up_source == "base" && lo < hi {
+    if up_source == "base" && !known_down && lo < hi {
         // The flat region found was the top (a cut crown), not a base.
-        up_source = if symmetric { "symmetry" } else { "pca" };
+        up_source = "pca";
     }
     cues.base_fraction = lo.max(hi);
     cues.top_fraction = lo.min(hi);
@@ -213,7 +319,6 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
     let (front, front_source, front_margin) = if one_sided && m_h.length() > 1e-9 {
         (m_h.normalize(), "normals", (m_h.length()).min(1.0))
     } else if symmetric {
-        let detail = s.detail(mesh);
         let f = horizontal(up.cross(plane_n));
         let (df, db) = (s.facing_detail(&detail, f), s.facing_detail(&detail, -f));
         cues.front_detail = df.max(db);
@@ -221,7 +326,6 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
         let margin = (df - db).abs() / df.max(db).max(1e-12);
         (if df >= db { f } else { -f }, "symmetry+detail", margin)
     } else {
-        let detail = s.detail(mesh);
         let a = perpendicular_to(up);
         let b = up.cross(a);
         let dirs: Vec<DVec3> =
@@ -410,21 +514,187 @@ impl Samples {
         (sum.length() > 0.0).then(|| sum.normalize())
     }
 
-    /// The direction of the largest spread of the samples within the plane of normal `n`.
-    fn long_axis_in_plane(&self, n: DVec3) -> DVec3 {
+    /// The direction of the largest spread of the samples `members` within the plane of normal `n`.
+    fn long_axis_in_plane(&self, n: DVec3, members: impl Iterator<Item = usize> + Clone) -> DVec3 {
+        self.long_axis_in_plane_with_ratio(n, members).0
+    }
+
+    /// [`Self::long_axis_in_plane`] and the ratio of the largest spread to the smallest (in the
+    /// plane; how elongated the samples are).
+    fn long_axis_in_plane_with_ratio(&self, n: DVec3, members: impl Iterator<Item = usize> + Clone) -> (DVec3, f64) {
         let a = perpendicular_to(n);
         let b = n.cross(a);
-        let mean = self.points.iter().sum::<DVec3>() / self.len() as f64;
+        let count = members.clone().count().max(1) as f64;
+        let mean = members.clone().map(|i| self.points[i]).sum::<DVec3>() / count;
         let (mut saa, mut sab, mut sbb) = (0.0, 0.0, 0.0);
-        for p in &self.points {
-            let d = *p - mean;
+        for i in members {
+            let d = self.points[i] - mean;
             let (x, y) = (d.dot(a), d.dot(b));
             saa += x * x;
             sab += x * y;
             sbb += y * y;
         }
         let angle = 0.5 * (2.0 * sab).atan2(saa - sbb);
-        (a * angle.cos() + b * angle.sin()).normalize()
+        let (mid, half) = ((saa + sbb) / 2.0, (((saa - sbb) / 2.0).powi(2) + sab * sab).sqrt());
+        let ratio = (mid + half) / (mid - half).max(1e-300);
+        ((a * angle.cos() + b * angle.sin()).normalize(), ratio)
+    }
+
+    /// The face's own vertical, in the mirror plane of normal `n`, from the line `start`: the
+    /// long direction (in the plane) of the surface facing one side (normals within `FACE_COS`
+    /// of it), iterated with the side perpendicular to the new line until it settles; run from
+    /// both sides, the more elongated region wins. A face, a bust's front and a figure's chest
+    /// are taller than wide, and their extent does not depend on how the neck was cut.
+    fn face_line(&self, n: DVec3, start: DVec3) -> DVec3 {
+        // From each side of the start line; the face's side is the more elongated region (a
+        // face, a chest is taller than wide; the back of a head is round).
+        let run = |side: f64| {
+            let mut up = start;
+            let mut f = (up.cross(n) * side).normalize_or_zero();
+            let mut elongation = 0.0;
+            for _ in 0..12 {
+                if f == DVec3::ZERO {
+                    break;
+                }
+                let face = f;
+                let members = (0..self.len()).filter(move |&i| self.normals[i].dot(face) > FACE_COS);
+                if members.clone().count() < 10 {
+                    break;
+                }
+                let (mut next, ratio) = self.long_axis_in_plane_with_ratio(n, members);
+                if next.dot(up) < 0.0 {
+                    next = -next;
+                }
+                elongation = ratio;
+                let moved = next.angle_between(up);
+                up = next;
+                let g = up.cross(n).normalize_or_zero();
+                f = if g.dot(f) >= 0.0 { g } else { -g };
+                if moved < 1e-4 {
+                    break;
+                }
+            }
+            (up, elongation)
+        };
+        let (a, b) = (run(1.0), run(-1.0));
+        if a.1 >= b.1 {
+            a.0
+        } else {
+            b.0
+        }
+    }
+
+    /// The up of the line `line` (in the mirror plane of normal `n`) whose bottom is its narrower
+    /// end: the extent across the plane of the samples in the bottom third of the line against
+    /// the top third; `(up, |difference| / extent along the line)`.
+    fn narrower_end_up(&self, n: DVec3, line: DVec3) -> (DVec3, f64) {
+        let (lo, hi) = self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = p.dot(line);
+            (lo.min(t), hi.max(t))
+        });
+        let third = (hi - lo) / 3.0;
+        let spread = |inside: &dyn Fn(f64) -> bool| {
+            let (a, b) = self.points.iter().filter(|p| inside(p.dot(line))).fold(
+                (f64::INFINITY, f64::NEG_INFINITY),
+                |(a, b), p| {
+                    let w = p.dot(n);
+                    (a.min(w), b.max(w))
+                },
+            );
+            if b >= a {
+                b - a
+            } else {
+                0.0
+            }
+        };
+        let top = spread(&|t| t >= hi - third);
+        let bottom = spread(&|t| t <= lo + third);
+        let margin = (top - bottom).abs() / (hi - lo).max(1e-12);
+        (if top >= bottom { line } else { -line }, margin)
+    }
+
+    /// A support in the mirror plane of normal `n` at the `bottom` end of the line `near`: among
+    /// the directions in the plane (1° apart), the local peaks of the flat outward area at that
+    /// end ([`Self::planar_support`]: a band `SUPPORT_SLAB` thick within `recess` of the extent
+    /// from the end, normals within `SUPPORT_COS` of outward), each refined in the plane and
+    /// then taken as its members' own mean normal (out of the plane: a pedestal's underside is
+    /// level even when the figure on it is not quite symmetric, the fused Buddha's plane is 4°
+    /// from its pedestal's normal); of those holding `min_fraction` of the surface, within
+    /// `SUPPORT_MAX_DEGREES` of `near` and on the side of `bottom`, the largest:
+    /// `(down, fraction)`. A figure's soles, a pedestal (its recessed underside too), a level cut
+    /// base; a flat crown at the top, or a flat back, is not taken.
+    fn support_in_plane(
+        &self,
+        n: DVec3,
+        near: DVec3,
+        bottom: DVec3,
+        min_fraction: f64,
+        recess: f64,
+    ) -> Option<(DVec3, f64)> {
+        let a = perpendicular_to(n);
+        let b = n.cross(a);
+        let dirs: Vec<DVec3> =
+            (0..360).map(|k| (k as f64).to_radians().sin_cos()).map(|(s, c)| a * c + b * s).collect();
+        let flat: Vec<f64> =
+            dirs.par_iter().map(|&d| self.planar_support(d, recess).len() as f64 / self.len() as f64).collect();
+        let mut best: Option<(f64, DVec3, f64)> = None;
+        for k in 0..360 {
+            let (prev, next) = (flat[(k + 359) % 360], flat[(k + 1) % 360]);
+            // A peak is kept from half the limit: refined to its own normal it may grow.
+            if flat[k] < 0.5 * min_fraction || flat[k] < prev || flat[k] <= next {
+                continue;
+            }
+            // Refined in the plane (a free refinement wanders between a figure's two soles),
+            // then the region's own mean normal, out of the plane, is the down.
+            let mut down = dirs[k];
+            for _ in 0..4 {
+                let m: DVec3 = self.planar_support(down, recess).iter().map(|&i| self.normals[i]).sum();
+                down = (m - n * m.dot(n)).normalize_or(down);
+            }
+            let members = self.planar_support(down, recess);
+            let fraction = members.len() as f64 / self.len() as f64;
+            down = members.iter().map(|&i| self.normals[i]).sum::<DVec3>().normalize_or(down);
+            let off = down.dot(near).abs().min(1.0).acos().to_degrees();
+            let at_bottom = down.dot(bottom) > 0.0;
+            if fraction >= min_fraction
+                && off <= SUPPORT_MAX_DEGREES
+                && at_bottom
+                && best.is_none_or(|(_, _, f)| fraction > f)
+            {
+                best = Some((off, down, fraction));
+            }
+        }
+        best.map(|(_, d, f)| (d, f))
+    }
+
+    /// The largest planar region facing `down` near the end of the subject in direction `down`:
+    /// of the samples within `recess` of the extent from that end whose normals are within
+    /// `SUPPORT_COS` of `down`, those in the most populated band `SUPPORT_SLAB` of the extent
+    /// thick (their indices). With `recess` = `SUPPORT_SLAB` it is the flat end itself; deeper,
+    /// it also finds a pedestal's underside set back behind its rim (the fused Buddha's capped
+    /// base lies 5% of its height above the rim's lowest point).
+    fn planar_support(&self, down: DVec3, recess: f64) -> Vec<usize> {
+        let (lo, hi) = self.points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let t = p.dot(down);
+            (lo.min(t), hi.max(t))
+        });
+        let extent = (hi - lo).max(1e-300);
+        let mut near: Vec<(f64, usize)> = (0..self.len())
+            .filter(|&i| self.normals[i].dot(down) >= SUPPORT_COS)
+            .map(|i| ((hi - self.points[i].dot(down)) / extent, i))
+            .filter(|&(depth, _)| depth <= recess)
+            .collect();
+        near.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (mut best, mut at, mut j) = (0, 0, 0);
+        for i in 0..near.len() {
+            while near[i].0 - near[j].0 > SUPPORT_SLAB {
+                j += 1;
+            }
+            if i + 1 - j > best {
+                (best, at) = (i + 1 - j, j);
+            }
+        }
+        near[at..at + best].iter().map(|&(_, i)| i).collect()
     }
 
     /// Local curvature of each sample's face: one minus the cosine between the face's normal and

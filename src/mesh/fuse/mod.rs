@@ -8,7 +8,8 @@
 //!    surface), so each voxel holds the mean tangent plane of all passes that saw it;
 //! 2. [`field::distances`]: the signed distance at each grid point from the planes of the cells
 //!    around it (Curless–Levoy's truncated distance with weights, truncated at one voxel);
-//! 3. [`nets`]: the zero level by surface nets, only in observed cells;
+//! 3. [`nets`]: the zero level by surface nets, only in observed cells, its open borders trimmed
+//!    back to the samples ([`nets::trim_unobserved_border`]);
 //! 4. [`pieces`]: floaters dropped (pieces under [`FuseOptions::floater_share`] of the largest);
 //! 5. [`holes`]: holes up to `close_holes_mm` across capped with a smooth membrane.
 //!
@@ -232,7 +233,8 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     field::distances(&mut g);
     lap("distances");
     let points = nets::place_vertices(&mut g);
-    let faces = nets::faces(&g, &points);
+    let mut faces = nets::faces(&g, &points);
+    nets::trim_unobserved_border(&g, &mut faces, &points);
     lap("surface nets");
     drop(g);
 

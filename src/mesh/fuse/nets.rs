@@ -141,3 +141,85 @@ fn push_quad(out: &mut Vec<[u32; 3]>, q: [u32; 4], points: &[Vec3]) {
         out.push([q[1], q[2], q[3]]);
     }
 }
+
+/// Rounds of [`trim_unobserved_border`] at most: the overhang is about one cell deep, and the
+/// next rounds take the cells each round uncovers.
+pub const TRIM_ROUNDS: usize = 3;
+
+/// How far (voxels) from the samples of the cells around it a border vertex of an empty cell may
+/// lie before [`trim_unobserved_border`] takes it off.
+pub const TRIM_VOXELS: f32 = 1.0;
+
+/// Removes the faces that reach past the scan's open borders, and returns how many went.
+///
+/// A grid point has a distance when any of its 8 cells holds samples, so the planes of the last
+/// observed cells are extrapolated one cell past the scan's border: there surface nets puts
+/// vertices in cells that no pass saw, and the sheet overhung the real border by up to a voxel
+/// and a half (measured on the Buddha and the bunny: every fused vertex over one voxel from the
+/// input was a border vertex of an empty cell). So, in up to [`TRIM_ROUNDS`] rounds, every
+/// vertex on a border edge (an edge of one face) whose cell holds no sample and which lies more
+/// than [`TRIM_VOXELS`] from the nearest sample centroid of the 27 cells around it is taken off
+/// with its faces. A vertex near samples stays even in an empty cell (the surface clipping a
+/// cell's corner): taking every empty-cell border vertex, or a limit of 0.75 voxel, cut narrow
+/// strips of real surface between holes on the face scan (input-to-fused distance 0.49 →
+/// 4.8 mm). Moving such vertices back instead of cutting folded faces. Measured with `fuse
+/// --json` (symmetric Hausdorff ÷ voxel, before → after): Buddha 1.59 → 1.31, bunny 1.51 → 0.87,
+/// face 1.45 → 1.07; igea, nefertiti and the armadillo unchanged (0.59, 0.77, 0.86).
+pub fn trim_unobserved_border(grid: &BlockGrid, faces: &mut Vec<[u32; 3]>, points: &[Vec3]) -> usize {
+    let mut overhangs = vec![false; points.len()];
+    for (id, &v) in grid.vertex.iter().enumerate() {
+        if v != NONE && grid.weight[id] <= 0.0 {
+            let here = grid.to_grid(points[v as usize]);
+            overhangs[v as usize] = nearest_centroid(grid, grid.coords(id), here).is_none_or(|d| d > TRIM_VOXELS);
+        }
+    }
+    let before = faces.len();
+    for _ in 0..TRIM_ROUNDS {
+        let mut edges: Vec<u64> =
+            faces.par_iter().flat_map_iter(|f| (0..3).map(move |k| edge_key(f[k], f[(k + 1) % 3]))).collect();
+        edges.par_sort_unstable();
+        let mut drop = vec![false; points.len()];
+        let mut any = false;
+        let mut i = 0;
+        while i < edges.len() {
+            let mut j = i + 1;
+            while j < edges.len() && edges[j] == edges[i] {
+                j += 1;
+            }
+            if j - i == 1 {
+                for v in [(edges[i] >> 32) as usize, (edges[i] & 0xffff_ffff) as usize] {
+                    if overhangs[v] {
+                        drop[v] = true;
+                        any = true;
+                    }
+                }
+            }
+            i = j;
+        }
+        if !any {
+            break;
+        }
+        faces.retain(|f| !f.iter().any(|&v| drop[v as usize]));
+    }
+    before - faces.len()
+}
+
+/// The distance (voxels) from `here` (grid units) to the nearest sample centroid of cell `p` and
+/// the 26 cells around it; `None` when none of them holds samples.
+fn nearest_centroid(grid: &BlockGrid, p: [i64; 3], here: Vec3) -> Option<f32> {
+    let mut best: Option<f32> = None;
+    for n in 0..27i64 {
+        let (dx, dy, dz) = (n % 3 - 1, (n / 3) % 3 - 1, n / 9 - 1);
+        let Some(id) = grid.voxel_id(p[0] + dx, p[1] + dy, p[2] + dz) else { continue };
+        let w = grid.weight[id];
+        if w > 0.0 {
+            let d2 = here.distance_squared(grid.position[id] / w);
+            best = Some(best.map_or(d2, |b| b.min(d2)));
+        }
+    }
+    best.map(f32::sqrt)
+}
+
+fn edge_key(a: u32, b: u32) -> u64 {
+    (u64::from(a.min(b)) << 32) | u64::from(a.max(b))
+}

@@ -146,6 +146,31 @@ fn an_open_one_sided_sheet_stays_one_sheet() {
     assert_eq!(report.holes_closed, 0, "the open border is not a hole to cap");
 }
 
+/// How far past the square [0.37, 20.37]² (in x and y) a point lies, mm (0 inside).
+fn outside_square(p: Vec3) -> f32 {
+    let out = |x: f32| (0.37 - x).max(x - 20.37).max(0.0);
+    out(p.x).hypot(out(p.y))
+}
+
+#[test]
+fn an_open_sheet_ends_at_its_own_border() {
+    // A flat 20 × 20 mm sheet, its edges off the voxel grid, tilted a little so no face is
+    // axis-aligned. Without the border trim the fused sheet ran 0.93 voxel past it here (1.5
+    // voxels on the Buddha); with it, 0.70 (a border vertex within a voxel of the samples stays).
+    let mut sheet = crate::mesh::shapes::grid(40, 40, 0.5);
+    for p in &mut sheet.points {
+        *p = Vec3::new(p.x + 0.37, p.y + 0.37, 5.2 + 0.05 * p.x);
+    }
+    let (fused, report) = fuse(&sheet, &options(1.0)).unwrap();
+    assert_eq!(report.pieces_out, 1);
+    let worst = fused.points.iter().map(|&p| outside_square(p)).fold(0.0f32, f32::max);
+    assert!(worst < 0.8, "the fused sheet reaches {worst} mm past the input's border");
+    // It covers the sheet and little more.
+    let ratio = fused.surface_area() / sheet.surface_area();
+    assert!((0.95..1.12).contains(&ratio), "area ratio {ratio}");
+    assert!(report.hausdorff_mm.unwrap() < 1.0 * report.voxel_mm, "{report:?}");
+}
+
 #[test]
 fn a_voxel_over_the_budget_is_refused_naming_the_limit_and_a_size_that_fits() {
     let sphere = icosphere(3, 20.0);

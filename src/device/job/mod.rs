@@ -35,7 +35,7 @@ pub use progress::ProgressStyle;
 pub use supervisor::{Control, Supervisor, SupervisorConfig};
 
 use super::conn::{Conn, Talk};
-use super::grbl::streamer::{prepare_lines, Mode, StreamConfig};
+use super::grbl::streamer::{prepare_lines, JobLine, Mode, StreamConfig};
 use super::interlock::Interlocks;
 use super::link::{Link, LinkSpec, SerialParams};
 use crate::error::{Error, Result};
@@ -199,10 +199,27 @@ impl JobReport {
     }
 }
 
+/// Every line of `job_text` and the lines to stream (the resume plan of `opts.resume`, else all).
+/// Errors (exit 2): a line GRBL cannot take, a journal of another job or beyond its end.
+fn job_lines(job_text: &str, opts: &JobOptions) -> Result<(Vec<JobLine>, Vec<JobLine>)> {
+    let all = prepare_lines(job_text).map_err(|bad| {
+        let lines: Vec<String> = bad.iter().map(|b| format!("line {}: {}", b.number, b.reason)).collect();
+        Error::input(lines.join("\n"))
+    })?;
+    let lines = match &opts.resume {
+        Some(j) => resume_plan(&all, job_text, j)?,
+        None => all.clone(),
+    };
+    Ok((all, lines))
+}
+
 /// Opens `port` with the profile's serial parameters (the in-process mock for
 /// [`LinkSpec::Mock`]) and runs the job there: [`run_job`]. Errors as [`run_job`], plus a port
 /// that cannot be opened (exit 1, naming it).
 pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions) -> Result<JobReport> {
+    // A job that cannot stream, or a journal of another job, is refused before the port opens
+    // (opening a serial port resets many controllers).
+    job_lines(job_text, opts)?;
     let link = Link::open(port, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
     run_job(job_text, profile, link, opts)
 }
@@ -213,14 +230,7 @@ pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions
 /// journal for another job: exit 2) or a peripherals link that cannot be opened (exit 1). A
 /// journal that cannot be written stops the job (the reason says so) and is reported, not raised.
 pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions) -> Result<JobReport> {
-    let all = prepare_lines(job_text).map_err(|bad| {
-        let lines: Vec<String> = bad.iter().map(|b| format!("line {}: {}", b.number, b.reason)).collect();
-        Error::input(lines.join("\n"))
-    })?;
-    let lines = match &opts.resume {
-        Some(j) => resume_plan(&all, job_text, j)?,
-        None => all.clone(),
-    };
+    let (all, lines) = job_lines(job_text, opts)?;
     let limits = model::machine_limits(profile);
     let job_model = model::follow(&lines, &ModalState::default(), &limits);
     let rx_buffer = profile.rx_buffer as usize;
@@ -329,7 +339,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             }
         }
         if let Some(u) = &job_model.unfollowed {
-            report.warnings.push(format!("{u}: the travel check and a later --resume cannot rely on positions"));
+            report.warnings.push(format!("{u}: a later --resume of this job is refused"));
         }
         if opts.check {
             preflight::check_mode(&mut conn, &mut talk, opts, &lines, profile)?;
@@ -351,23 +361,31 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
             completed_before: report.completed_line,
             ..SupervisorConfig::default()
         };
-        // The watch follows the job model's positions: with coordinate offsets it cannot follow
-        // (G92, G10, G28, ...) it is off; with arcs its bounds rule uses the arcs' real extent
-        // (src/gcode/bounds.rs) and its burn rule skips windows holding an arc (chords are not
-        // the path).
-        let has_arcs = job_model.geometry.iter().flatten().any(|g| g.arc);
-        let start = pre.work_position.map(|p| [p[0], p[1]]);
+        // The watch follows the real geometry in machine coordinates (see [`watch`]): the
+        // controller's stored offsets are read only for a job that switches systems or sets them
+        // (`G54`..`G59`, `G10`, `G92.1`); otherwise the offset in force is the report's WCO.
+        let mut position_watch = None;
+        match watch_start(&mut conn, &mut talk, &pre, &lines) {
+            Ok(Some((machine_start, stored))) => match watch::watch_path(&lines, &machine_start) {
+                Ok(path) => {
+                    if stored {
+                        // The static work-area check took every stored offset as zero.
+                        preflight::check_stored_offsets(&path, &lines, &machine_start, profile)?;
+                    }
+                    let first = [machine_start.pos[0], machine_start.pos[1]];
+                    position_watch = Some(watch::PositionWatch::new(Some(first), path));
+                }
+                Err(e) => report.warnings.push(format!("position watch off: {e}")),
+            },
+            Ok(None) => report
+                .warnings
+                .push("position watch off: the controller's status reports give no machine position".into()),
+            Err(e) => return Err(preflight::lost_or(&conn, &description, e)),
+        }
         let clock = Instant::now();
         let mut sup = Supervisor::new(cfg, lines.clone(), Duration::ZERO);
-        if job_model.unfollowed.is_none() {
-            // With arcs the job model's chords are not the path: the real geometry's bounds
-            // (arcs expanded) instead, the whole job's (a resume's part lies inside them).
-            let bounds = if has_arcs { crate::gcode::streamable::motion_bounds(job_text) } else { job_model.bounds };
-            sup = sup.with_watch(watch::PositionWatch::new(bounds, start, job_model.geometry.clone()));
-        } else {
-            report
-                .warnings
-                .push("position watch off: the job uses coordinate offsets the job model does not follow".into());
+        if let Some(w) = position_watch {
+            sup = sup.with_watch(w);
         }
         let mut progress = progress::Progress::new(opts.progress, job_model.cumulative.clone(), est.seconds);
         let _guard = driver::EmergencyGuard::arm(conn.shared_writer());
@@ -433,6 +451,38 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
         report.warnings.push(what);
     }
     Ok(report)
+}
+
+/// Where the position watch starts (machine coordinates): the head's machine position from the
+/// pre-flight, and the offsets in force: read from the controller (`$#`, `$G`) when `lines`
+/// switch systems or set stored offsets, else the pre-flight's WCO as the active `G54` with no
+/// `G92` (a `G92` or `G10 L20` in the job is relative to the position, so the split does not
+/// matter to them). `Ok(None)`: the reports give no machine position. The flag: the offsets
+/// were read from the controller.
+fn watch_start(
+    conn: &mut Conn,
+    talk: &mut Talk,
+    pre: &preflight::Preflight,
+    lines: &[JobLine],
+) -> std::result::Result<Option<(crate::gcode::bounds::MachineStart, bool)>, String> {
+    let Some(pos) = pre.position else { return Ok(None) };
+    let needs_stored = lines.iter().any(|l| {
+        super::grbl::streamer::words(&l.send)
+            .iter()
+            .any(|(c, v)| *c == 'G' && matches!(v.as_str(), "54" | "55" | "56" | "57" | "58" | "59" | "10" | "92.1"))
+    });
+    if needs_stored {
+        let o = super::settings::read_offsets(conn, talk)?;
+        return Ok(Some((
+            crate::gcode::bounds::MachineStart { pos, wcs: o.wcs, wcs_offsets: o.wcs_offsets, g92: o.g92 },
+            true,
+        )));
+    }
+    let mut start = crate::gcode::bounds::MachineStart::at(pos);
+    if let Some(w) = pre.work_position {
+        start.wcs_offsets[0] = [pos[0] - w[0], pos[1] - w[1], pos[2] - w[2]];
+    }
+    Ok(Some((start, false)))
 }
 
 /// The journal file as the driver writes it during the stream.

@@ -3,11 +3,20 @@
 //! [`plate_quality`] measures what a customer sees on the lit plate:
 //! - `fill`: how much of the figure the wireframe covers. The outer cut contour is rasterised at
 //!   [`PIXEL_MM`], the base tab left out, and the shape shrunk inward by the outline offset plus
-//!   half the kerf (back to the silhouette). A square grid of cells twice the median engraved
-//!   segment long is laid over it (a "segment" is a stroke of the line graph, see below); fill is the share of the cells lying wholly inside the shrunk
-//!   shape that an engraved line passes through, averaged over 4 grid offsets (0 and half a cell
-//!   in x and y).
-//! - Segments for the cell size are *strokes*: the runs of the joined line graph between nodes
+//!   half the kerf (back to the silhouette). A square grid of cells twice the drawing's line
+//!   pitch is laid over it (see below); fill is the share of the cells lying wholly inside the
+//!   shrunk shape that an engraved line passes through, averaged over 4 grid offsets (0 and half
+//!   a cell in x and y).
+//! - The line pitch is measured on the drawing itself ([`drawn_pitch`]): probe lines every
+//!   [`PROBE_MM`] across the plate, in x and in y, and the median gap between the engraved lines
+//!   they cross; the smaller of the two directions. For the paper's grid this is its quad edge,
+//!   which is what the "twice the median engraved segment" meant; for the slices and
+//!   depth styles, whose smooth lines have no corners to end a segment at, it is their
+//!   `--spacing` as it lands on the plate (segment lengths there measured the polylines'
+//!   sampling and made the cell 1–2 mm against a 3 mm pitch, so a fully hatched figure scored
+//!   0.5–0.85 and warned that it would be dark).
+//! - Without any gap to measure (a single line) the cell falls back to twice the median
+//!   *stroke*: the runs of the joined line graph between nodes
 //!   that are junctions or ends (degree other than 2) or corners (the line turns by more than
 //!   [`CORNER_DEG`]). A wireframe edge between two grid corners is one stroke however finely it
 //!   was sampled, and a smooth contour curve is one stroke between the grid lines it meets, so the
@@ -35,6 +44,8 @@ pub const PIXEL_MM: f64 = 0.5;
 /// End points closer than this are one node of the line graph, and lines that pass this close
 /// to each other touch (mm).
 pub const JOIN_MM: f64 = 0.05;
+/// Probe lines of [`drawn_pitch`] lie this far apart (mm).
+pub const PROBE_MM: f64 = 1.0;
 /// The bin of the hash that finds crossing lines (mm): about a grid cell of the wireframe.
 const CROSS_CELL_MM: f64 = 2.0;
 /// A degree-2 node of the line graph where the line turns by more than this (degrees) ends a
@@ -64,7 +75,7 @@ pub struct PlateQuality {
     pub specks: usize,
     /// Pieces that are a single closed 4-corner loop.
     pub lone_quads: usize,
-    /// The fill grid's cell (mm): twice the median engraved stroke (see the module docs).
+    /// The fill grid's cell (mm): twice the drawing's line pitch (see the module docs).
     pub cell_mm: f64,
     /// Thresholds passed, in words (empty for a good plate).
     pub warnings: Vec<String>,
@@ -95,10 +106,12 @@ pub fn plate_quality(
     let segments: Vec<[DVec2; 2]> = pattern.engrave.iter().flat_map(Polyline::segments).collect();
     let joined = JoinedLines::of(&segments);
     let graph = joined.pieces();
-    let mut lengths: Vec<f64> = joined.strokes().into_iter().filter(|l| *l > 0.0).collect();
-    lengths.sort_by(f64::total_cmp);
-    let median = lengths.get(lengths.len() / 2).copied().unwrap_or(0.0);
-    let cell = 2.0 * median;
+    let cell = 2.0
+        * drawn_pitch(&segments).unwrap_or_else(|| {
+            let mut lengths: Vec<f64> = joined.strokes().into_iter().filter(|l| *l > 0.0).collect();
+            lengths.sort_by(f64::total_cmp);
+            lengths.get(lengths.len() / 2).copied().unwrap_or(0.0)
+        });
     let shrink = outline_offset_mm.max(0.0) + 0.5 * kerf_mm.max(0.0);
     let fill = match outer_contour(pattern) {
         Some(contour) if cell > 0.0 => {
@@ -154,6 +167,54 @@ fn segments_within(p: DVec2, q: DVec2, r: DVec2, s: DVec2, tol: f64) -> bool {
         x.distance(a + t * ab)
     };
     to_segment(p, r, s).min(to_segment(q, r, s)).min(to_segment(r, p, q)).min(to_segment(s, p, q)) <= tol
+}
+
+/// The drawing's line pitch (mm): along probe lines every [`PROBE_MM`] in x (and then in y), the
+/// gaps between consecutive engraved lines the probe crosses (gaps under [`JOIN_MM`] are one
+/// line touching itself), their median per direction, the smaller of the two. A grid gives its
+/// cell side both ways; parallel slices give their spacing across them (along them the gaps are
+/// long, so the smaller is the spacing). `None` when no probe crosses two lines.
+fn drawn_pitch(segments: &[[DVec2; 2]]) -> Option<f64> {
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for p in segments.iter().flatten() {
+        lo = lo.min(*p);
+        hi = hi.max(*p);
+    }
+    if !(lo.x <= hi.x && lo.y <= hi.y) {
+        return None;
+    }
+    let mut medians = Vec::new();
+    for axis in 0..2 {
+        let across = 1 - axis;
+        let probes = ((hi[axis] - lo[axis]) / PROBE_MM).floor() as usize + 1;
+        let mut hits: Vec<Vec<f64>> = vec![Vec::new(); probes];
+        for [a, b] in segments {
+            let (a0, b0) = (a[axis], b[axis]);
+            if a0 == b0 {
+                continue;
+            }
+            let (min, max) = (a0.min(b0), a0.max(b0));
+            // Probe i lies at lo + (i + ½) PROBE_MM; this segment spans [min, max).
+            let first = ((min - lo[axis]) / PROBE_MM - 0.5).ceil().max(0.0) as usize;
+            for (i, hit) in hits.iter_mut().enumerate().skip(first) {
+                let x = lo[axis] + (i as f64 + 0.5) * PROBE_MM;
+                if x >= max {
+                    break;
+                }
+                hit.push(a[across] + (x - a0) / (b0 - a0) * (b[across] - a[across]));
+            }
+        }
+        let mut gaps = Vec::new();
+        for mut h in hits {
+            h.sort_by(f64::total_cmp);
+            gaps.extend(h.windows(2).map(|w| w[1] - w[0]).filter(|g| *g > JOIN_MM));
+        }
+        if !gaps.is_empty() {
+            let mid = gaps.len() / 2;
+            medians.push(*gaps.select_nth_unstable_by(mid, f64::total_cmp).1);
+        }
+    }
+    medians.into_iter().reduce(f64::min)
 }
 
 /// The closed cut polyline with the largest area.
@@ -664,6 +725,36 @@ mod tests {
         assert!((q.cell_mm - 10.0).abs() < 1e-12);
         assert!(q.warnings.is_empty());
         assert_eq!(q.summary(), "wireframe covers 100% of the figure in 1 piece");
+    }
+
+    #[test]
+    fn parallel_smooth_slices_get_their_pitch_as_the_cell_and_fill_their_figure() {
+        // A 100 mm disc hatched by 33 horizontal chords 3 mm apart, each finely sampled and
+        // a little wavy (no corners): the cell is twice the 3 mm pitch and the disc is filled.
+        let (c, r) = (DVec2::new(60.0, 60.0), 50.0);
+        let mut engrave = Vec::new();
+        for k in -16..=16 {
+            let y = 3.0 * k as f64;
+            let half = (r * r - y * y).sqrt() - 0.5;
+            let points = (0..=400)
+                .map(|i| {
+                    let x = -half + 2.0 * half * i as f64 / 400.0;
+                    c + DVec2::new(x, y + 0.3 * (x / 7.0).sin())
+                })
+                .collect();
+            engrave.push(Polyline::open(points));
+        }
+        let rim: Vec<DVec2> = (0..720)
+            .map(|i| {
+                let t = i as f64 / 720.0 * std::f64::consts::TAU;
+                c + (r + 4.1) * DVec2::new(t.cos(), t.sin())
+            })
+            .collect();
+        let q = plate_quality(&Pattern { engrave, cut: vec![Polyline::closed(rim)] }, None, 4.0, 0.2);
+        assert!((q.cell_mm - 6.0).abs() < 0.2, "{q:?}");
+        assert!(q.fill > 0.97, "{q:?}");
+        // A single line has no gap to measure.
+        assert!(drawn_pitch(&[[DVec2::ZERO, DVec2::X]]).is_none());
     }
 
     /// `lines` with every segment cut into `k` equal pieces, chained as one polyline each.

@@ -8,6 +8,19 @@
 //! - **accents** ([`LineSet`], `--lines`): occluding `contours` (on by default, [`contours`]),
 //!   `creases` ([`creases`]) and `suggestive` contours ([`suggestive`]).
 //!
+//! Each chain's visible pieces are finished on the plate ([`shape`]): pieces of one chain that the
+//! hidden-line removal split across a gap under [`LinesOptions::rejoin_gap_mm`] are joined again,
+//! the kinks a level set makes at every triangle edge are smoothed away (corner cutting, sharp
+//! corners kept), style rings shorter than [`LinesOptions::min_loop_spacings`] spacings and
+//! pieces under [`LinesOptions::min_chain_mm`] are dropped as crumbs, and at the end every open
+//! chain that stops within [`LinesOptions::attach_mm`] of another line is carried across it, so
+//! the style lines hold on to the silhouette and the contours instead of ending a hair short. The
+//! `slices` / `depth` field can be averaged over mesh neighbours first
+//! ([`LinesOptions::field_smoothing_rounds`], off by default: both fields are linear in the
+//! position, and neighbour averaging on a simplified scan's uneven triangles moves each vertex's
+//! value by a different share of an edge, which bent every slice into a millimetre-scale zig-zag
+//! on the plates; the crumb limit already drops the small rings a scan's bumps make).
+//!
 //! Accents are then de-duplicated so that nothing is burned twice: a contour within
 //! [`LinesOptions::merge_mm`] of a style line running the same way merges with it (the style line
 //! is kept), and one along the outer silhouette (which is engraved just inside the cut) within
@@ -15,28 +28,33 @@
 //! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
 //! of the visible contour the finished engraving draws, independently of this path.
 //!
-//! Measured (2026-12-17, release build on the 2-core box, `edgelit views SCAN --styles
-//! grid,slices,depth`, automatic view, default 3 mm spacing; contour_recall / silhouette_recall):
+//! Measured with the finish above (2026-12-17, release build on the loaded 2-core box, `edgelit
+//! run SCAN --style S`, automatic view, default 3 mm spacing; contour_recall / fill /
+//! largest_share / specks from the run's report; no contour on the one-sided range map):
 //!
 //! | scan | grid | slices | depth | what the plate shows |
 //! |---|---|---|---|---|
-//! | igea | 0.999 / 1.0 | 0.999 / 1.0 | 0.999 / 1.0 | grid: a generic head (straight lines across the face); slices: eyes, nose and lips bend the rings; depth: nose, eye sockets and lips as loops, reads best |
-//! | nefertiti | 1.0 / 1.0 | 1.0 / 1.0 | 1.0 / 1.0 | grid: a coarse grid, the face barely there; slices: faint; depth: eyes, nose, mouth and the crown's curve |
-//! | armadillo | 0.993 / 1.0 | 1.0 / 1.0 | 0.996 / 1.0 | grid: gaps on the legs and arms (uncovered quads); slices: whole body hatched; depth: muscles and shell plates as loops, reads best |
-//! | bunny | 1.0 / 1.0 | 0.997 / 1.0 | 0.997 / 1.0 | slices read best (the back's curve); depth: blotchy islands on the flank |
-//! | face range map | (no contour) / 1.0 | (no contour) / 1.0 | (no contour) / 1.0 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as contour map |
-//! | Buddha (raw) | 0.990 / 1.0 | 0.993 / 1.0 | 0.990 / 1.0 | all three busy; depth shows the belly and the robe's folds as rings |
+//! | igea | 0.999 / 1.000 / 0.997 / 4 | 1.000 / 0.850 / 0.992 / 1 | 1.000 / 0.773 / 0.635 / 1 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
+//! | nefertiti | 1.000 / 1.000 / 1.000 / 4 | 1.000 / 0.816 / 0.835 / 1 | 1.000 / 0.847 / 0.773 / 5 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
+//! | armadillo | 0.999 / 0.644 / 0.985 / 25 | 1.000 / 0.628 / 0.972 / 6 | 1.000 / 0.606 / 0.923 / 8 | grid: the arms, legs and head mostly empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
+//! | bunny | 1.000 / 0.961 / 0.998 / 6 | 0.997 / 0.782 / 0.953 / 3 | 0.997 / 0.788 / 0.724 / 1 | grid: gaps at the ears and head; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
+//! | face range map | – / 0.950 / 0.990 / 1 | – / 0.998 / 0.835 / 11 | – / 0.832 / 0.652 / 13 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as a contour map |
+//! | Buddha (raw) | 0.984 / 0.940 / 0.968 / 76 | 0.987 / 0.537 / 0.906 / 32 | 0.992 / 0.491 / 0.738 / 35 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps |
 //!
-//! Depth reads better than the grid on four of the six (igea, nefertiti, armadillo, face range
-//! map), slices on the bunny; the recall figures do not tell the styles apart (the contours are
-//! engraved as accents in every style). The default stays `grid` for now only because the grid
-//! is what the other stages' tests and the paper's method are written against; see the report.
+//! Slices read as the subject on five of the six (all but perhaps the Buddha, busy in every
+//! style), better than the grid on each, so `slices` is the default. Depth draws a face's eye
+//! sockets best seen from the front but leaves flat parts empty and breaks the rest into islands
+//! (its largest_share is the lowest on every scan). The recall figures do not tell the styles
+//! apart (the contours are engraved as accents in every style). `fill` under-rates the line
+//! styles: its cell is twice the median stroke, about 2 mm for slices and depth against a
+//! 3 mm pitch, so a fully hatched figure scores 0.8 (the grid's cell is 6–10 mm).
 
 pub mod contours;
 pub mod creases;
 pub mod index;
 pub mod iso;
 pub mod recall;
+pub mod shape;
 pub mod styles;
 pub mod suggestive;
 #[cfg(test)]
@@ -47,13 +65,14 @@ use super::project::{visible_polylines, DepthBuffer, HiddenOptions, LineVisibili
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 
 /// The line style (`--style`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Style {
     /// The paper's U/V quads.
     Grid,
-    /// Planar sections across the up axis.
+    /// Planar sections across the up axis (the default).
     Slices,
     /// Lines of constant depth from the view.
     Depth,
@@ -158,7 +177,8 @@ impl LineSet {
 /// Options of the lines; lengths are plate mm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinesOptions {
-    /// The style (grid).
+    /// The style (slices: it read as the subject on more of the six scans than the grid; see the
+    /// module docs).
     pub style: Style,
     /// The accents (contours).
     pub lines: LineSet,
@@ -189,12 +209,26 @@ pub struct LinesOptions {
     pub contour_offset_mm: f64,
     /// Dihedral angle beyond which an edge is a crease (60°).
     pub crease_deg: f64,
+    /// Rounds of neighbour averaging of the `slices` / `depth` field on the mesh before its level
+    /// sets are taken (0; see the module docs for why not 2).
+    pub field_smoothing_rounds: usize,
+    /// Rounds of corner cutting of every drawn chain on the plate (2; [`shape::smooth`]).
+    pub smooth_rounds: usize,
+    /// Pieces of one chain left by the hidden-line removal are joined again across gaps shorter
+    /// than this (0.5 mm; [`shape::rejoin`]).
+    pub rejoin_gap_mm: f64,
+    /// A style loop shorter than this many spacings is dropped as a crumb (2; a ring around a
+    /// bump under 2 mm across).
+    pub min_loop_spacings: f64,
+    /// An open chain ending within this distance of another line is carried across it (1.0 mm;
+    /// [`shape::attach_ends`]).
+    pub attach_mm: f64,
 }
 
 impl Default for LinesOptions {
     fn default() -> Self {
         LinesOptions {
-            style: Style::Grid,
+            style: Style::Slices,
             lines: LineSet::default(),
             spacing_mm: 3.0,
             slice_tilt_deg: 30.0,
@@ -207,6 +241,11 @@ impl Default for LinesOptions {
             contour_radius_px: 1,
             contour_offset_mm: 0.3,
             crease_deg: 60.0,
+            field_smoothing_rounds: 0,
+            smooth_rounds: 2,
+            rejoin_gap_mm: 0.5,
+            min_loop_spacings: 2.0,
+            attach_mm: 1.0,
         }
     }
 }
@@ -272,6 +311,44 @@ pub struct DrawnLines {
     pub hidden_removed_mm: f64,
 }
 
+/// The visible parts of each of `lines` (3D chains on the mesh, with the plate offsets of their
+/// depth lookup if any), each chain's pieces joined again across the hidden-line removal's small
+/// gaps, thinned and smoothed on the plate ([`shape`]); with the projected length the hidden-line
+/// removal took out of `lines` (measured before the finish, which shortens a curve a little).
+fn visible_chains(
+    lines: &[Vec<DVec3>],
+    offsets: Option<&[Vec<DVec2>]>,
+    input: &LineInputs,
+    visibility: LineVisibility,
+    options: &LinesOptions,
+) -> (Vec<Vec<DVec2>>, f64) {
+    let per_line: Vec<(Vec<Vec<DVec2>>, f64)> = lines
+        .par_iter()
+        .enumerate()
+        .map(|(k, line)| {
+            let offset = offsets.map(|o| &o[k..k + 1]);
+            let (pieces, total) = visible_polylines(
+                std::slice::from_ref(line),
+                offset,
+                input.projector,
+                input.depth,
+                input.hidden,
+                visibility,
+            );
+            let hidden = total - pieces.iter().map(|p| polyline_length(p)).sum::<f64>();
+            let closed = line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-12;
+            let joined = shape::rejoin(pieces, options.rejoin_gap_mm, closed);
+            let finished = joined
+                .iter()
+                .map(|l| shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds))
+                .collect();
+            (finished, hidden)
+        })
+        .collect();
+    let hidden = per_line.iter().map(|(_, h)| h).sum();
+    (per_line.into_iter().flat_map(|(l, _)| l).collect(), hidden)
+}
+
 /// Draws the style lines (for `slices` and `depth`) and the accents; see the module docs.
 /// Errors (input): a spacing that would make more than [`styles::MAX_STYLE_LINES`] lines.
 pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
@@ -279,35 +356,42 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mesh = input.triangles;
     let on_surface = LineVisibility { tolerance_mm: input.hidden.depth_tolerance_mm, radius_px: 0 };
     let mut out = DrawnLines::default();
+    let rounds = options.field_smoothing_rounds;
     let style_3d = match options.style {
         Style::Grid => Vec::new(),
-        Style::Slices => styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm)?,
-        Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm)?,
+        Style::Slices => {
+            styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm, rounds)?
+        }
+        Style::Depth => styles::depth_lines(mesh, input.projector, options.spacing_mm, rounds)?,
     };
-    let (style_lines, total) =
-        visible_polylines(&style_3d, None, input.projector, input.depth, input.hidden, on_surface);
+    let silhouette = SegmentIndex::new(
+        input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
+        options.silhouette_merge_mm,
+    );
+    let (style_lines, hidden) = visible_chains(&style_3d, None, input, on_surface, options);
+    out.hidden_removed_mm += hidden;
+    // A style line hugging the outer silhouette (a depth ring at the figure's rim, a slice over
+    // the top of the head) would burn it twice, and the hidden-line test flickers along it where
+    // the surface turns edge-on: it gives way to the silhouette line, as the contours do.
+    let style_lines = remove_covered(&style_lines, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
+    let style_lines =
+        shape::drop_crumbs(style_lines, options.min_chain_mm, options.min_loop_spacings * options.spacing_mm);
     out.style_mm = style_lines.iter().map(|l| polyline_length(l)).sum();
-    out.hidden_removed_mm += total - out.style_mm;
     out.style = style_lines;
 
     // What the accents must not burn again: the style's lines (straight or polylines).
     let mut taken: Vec<[DVec2; 2]> = input.wireframe.to_vec();
     taken.extend(out.style.iter().flat_map(|l| l.windows(2).map(|w| [w[0], w[1]])));
     let taken = SegmentIndex::new(taken, options.merge_mm);
-    let silhouette = SegmentIndex::new(
-        input.silhouette.iter().flat_map(|c| (0..c.len()).map(move |i| [c[i], c[(i + 1) % c.len()]])).collect(),
-        options.silhouette_merge_mm,
-    );
     let mut accent = |lines: Vec<Vec<DVec3>>,
                       offsets: Option<Vec<Vec<DVec2>>>,
                       visibility: LineVisibility,
                       along_silhouette: bool|
      -> f64 {
-        let (visible, total) =
-            visible_polylines(&lines, offsets.as_deref(), input.projector, input.depth, input.hidden, visibility);
+        let (visible, hidden) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
         let mut kept: Vec<Vec<DVec2>> =
             visible.into_iter().filter(|l| polyline_length(l) >= options.min_chain_mm).collect();
-        out.hidden_removed_mm += total - kept.iter().map(|l| polyline_length(l)).sum::<f64>();
+        out.hidden_removed_mm += hidden;
         if along_silhouette {
             kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
         }
@@ -335,5 +419,29 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         let c = suggestive::suggestive_contours(mesh, input.projector, options.smoothing_rounds);
         out.suggestive_mm = accent(c, None, on_surface, false);
     }
+
+    // Ends that stop a hair short of another line are carried across it: the style lines onto
+    // the silhouette and the accents, the accents onto everything.
+    let closed_silhouette: Vec<Vec<DVec2>> = input
+        .silhouette
+        .iter()
+        .map(|c| {
+            let mut l = c.clone();
+            l.push(c[0]);
+            l
+        })
+        .collect();
+    let wire: Vec<Vec<DVec2>> = input.wireframe.iter().map(|s| s.to_vec()).collect();
+    let mut targets: Vec<Vec<DVec2>> = closed_silhouette.clone();
+    targets.extend(out.accents.iter().cloned());
+    targets.extend(wire.iter().cloned());
+    shape::attach_ends(&mut out.style, &targets, options.attach_mm, JOIN_TOUCH_MM);
+    let mut targets = closed_silhouette;
+    targets.extend(out.style.iter().cloned());
+    targets.extend(wire);
+    shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
     Ok(out)
 }
+
+/// Ends closer than this to another line already touch it (the plate-quality join distance).
+const JOIN_TOUCH_MM: f64 = 0.05;

@@ -1,9 +1,9 @@
 //! The candidate views' sheet made cheaply (src/view/candidates.rs): the real plate reused for
-//! its own view, the other candidates made with the sheet's options and without recall figures,
-//! and the sheet still drawn for every candidate.
+//! its own view, the other candidates drawn as thumbnails at the sheet's resolution
+//! (src/view/thumbnail.rs), and the sheet still drawn for every candidate.
 
 use edgelit::mesh::demo::{demo_scan, DemoOptions};
-use edgelit::view::candidates::{candidate_views, candidate_views_reusing, save_views_sheet, sheet_options};
+use edgelit::view::candidates::{candidate_views, candidate_views_reusing, save_views_sheet};
 use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
 
 /// `run`'s sheet: the candidate seen from the real plate's view is that plate (its fine hidden
@@ -44,21 +44,34 @@ fn the_real_plate_stands_for_its_own_view_on_the_sheet() {
     assert!(std::fs::metadata(&png).unwrap().len() > 10_000);
 }
 
-/// The sheet's options differ from the plate's only where a sheet pixel (0.8 mm) cannot tell:
-/// the depth pixel, the kerf, the round joins; the view, the plate, the style and the lines are
-/// those of the plate.
+/// A thumbnail is the plate's view drawn at the sheet's resolution: the same view and up, the
+/// cut and its tab where the exact vector outline puts them (to about a sheet pixel), and about
+/// as much engraving (the same lines against a coarser depth buffer), on the demo bust.
 #[test]
-fn sheet_options_keep_what_the_picture_shows() {
-    let mut options = PatternOptions::default();
-    options.lines.spacing_mm = 4.0;
-    options.roll_deg = 10.0;
-    let sheet = sheet_options(&options);
-    assert_eq!(sheet.hidden.pixel_mm, 0.8);
-    assert_eq!(sheet.outline.kerf_mm, 0.0);
-    assert!(sheet.outline.arc_step > options.outline.arc_step);
-    assert_eq!(sheet.lines, options.lines);
-    assert_eq!(sheet.outline.offset_mm, options.outline.offset_mm);
-    assert_eq!(sheet.outline.base_tab_mm, options.outline.base_tab_mm);
-    assert_eq!((sheet.plate_mm, sheet.margin_mm, sheet.roll_deg), (options.plate_mm, options.margin_mm, 10.0));
-    assert_eq!(sheet.hidden.mode, options.hidden.mode);
+fn a_thumbnail_draws_the_plates_own_view_outline_and_lines() {
+    let (scan, _) = demo_scan(&DemoOptions { triangles: 20_000, seed: 5 });
+    let stages = mesh_stages(scan, &MeshStageOptions::default()).unwrap();
+    let options = PatternOptions { subject: Some(stages.frame.clone()), ..PatternOptions::default() };
+    let views = candidate_views(&stages.quads, &stages.triangles, &options).unwrap();
+    for name in ["front", "three-quarter-left", "right", "back"] {
+        let v = views.iter().find(|v| v.name == name).unwrap();
+        let mut o = options.clone();
+        o.view = edgelit::view::orient::parse_view(name).unwrap();
+        let (plate, report) = make_pattern(&stages.quads, &stages.triangles, &o).unwrap();
+        let dot = |a: [f64; 3], b: [f64; 3]| glam::DVec3::from_array(a).dot(glam::DVec3::from_array(b));
+        assert!(dot(v.view_dir, report.view_dir) > 1.0 - 1e-9 && dot(v.up_dir, report.up_dir) > 1.0 - 1e-9, "{name}");
+        // The real cut is offset by half the 0.2 mm kerf; a sheet pixel is 0.77 mm.
+        let (b, c) = (v.pattern.cut[0].points.clone(), plate.cut[0].points.clone());
+        let (b, c) = (edgelit::pattern::bounds_of(b).unwrap(), edgelit::pattern::bounds_of(c).unwrap());
+        for k in 0..4 {
+            assert!((b[k] - c[k]).abs() < 1.0, "{name}: cut box {b:?} vs the plate's {c:?}");
+        }
+        let (t, u) = (v.tab_mm.unwrap(), report.tab_mm.unwrap());
+        for k in 0..4 {
+            assert!((t[k] - u[k]).abs() < 1.0, "{name}: tab {t:?} vs the plate's {u:?}");
+        }
+        let length = |p: &edgelit::pattern::Pattern| p.engrave.iter().map(|l| l.length()).sum::<f64>();
+        let (ours, theirs) = (length(&v.pattern), length(&plate));
+        assert!((ours / theirs - 1.0).abs() < 0.1, "{name}: engraved {ours:.0} mm vs the plate's {theirs:.0} mm");
+    }
 }

@@ -4,14 +4,15 @@
 //! automatic choice marked. `edgelit views` draws them as a sheet; `run` writes that sheet beside
 //! its preview.
 //!
-//! The pictures are small (about 1.3 px per plate mm), so each candidate is made cheaper than the
-//! real plate where the difference is below a pixel ([`sheet_options`]): a coarser depth buffer
-//! for its hidden lines, no recall figures, the cut without its kerf offset, coarser round
-//! joins. `run` hands in the real plate, which is reused for the view it shows instead of being
-//! made again ([`candidate_views_reusing`]).
+//! The pictures are small (about 1.3 px per plate mm), so each candidate is drawn at that
+//! resolution from one depth buffer of the mesh ([`super::thumbnail`]): the plate's own lines
+//! kept where they pass its depth test, the silhouette and the cut from its coverage mask, not
+//! the exact vector outline and clip of the real plate. `run` hands in the real plate, which is
+//! reused for the view it shows instead of being drawn again ([`candidate_views_reusing`]).
 
 use super::orient::{Camera, ModelFrame, ViewChoice, NAMED_VIEWS};
-use super::{choose_view, make_pattern_measured, PatternOptions, PatternReport};
+use super::thumbnail::{thumbnail, ThumbnailSurface};
+use super::{choose_view, PatternOptions, PatternReport};
 use crate::error::{Context, Result};
 use crate::mesh::frame::{find_frame, view_scores, FrameOptions};
 use crate::mesh::{Mesh, QuadMesh};
@@ -24,24 +25,6 @@ use std::path::Path;
 /// The named views on the sheet, each its `--view` value.
 pub const SHEET_VIEWS: [&str; 7] =
     ["front", "three-quarter-left", "three-quarter-right", "left", "right", "back", "top"];
-
-/// The depth-buffer pixel of the sheet's patterns (mm); the sheet draws them at about 1.3 px/mm.
-const SHEET_PIXEL_MM: f64 = 0.8;
-
-/// Segment angle of the sheet patterns' round joins (rad): 0.2 rad on the 4 mm offset leaves the
-/// chords 0.02 mm inside the arc, far under the sheet's 0.8 mm pixel.
-const SHEET_ARC_STEP: f64 = 0.2;
-
-/// The options of a candidate's small picture: those of the real plate with a depth pixel of
-/// `SHEET_PIXEL_MM`, no kerf offset on the cut (0.1 mm, a tenth of a sheet pixel) and joins
-/// of `SHEET_ARC_STEP`; the recall figures are not measured either (see [`candidate_views`]).
-pub fn sheet_options(options: &PatternOptions) -> PatternOptions {
-    let mut o = options.clone();
-    o.hidden.pixel_mm = o.hidden.pixel_mm.max(SHEET_PIXEL_MM);
-    o.outline.kerf_mm = 0.0;
-    o.outline.arc_step = o.outline.arc_step.max(SHEET_ARC_STEP);
-    o
-}
 
 /// One candidate view; serialises to an entry of the `views` JSON.
 #[derive(Debug, Clone, Serialize)]
@@ -67,15 +50,14 @@ pub struct CandidateView {
 /// The candidate views of `quads` / `triangles` under `options` (whose `view` is ignored; its
 /// `roll` and `--axis` apply to every view), the automatic choice first, then best score first.
 /// When `auto` is not one of the named views (a scan without a front), it is added as `auto`.
-/// Each picture is made with [`sheet_options`], without recall figures. Errors as
-/// [`super::make_pattern`].
+/// Each picture is a [`thumbnail`]. Errors as [`super::make_pattern`].
 pub fn candidate_views(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> Result<Vec<CandidateView>> {
     candidate_views_reusing(quads, triangles, options, None)
 }
 
 /// [`candidate_views`], given the real plate `made` (pattern and report, made from the same
 /// meshes with the same `options` but its own view): the candidate seen from that plate's view
-/// direction is that plate, not made again at the sheet's resolution.
+/// direction is that plate, not drawn again at the sheet's resolution.
 pub fn candidate_views_reusing(
     quads: &QuadMesh,
     triangles: &Mesh,
@@ -116,40 +98,32 @@ pub fn candidate_views_reusing(
         let eye = glam::DVec3::from_array(report.view_dir);
         views.iter().position(|(_, c)| named_eye(*c).dot(eye) > 1.0 - 1e-9).map(|i| (i, pattern, report))
     });
-    let sheet = sheet_options(&options);
-    let made: Vec<Result<(String, Pattern, PatternReport)>> = views
+    let surface = ThumbnailSurface::new(triangles, &options.lines);
+    let made: Vec<Result<(String, Pattern, [f64; 3], [f64; 3], Option<[f64; 4]>)>> = views
         .par_iter()
         .enumerate()
         .map(|(i, (name, choice))| {
             if let Some((_, pattern, report)) = reused.filter(|r| r.0 == i) {
-                return Ok((name.clone(), pattern.clone(), report.clone()));
+                return Ok((name.clone(), pattern.clone(), report.view_dir, report.up_dir, report.tab_mm));
             }
-            let mut o = sheet.clone();
+            let mut o = options.clone();
             o.view = *choice;
-            make_pattern_measured(quads, triangles, &o, false)
-                .map(|(p, r)| (name.clone(), p, r))
+            thumbnail(quads, triangles, &surface, &base, &subject, &o)
+                .map(|t| (name.clone(), t.pattern, t.view_dir, t.up_dir, t.tab_mm))
                 .context(format!("view {name}"))
         })
         .collect();
     let made: Vec<_> = made.into_iter().collect::<Result<_>>()?;
-    let dirs: Vec<glam::DVec3> = made.iter().map(|(_, _, r)| glam::DVec3::from_array(r.view_dir)).collect();
+    let dirs: Vec<glam::DVec3> = made.iter().map(|m| glam::DVec3::from_array(m.2)).collect();
     let scores = view_scores(triangles, &dirs, &FrameOptions::default());
     let mut chosen_taken = false;
     let mut out: Vec<CandidateView> = made
         .into_iter()
         .zip(scores)
-        .map(|((name, pattern, report), score)| {
-            let chosen = !chosen_taken && glam::DVec3::from_array(report.view_dir).dot(auto) > 1.0 - 1e-6;
+        .map(|((name, pattern, view_dir, up_dir, tab_mm), score)| {
+            let chosen = !chosen_taken && glam::DVec3::from_array(view_dir).dot(auto) > 1.0 - 1e-6;
             chosen_taken |= chosen;
-            CandidateView {
-                name,
-                view_dir: report.view_dir,
-                up_dir: report.up_dir,
-                score,
-                chosen,
-                pattern,
-                tab_mm: report.tab_mm,
-            }
+            CandidateView { name, view_dir, up_dir, score, chosen, pattern, tab_mm }
         })
         .collect();
     // The automatic choice first (the frame's cues, symmetry and the face's detail, decided it;

@@ -14,6 +14,7 @@ pub mod lines;
 pub mod orient;
 pub mod outline;
 pub mod project;
+pub mod thumbnail;
 
 use self::lines::recall::{measure, Recall, RecallOptions};
 use self::lines::{LineInputs, LinesOptions, Style};

@@ -11,7 +11,7 @@
 //! reused for the view it shows instead of being drawn again ([`candidate_views_reusing`]).
 
 use super::orient::{Camera, ModelFrame, ViewChoice, NAMED_VIEWS};
-use super::thumbnail::{thumbnail, ThumbnailSurface};
+use super::thumbnail::{thumbnail, Thumbnail, ThumbnailSurface};
 use super::{choose_view, PatternOptions, PatternReport};
 use crate::error::{Context, Result};
 use crate::mesh::frame::{find_frame, view_scores, FrameOptions};
@@ -99,31 +99,45 @@ pub fn candidate_views_reusing(
         views.iter().position(|(_, c)| named_eye(*c).dot(eye) > 1.0 - 1e-9).map(|i| (i, pattern, report))
     });
     let surface = ThumbnailSurface::new(triangles, &options.lines);
-    let made: Vec<Result<(String, Pattern, [f64; 3], [f64; 3], Option<[f64; 4]>)>> = views
+    let made: Vec<Result<(String, Thumbnail)>> = views
         .par_iter()
         .enumerate()
         .map(|(i, (name, choice))| {
             if let Some((_, pattern, report)) = reused.filter(|r| r.0 == i) {
-                return Ok((name.clone(), pattern.clone(), report.view_dir, report.up_dir, report.tab_mm));
+                let plate = Thumbnail {
+                    pattern: pattern.clone(),
+                    view_dir: report.view_dir,
+                    up_dir: report.up_dir,
+                    tab_mm: report.tab_mm,
+                };
+                return Ok((name.clone(), plate));
             }
             let mut o = options.clone();
             o.view = *choice;
             thumbnail(quads, triangles, &surface, &base, &subject, &o)
-                .map(|t| (name.clone(), t.pattern, t.view_dir, t.up_dir, t.tab_mm))
+                .map(|t| (name.clone(), t))
                 .context(format!("view {name}"))
         })
         .collect();
     let made: Vec<_> = made.into_iter().collect::<Result<_>>()?;
-    let dirs: Vec<glam::DVec3> = made.iter().map(|m| glam::DVec3::from_array(m.2)).collect();
+    let dirs: Vec<glam::DVec3> = made.iter().map(|(_, t)| glam::DVec3::from_array(t.view_dir)).collect();
     let scores = view_scores(triangles, &dirs, &FrameOptions::default());
     let mut chosen_taken = false;
     let mut out: Vec<CandidateView> = made
         .into_iter()
         .zip(scores)
-        .map(|((name, pattern, view_dir, up_dir, tab_mm), score)| {
-            let chosen = !chosen_taken && glam::DVec3::from_array(view_dir).dot(auto) > 1.0 - 1e-6;
+        .map(|((name, t), score)| {
+            let chosen = !chosen_taken && glam::DVec3::from_array(t.view_dir).dot(auto) > 1.0 - 1e-6;
             chosen_taken |= chosen;
-            CandidateView { name, view_dir, up_dir, score, chosen, pattern, tab_mm }
+            CandidateView {
+                name,
+                view_dir: t.view_dir,
+                up_dir: t.up_dir,
+                score,
+                chosen,
+                pattern: t.pattern,
+                tab_mm: t.tab_mm,
+            }
         })
         .collect();
     // The automatic choice first (the frame's cues, symmetry and the face's detail, decided it;

@@ -302,7 +302,7 @@ impl Grid {
     fn index_of(&self, p: DVec2) -> Option<(usize, usize)> {
         let f = (p - self.origin) / self.pixel;
         (f.x >= 0.0 && f.y >= 0.0 && (f.x as usize) < self.width && (f.y as usize) < self.height)
-            .then(|| (f.x as usize, f.y as usize))
+            .then_some((f.x as usize, f.y as usize))
     }
 
     /// The pixels some triangle of `depth` covers.

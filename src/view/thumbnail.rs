@@ -144,8 +144,15 @@ pub fn thumbnail(
         lines.extend(visible_edges(quads, &projector, &depth, &hidden).segments.iter().map(|s| s.to_vec()));
     } else {
         let style_3d = match lo.style {
-            Style::Slices => styles::slices(triangles, &projector, frame.up, lo.slice_tilt_deg, lo.spacing_mm)?,
-            _ => styles::depth_lines(triangles, &projector, lo.spacing_mm)?,
+            Style::Slices => styles::slices(
+                triangles,
+                &projector,
+                frame.up,
+                lo.slice_tilt_deg,
+                lo.spacing_mm,
+                lo.field_smoothing_rounds,
+            )?,
+            _ => styles::depth_lines(triangles, &projector, lo.spacing_mm, lo.field_smoothing_rounds)?,
         };
         let on_surface = LineVisibility { tolerance_mm: hidden.depth_tolerance_mm, radius_px: 0 };
         lines.extend(visible_polylines(&style_3d, None, &projector, &depth, &hidden, on_surface).0);

@@ -7,7 +7,7 @@
 //!   pitch is laid over it (see below); fill is the share of the cells lying wholly inside the
 //!   shrunk shape that an engraved line passes through, averaged over 4 grid offsets (0 and half
 //!   a cell in x and y).
-//! - The line pitch is measured on the drawing itself ([`drawn_pitch`]): probe lines every
+//! - The line pitch is measured on the drawing itself (`drawn_pitch`): probe lines every
 //!   [`PROBE_MM`] across the plate, in x and in y, and the median gap between the engraved lines
 //!   they cross; the smaller of the two directions. For the paper's grid this is its quad edge,
 //!   which is what the "twice the median engraved segment" meant; for the slices and
@@ -44,7 +44,7 @@ pub const PIXEL_MM: f64 = 0.5;
 /// End points closer than this are one node of the line graph, and lines that pass this close
 /// to each other touch (mm).
 pub const JOIN_MM: f64 = 0.05;
-/// Probe lines of [`drawn_pitch`] lie this far apart (mm).
+/// Probe lines of `drawn_pitch` lie this far apart (mm).
 pub const PROBE_MM: f64 = 1.0;
 /// The bin of the hash that finds crossing lines (mm): about a grid cell of the wireframe.
 const CROSS_CELL_MM: f64 = 2.0;

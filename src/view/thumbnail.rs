@@ -16,7 +16,7 @@
 //!   filled, pieces under [`OutlineOptions::min_piece_fraction`] of the largest dropped with
 //!   their lines, traced by marching squares;
 //! - the **cut** is that mask grown by the outline offset (a disc stamped on every boundary
-//!   pixel), with the base tab (placed by the same rule as [`super::outline`]: under the lowest
+//!   pixel), with the base tab (placed by the same rule as [`mod@super::outline`]: under the lowest
 //!   point, centred on the footprint, raised to fill a rounded bottom) and bridges to the largest
 //!   piece across the shortest gap, its outer boundary traced the same way.
 //!

@@ -27,7 +27,7 @@ const MAX_CELLS: usize = 4 << 20;
 
 impl CellGrid {
     /// The grid over `boxes` (`(min, max)` corners, id = index) with cells of `cell` mm, or larger
-    /// when the boxes span more than [`MAX_CELLS`] such cells. Boxes with non-finite corners are
+    /// when the boxes span more than `MAX_CELLS` such cells. Boxes with non-finite corners are
     /// left out.
     pub fn new(boxes: &[(DVec2, DVec2)], cell: f64) -> CellGrid {
         let finite = |b: &(DVec2, DVec2)| b.0.is_finite() && b.1.is_finite();

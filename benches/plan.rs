@@ -11,7 +11,7 @@
 #[path = "support/record.rs"]
 mod record;
 
-use edgelit::gcode::{build_job, JobOptions, JobSettings};
+use edgelit::gcode::{build_job, GcodeOptions, JobSettings};
 use edgelit::pattern::{Pattern, Polyline};
 use edgelit::plan::{plan, PlanOptions};
 use glam::{DVec2, DVec3};
@@ -105,7 +105,7 @@ fn run(rec: &mut record::Record, name: &str, pattern: &Pattern) {
     let job = build_job(
         pattern,
         &settings,
-        &JobOptions { source: name.into(), plan: PlanOptions::default(), plate_height_mm: Some(200.0) },
+        &GcodeOptions { source: name.into(), plan: PlanOptions::default(), plate_height_mm: Some(200.0) },
     )
     .expect("job");
     let job_s = t.elapsed().as_secs_f64();

@@ -11,7 +11,7 @@
 mod record;
 
 use edgelit::device::grbl::Mode;
-use edgelit::device::job::{run_job, JobOptions, JobOutcome};
+use edgelit::device::job::{run_job, JobOutcome, RunOptions};
 use edgelit::device::link::{Link, SerialParams};
 use edgelit::profile::Profile;
 use std::io::{BufRead, BufReader};
@@ -86,10 +86,10 @@ fn finish(mut m: MockProc) -> serde_json::Value {
     s
 }
 
-fn run(text: &str, port: &str, mode: Mode) -> (f64, edgelit::device::job::JobReport) {
+fn run(text: &str, port: &str, mode: Mode) -> (f64, edgelit::device::job::RunReport) {
     let profile = Profile::load("grbl-1.1-co2-40w", None).unwrap();
     let link = Link::open_serial(port, SerialParams { baud: profile.baud, dtr_on_open: false }).unwrap();
-    let opts = JobOptions { mode, welcome_timeout: Duration::from_millis(500), ..JobOptions::default() };
+    let opts = RunOptions { mode, welcome_timeout: Duration::from_millis(500), ..RunOptions::default() };
     let t = Instant::now();
     let r = run_job(text, &profile, link, &opts).unwrap();
     assert_eq!(r.outcome, JobOutcome::Completed, "{:?}", r.reason);

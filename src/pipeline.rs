@@ -7,7 +7,7 @@
 //! the result of this one.
 
 use crate::error::{Context, Result};
-use crate::gcode::{build_job, Job, JobOptions, JobSettings};
+use crate::gcode::{build_job, GcodeOptions, Job, JobSettings};
 use crate::mesh::load::save_mesh;
 use crate::mesh::obj::write_obj;
 use crate::mesh::Mesh;
@@ -168,7 +168,7 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     };
     let plan_stage = || {
         let t = Instant::now();
-        let job_options = JobOptions {
+        let job_options = GcodeOptions {
             source: source.to_string(),
             plan: crate::plan::PlanOptions { budget_ms: options.plan_budget_ms, ..Default::default() },
             plate_height_mm: Some(options.pattern.plate_mm[1]),

@@ -5,7 +5,7 @@
 mod stream_support;
 
 use crossbeam_channel::unbounded;
-use edgelit::device::job::{run_job, JobEvent, JobOptions, JobOutcome, Stop};
+use edgelit::device::job::{run_job, JobEvent, JobOutcome, RunOptions, Stop};
 use edgelit::device::link::Link;
 use edgelit::profile::Profile;
 use mock_device::{GrblConfig, Mock, SessionConfig, Settings, Speed};
@@ -25,7 +25,7 @@ fn a_panic_in_another_thread_resets_the_controller_and_switches_the_laser_off() 
     let link = Link::from_parts(Box::new(r), Box::new(mock.stream()), "mock");
     let text = segment_job(400, 3000.0); // 4 s at twice real time
     let (tx, rx) = unbounded();
-    let opts = JobOptions { welcome_timeout: Duration::from_millis(500), events: Some(tx), ..JobOptions::default() };
+    let opts = RunOptions { welcome_timeout: Duration::from_millis(500), events: Some(tx), ..RunOptions::default() };
     let profile = Profile::load("grbl-1.1-co2-40w", None).unwrap();
     let job_text = text.clone();
     let job = std::thread::spawn(move || run_job(&job_text, &profile, link, &opts).unwrap());

@@ -6,7 +6,7 @@
 mod stream_support;
 
 use crossbeam_channel::unbounded;
-use edgelit::device::job::{run_job, JobEvent, JobOptions, JobOutcome, JobReport, Phase, Refusal, Stop};
+use edgelit::device::job::{run_job, JobEvent, JobOutcome, Phase, Refusal, RunOptions, RunReport, Stop};
 use edgelit::device::link::Link;
 use edgelit::profile::Profile;
 use mock_device::modbus_sim::{SimConfig, SimFault, Simulator};
@@ -28,8 +28,8 @@ fn link(mock: &MockHandle) -> Link {
     Link::from_parts(Box::new(reader), Box::new(writer), "mock")
 }
 
-fn opts() -> JobOptions {
-    JobOptions { welcome_timeout: Duration::from_millis(500), ..JobOptions::default() }
+fn opts() -> RunOptions {
+    RunOptions { welcome_timeout: Duration::from_millis(500), ..RunOptions::default() }
 }
 
 /// The default profile with a `[peripherals]` section on the simulator at `port`.
@@ -92,7 +92,7 @@ fn events_on_the_channel_are_what_the_report_is_built_from() {
         &text,
         &Profile::load("grbl-1.1-co2-40w", None).unwrap(),
         link(&mock),
-        &JobOptions { events: Some(tx), ..opts() },
+        &RunOptions { events: Some(tx), ..opts() },
     )
     .unwrap();
     assert_eq!(r.outcome, JobOutcome::Completed, "{:?}", r.reason);
@@ -118,7 +118,7 @@ fn events_on_the_channel_are_what_the_report_is_built_from() {
         other => panic!("the last event is the end: {other:?}"),
     }
     // The report is the fold of the same events (plus what pre-flight found).
-    let mut folded: JobReport = r.clone();
+    let mut folded: RunReport = r.clone();
     folded.errors.clear();
     folded.alarms.clear();
     folded.warnings.clear();
@@ -140,7 +140,7 @@ fn a_journal_that_becomes_unwritable_stops_the_job_first_then_says_so() {
     let mock = spawn(Speed::Factor(2.0));
     let text = segment_job(400, 3000.0);
     let (tx, rx) = unbounded();
-    let o = JobOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
+    let o = RunOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
     let profile = Profile::load("grbl-1.1-co2-40w", None).unwrap();
     let l = link(&mock);
     let job = std::thread::spawn(move || run_job(&text, &profile, l, &o).unwrap());
@@ -207,7 +207,7 @@ fn the_peripherals_link_lost_mid_job_stops_it_naming_the_link_with_the_full_repo
     let mock = spawn(Speed::Factor(1.0));
     let text = segment_job(400, 3000.0);
     let (tx, rx) = unbounded();
-    let o = JobOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
+    let o = RunOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
     let l = link(&mock);
     let job_text = text.clone();
     let job = std::thread::spawn(move || run_job(&job_text, &profile, l, &o));
@@ -279,7 +279,7 @@ fn the_position_watch_stops_a_burn_far_outside_the_job_at_the_first_report_and_r
     let writer = DropDot { inner: Box::new(mock.stream()), line: b"G1X14.304Y10.000\n", done: false };
     let corrupting = Link::from_parts(Box::new(reader), Box::new(writer), "mock with line noise");
     let (tx, rx) = unbounded();
-    let o = JobOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
+    let o = RunOptions { journal: Some(journal.clone()), job_label: "job".into(), events: Some(tx), ..opts() };
     let r = run_job(&text, &profile, corrupting, &o).unwrap();
     assert_eq!(r.outcome, JobOutcome::Stopped, "{:?}", r.reason);
     match &r.stop {
@@ -304,7 +304,7 @@ fn the_position_watch_stops_a_burn_far_outside_the_job_at_the_first_report_and_r
     let suspect = j.suspect_from.expect("the journal marks the suspect lines");
     assert!(suspect <= 8, "the damaged line 8 is among the suspect ones: from {suspect}");
     // Resume over a clean link: every segment of the job burned, the stray line the only extra.
-    let r2 = run_job(&text, &profile, link(&mock), &JobOptions { resume: Some(j), journal: Some(journal), ..opts() })
+    let r2 = run_job(&text, &profile, link(&mock), &RunOptions { resume: Some(j), journal: Some(journal), ..opts() })
         .unwrap();
     assert_eq!(r2.outcome, JobOutcome::Completed, "{:?}", r2.reason);
     let report = mock.stop().unwrap();

@@ -4,7 +4,7 @@
 mod stream_support;
 
 use crossbeam_channel::unbounded;
-use edgelit::device::job::{run_job, Control, JobEvent, JobOptions, JobOutcome, JobReport, Journal};
+use edgelit::device::job::{run_job, Control, JobEvent, JobOutcome, Journal, RunOptions, RunReport};
 use edgelit::device::link::Link;
 use edgelit::profile::Profile;
 use mock_device::{BurnRecord, GrblConfig, Mock, MockHandle, SessionConfig, Settings, Speed};
@@ -31,15 +31,15 @@ fn link(mock: &MockHandle) -> Link {
     Link::from_parts(Box::new(r), Box::new(mock.stream()), "mock")
 }
 
-fn opts() -> JobOptions {
-    JobOptions { welcome_timeout: Duration::from_millis(500), ..JobOptions::default() }
+fn opts() -> RunOptions {
+    RunOptions { welcome_timeout: Duration::from_millis(500), ..RunOptions::default() }
 }
 
 fn burns(r: &[BurnRecord]) -> Vec<Burn> {
     r.iter().map(|b| Burn { from: [b.from[0], b.from[1]], to: [b.to[0], b.to[1]] }).collect()
 }
 
-fn run(mock: &MockHandle, text: &str, o: &JobOptions) -> JobReport {
+fn run(mock: &MockHandle, text: &str, o: &RunOptions) -> RunReport {
     run_job(text, &profile(), link(mock), o).unwrap()
 }
 
@@ -101,14 +101,14 @@ fn refuses_laser_mode_off_travel_overflow_and_a_small_rx_buffer() {
 fn check_mode_refuses_a_bad_job_without_burning_and_leaves_the_machine_usable() {
     let mock = spawn(Settings::k40(), 128, Speed::Max);
     let bad = "G21 G90\nM4 S0\nG1 X10 Y10 S100 F1000\nG5 X3\nG1 X20 Y10\nM5\n";
-    let r = run(&mock, bad, &JobOptions { check: true, ..opts() });
+    let r = run(&mock, bad, &RunOptions { check: true, ..opts() });
     assert_eq!(r.outcome, JobOutcome::Refused);
     let why = r.reason.unwrap();
     assert!(why.contains("line 4: G5 X3 -> error:20"), "pitfall 3: {why}");
     // Check mode off reset the controller; the same session then runs a good job (pitfall 3:
     // errors in check mode do not wedge the sender or the machine).
     let good = segment_job(30, 3000.0);
-    let r = run(&mock, &good, &JobOptions { check: true, ..opts() });
+    let r = run(&mock, &good, &RunOptions { check: true, ..opts() });
     assert_eq!(r.outcome, JobOutcome::Completed, "{:?}", r.reason);
     let report = mock.stop().unwrap();
     assert_burns_match(&good, &burns(&report.burns), "after check mode");
@@ -172,7 +172,7 @@ fn operator_pause_resume_stop_and_resume_from_the_journal() {
     let mock = spawn(Settings::k40(), 128, Speed::Factor(4.0));
     let (tx, rx) = unbounded();
     let (etx, erx) = unbounded();
-    let o = JobOptions {
+    let o = RunOptions {
         journal: Some(journal.clone()),
         job_label: "job".into(),
         control: Some(rx),
@@ -199,7 +199,7 @@ fn operator_pause_resume_stop_and_resume_from_the_journal() {
     assert!(!j.finished);
     assert!(j.completed_line > 3 && j.completed_line < text.lines().count(), "{j:?}");
     assert!(j.acked_line >= j.completed_line);
-    let o2 = JobOptions { journal: Some(journal.clone()), job_label: "job".into(), resume: Some(j), ..opts() };
+    let o2 = RunOptions { journal: Some(journal.clone()), job_label: "job".into(), resume: Some(j), ..opts() };
     let r2 = run(&mock, &text, &o2);
     assert_eq!(r2.outcome, JobOutcome::Completed, "{:?}", r2.reason);
     assert!(Journal::load(&journal).unwrap().finished);
@@ -213,7 +213,7 @@ fn immediate_reset_is_reported() {
     let mock = spawn(Settings::k40(), 128, Speed::Factor(4.0));
     let (tx, rx) = unbounded();
     let (etx, erx) = unbounded();
-    let o = JobOptions { control: Some(rx), events: Some(etx), ..opts() };
+    let o = RunOptions { control: Some(rx), events: Some(etx), ..opts() };
     let t = std::thread::spawn(move || {
         wait_for(&erx, acked_past(40));
         wait_for(&erx, machine_in("Run"));

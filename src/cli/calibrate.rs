@@ -5,7 +5,7 @@
 
 use super::Outcome;
 use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun};
-use crate::device::job::{default_journal_path, JobOptions, JobOutcome, ProgressStyle};
+use crate::device::job::{default_journal_path, JobOutcome, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
 use crate::error::{Error, Result};
 use crate::gcode::JobSettings;
@@ -140,12 +140,12 @@ pub fn run(args: Args) -> Result<Outcome> {
     let policy = crate::gcode::grammar::Policy::default();
     crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
     let journal = default_journal_path(&args.output);
-    let job_options = JobOptions {
+    let job_options = RunOptions {
         journal: Some(journal),
         job_label: args.output.display().to_string(),
         progress: ProgressStyle::auto(),
         welcome_timeout: super::send::welcome_timeout(&profile),
-        ..JobOptions::default()
+        ..RunOptions::default()
     };
     let report = super::send::run_with_operator_controls(&text, &profile, &spec, job_options)
         .map_err(|e| e.context(args.output.display()))?;

@@ -2,7 +2,7 @@
 
 use super::Outcome;
 use crate::error::Result;
-use crate::gcode::{build_job, JobOptions, JobSettings};
+use crate::gcode::{build_job, GcodeOptions, JobSettings};
 use crate::output::write_atomic;
 use crate::pattern::{load_svg_with, SvgReadOptions};
 use crate::plan::PlanOptions;
@@ -55,7 +55,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         let plate_height = svg.size_mm.map(|s| s[1]).or_else(|| svg.pattern.bounds().map(|b| b[3]));
         (svg.pattern, plate_height)
     };
-    let options = JobOptions {
+    let options = GcodeOptions {
         source: args.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
         plan: PlanOptions { budget_ms: args.plan_budget_ms, ..PlanOptions::default() },
         plate_height_mm: plate_height,

@@ -6,7 +6,7 @@ use super::mesh_args::MeshInputArgs;
 use super::pattern::PatternArgs;
 use super::send::{welcome_timeout, ModeArg};
 use super::Outcome;
-use crate::device::job::{JobOptions, JobOutcome, ProgressStyle};
+use crate::device::job::{JobOutcome, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
 use crate::error::{Context, Error, Result};
 use crate::gcode::JobSettings;
@@ -190,13 +190,13 @@ pub fn run(args: Args) -> Result<Outcome> {
     let policy = crate::gcode::grammar::Policy::default();
     crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
-    let job_options = JobOptions {
+    let job_options = RunOptions {
         mode: args.mode.streamer_mode(),
         journal: Some(files.journal.clone()),
         job_label: files.job.display().to_string(),
         progress: ProgressStyle::auto(),
         welcome_timeout: welcome_timeout(&profile),
-        ..JobOptions::default()
+        ..RunOptions::default()
     };
     let stream = super::send::run_with_operator_controls(&text, &profile, &spec, job_options).context("send")?;
     if let Some(mock) = &stream.mock {

@@ -8,7 +8,7 @@
 
 use super::Outcome;
 use crate::device::grbl::Mode;
-use crate::device::job::{default_journal_path, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
+use crate::device::job::{default_journal_path, Control, JobOutcome, Journal, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
 use crate::error::Result;
 use crate::gcode::grammar::Policy;
@@ -224,8 +224,8 @@ pub(crate) fn run_with_operator_controls(
     text: &str,
     profile: &Profile,
     port: &LinkSpec,
-    mut opts: JobOptions,
-) -> Result<crate::device::job::JobReport> {
+    mut opts: RunOptions,
+) -> Result<crate::device::job::RunReport> {
     let done = Arc::new(AtomicBool::new(false));
     let (_control_tx, control, raw) = operator_controls(done.clone());
     opts.control = Some(control);
@@ -253,7 +253,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let resume = args.resume.as_deref().map(Journal::load).transpose()?;
     let journal =
         args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
-    let opts = JobOptions {
+    let opts = RunOptions {
         mode: args.mode.streamer_mode(),
         check: args.check,
         journal: Some(journal),
@@ -262,7 +262,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         trust_position: args.trust_position,
         progress: ProgressStyle::auto(),
         welcome_timeout: welcome_timeout(&profile),
-        ..JobOptions::default()
+        ..RunOptions::default()
     };
     let result = run_with_operator_controls(&text, &profile, &spec, opts).map_err(|e| e.context(args.job.display()));
     let report = result?;

@@ -212,7 +212,7 @@ impl JobSettings {
 
 /// Options of [`build_job`] that are not machine or material.
 #[derive(Debug, Clone, PartialEq)]
-pub struct JobOptions {
+pub struct GcodeOptions {
     /// Shown in the header as the source (a file name).
     pub source: String,
     /// Planner options (weld tolerance, budget, start point).
@@ -228,7 +228,7 @@ pub struct Job {
     /// The G-code program, one line per entry, without line terminators.
     pub lines: Vec<String>,
     /// What was planned and written.
-    pub report: JobReport,
+    pub report: GcodeReport,
 }
 
 impl Job {
@@ -254,7 +254,7 @@ pub struct Passes {
 
 /// The report of `edgelit gcode` (the JSON keys of the issue plus the planner's details).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct JobReport {
+pub struct GcodeReport {
     /// Input segments, engrave and cut.
     pub segments_in: usize,
     /// Laser-on runs in the program: engrave strokes × engrave passes + cut contours × cut passes.
@@ -295,7 +295,7 @@ pub struct JobReport {
 ///
 /// Errors (all input errors, exit 2): invalid settings (naming the field), an empty pattern, and a
 /// pattern outside the work area (naming each overflow in mm).
-pub fn build_job(pattern: &Pattern, settings: &JobSettings, options: &JobOptions) -> Result<Job> {
+pub fn build_job(pattern: &Pattern, settings: &JobSettings, options: &GcodeOptions) -> Result<Job> {
     let t0 = Instant::now();
     settings.validate()?;
     let machine = match options.plate_height_mm {
@@ -329,7 +329,7 @@ pub fn build_job(pattern: &Pattern, settings: &JobSettings, options: &JobOptions
     let passes = Passes { engrave: settings.engrave.passes, cut: settings.cut.passes };
     let lower_bound = planned.report.strokes.lower_bound * passes.engrave as usize
         + planned.report.cut_contours * passes.cut as usize;
-    let report = JobReport {
+    let report = GcodeReport {
         segments_in: planned.report.segments_in,
         strokes: body.strokes,
         strokes_lower_bound: lower_bound,
@@ -395,8 +395,8 @@ mod tests {
         ])
     }
 
-    fn options() -> JobOptions {
-        JobOptions { source: "test".into(), plan: PlanOptions::default(), plate_height_mm: None }
+    fn options() -> GcodeOptions {
+        GcodeOptions { source: "test".into(), plan: PlanOptions::default(), plate_height_mm: None }
     }
 
     #[test]

@@ -15,7 +15,7 @@
 
 use crate::device::grbl::streamer::prepare_lines;
 use crate::device::job::{
-    resume_plan, run_job, Control, JobEvent as DeviceEvent, JobOptions, JobOutcome, JobReport, Journal, ProgressStyle,
+    resume_plan, run_job, Control, JobEvent as DeviceEvent, JobOutcome, Journal, ProgressStyle, RunOptions, RunReport,
 };
 use crate::device::link::{Link, LinkSpec, SerialParams};
 use crate::profile::Profile;
@@ -354,7 +354,7 @@ fn drive(
 ) {
     let profile = &request.profile;
     let (events, events_rx) = crossbeam_channel::unbounded();
-    let opts = JobOptions {
+    let opts = RunOptions {
         journal: Some(request.journal.clone()),
         job_label: request.label.clone(),
         resume: request.resume.clone(),
@@ -362,7 +362,7 @@ fn drive(
         welcome_timeout: crate::cli::send::welcome_timeout(profile),
         control: Some(control),
         events: Some(events),
-        ..JobOptions::default()
+        ..RunOptions::default()
     };
     let folder = {
         let (shared, notify) = (entry.shared.clone(), entry.notify.clone());
@@ -486,7 +486,7 @@ impl Shared {
 }
 
 /// The end of a run: the report's figures replace what the events counted.
-fn finish_with(s: &mut Shared, report: &JobReport) {
+fn finish_with(s: &mut Shared, report: &RunReport) {
     s.status.outcome = Some(report.outcome);
     s.status.reason = report.reason.clone();
     s.status.lines_acked = report.lines_acked;

@@ -9,7 +9,7 @@
 
 use crate::cli::pattern::PatternArgs;
 use crate::error::{Context, Error, Result};
-use crate::gcode::{build_job, JobOptions, JobSettings};
+use crate::gcode::{build_job, GcodeOptions, JobSettings};
 use crate::mesh::load::{load_mesh, LoadOptions};
 use crate::mesh::Mesh;
 use crate::output::write_atomic;
@@ -269,7 +269,7 @@ impl ScanStore {
         let plan = || -> Result<(crate::gcode::Job, f64)> {
             save_svg(&files.pattern, &pattern, options.plate_mm).context("pattern.svg")?;
             let t = Instant::now();
-            let job_options = JobOptions {
+            let job_options = GcodeOptions {
                 source: scan.name.clone(),
                 plan: crate::plan::PlanOptions { budget_ms: crate::plan::DEFAULT_BUDGET_MS, ..Default::default() },
                 plate_height_mm: Some(options.plate_mm[1]),

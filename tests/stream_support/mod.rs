@@ -2,7 +2,7 @@
 //! generated jobs, and an independent reading of a job's burns to compare with the mock's burn log.
 #![allow(dead_code)]
 
-use edgelit::gcode::{build_job, JobOptions as GcodeOptions, JobSettings};
+use edgelit::gcode::{build_job, GcodeOptions, JobSettings};
 use edgelit::pattern::{Pattern, Polyline};
 use edgelit::plan::PlanOptions;
 use glam::DVec2;

@@ -1,7 +1,7 @@
 //! What a running job tells its front ends, and why a job stops or is refused, as types.
 //!
 //! The supervisor emits [`JobEvent`]s; the driver forwards them on a `crossbeam-channel` (see
-//! [`super::JobOptions::events`]) and builds the [`super::JobReport`] and the progress display
+//! [`super::RunOptions::events`]) and builds the [`super::RunReport`] and the progress display
 //! from the same events, so a web page sees exactly what the CLI prints. [`Stop`] and
 //! [`Refusal`] name the point, line or setting involved, so a caller tells "lid open" from
 //! "Alarm 2" from "lost link" without matching text; their `Display` is the report's `reason`.

@@ -12,8 +12,8 @@
 //!    on a resume the machine's position against the journal's; optionally check mode (`$C`).
 //! 3. **Streaming**: the pure [`Supervisor`] decides (flow control, status polls, stops, the
 //!    position watch, journal timing); the thin [`driver`] only moves bytes and time.
-//! 4. The **journal** ([`journal`]) and the [`JobReport`], built from the same [`JobEvent`]s a
-//!    front end receives on [`JobOptions::events`].
+//! 4. The **journal** ([`journal`]) and the [`RunReport`], built from the same [`JobEvent`]s a
+//!    front end receives on [`RunOptions::events`].
 //!
 //! Layout: [`model`] (the program followed line by line), [`journal`] (journal and resume plan),
 //! [`preflight`], [`supervisor`] (pure), [`watch`] (pure position watch), [`driver`],
@@ -49,7 +49,7 @@ use std::time::{Duration, Instant};
 
 /// Options of [`run_job`].
 #[derive(Debug, Clone)]
-pub struct JobOptions {
+pub struct RunOptions {
     /// Flow control.
     pub mode: Mode,
     /// Run the whole job in check mode (`$C`) first; refuse to burn if a line errors.
@@ -81,9 +81,9 @@ pub struct JobOptions {
     pub events: Option<Sender<JobEvent>>,
 }
 
-impl Default for JobOptions {
+impl Default for RunOptions {
     fn default() -> Self {
-        JobOptions {
+        RunOptions {
             mode: Mode::CharacterCounting,
             check: false,
             journal: None,
@@ -104,7 +104,7 @@ impl Default for JobOptions {
 
 /// What [`run_job`] reports; the JSON of `edgelit send`.
 #[derive(Debug, Clone, Serialize)]
-pub struct JobReport {
+pub struct RunReport {
     /// How it ended.
     pub outcome: JobOutcome,
     /// Why it did not complete, for the user (the text of `stop` or `refusal`).
@@ -157,7 +157,7 @@ pub struct JobReport {
 /// At most this many warnings are kept in a report.
 pub const MAX_WARNINGS: usize = 50;
 
-impl JobReport {
+impl RunReport {
     /// Takes in one event of the stream: the report is the fold of the events.
     pub fn apply(&mut self, ev: &JobEvent) {
         match ev {
@@ -201,7 +201,7 @@ impl JobReport {
 
 /// Every line of `job_text` and the lines to stream (the resume plan of `opts.resume`, else all).
 /// Errors (exit 2): a line GRBL cannot take, a journal of another job or beyond its end.
-fn job_lines(job_text: &str, opts: &JobOptions) -> Result<(Vec<JobLine>, Vec<JobLine>)> {
+fn job_lines(job_text: &str, opts: &RunOptions) -> Result<(Vec<JobLine>, Vec<JobLine>)> {
     let all = prepare_lines(job_text).map_err(|bad| {
         let lines: Vec<String> = bad.iter().map(|b| format!("line {}: {}", b.number, b.reason)).collect();
         Error::input(lines.join("\n"))
@@ -216,7 +216,7 @@ fn job_lines(job_text: &str, opts: &JobOptions) -> Result<(Vec<JobLine>, Vec<Job
 /// Opens `port` with the profile's serial parameters (the in-process mock for
 /// [`LinkSpec::Mock`]) and runs the job there: [`run_job`]. Errors as [`run_job`], plus a port
 /// that cannot be opened (exit 1, naming it).
-pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions) -> Result<JobReport> {
+pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &RunOptions) -> Result<RunReport> {
     // A job that cannot stream, or a journal of another job, is refused before the port opens
     // (opening a serial port resets many controllers).
     job_lines(job_text, opts)?;
@@ -226,10 +226,10 @@ pub fn run(job_text: &str, profile: &Profile, port: &LinkSpec, opts: &JobOptions
 
 /// Runs `job_text` on the controller behind `link` for the machine `profile` (see the module
 /// doc). Returns the report for every machine-side outcome (completed, refused, stopped,
-/// aborted: check [`JobReport::outcome`]); errors only for bad input (a line GRBL cannot take, a
+/// aborted: check [`RunReport::outcome`]); errors only for bad input (a line GRBL cannot take, a
 /// journal for another job: exit 2) or a peripherals link that cannot be opened (exit 1). A
 /// journal that cannot be written stops the job (the reason says so) and is reported, not raised.
-pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions) -> Result<JobReport> {
+pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &RunOptions) -> Result<RunReport> {
     let (all, lines) = job_lines(job_text, opts)?;
     let limits = model::machine_limits(profile);
     let job_model = model::follow(&lines, &ModalState::default(), &limits);
@@ -243,7 +243,7 @@ pub fn run_job(job_text: &str, profile: &Profile, link: Link, opts: &JobOptions)
     }
     let est = estimate(&job_model.motions, DVec3::ZERO, &limits);
     let started = Instant::now();
-    let mut report = JobReport {
+    let mut report = RunReport {
         outcome: JobOutcome::Completed,
         reason: None,
         stop: None,

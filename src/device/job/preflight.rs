@@ -9,7 +9,7 @@
 use super::events::Refusal;
 use super::model::LineGeom;
 use super::watch::distance_to_segment;
-use super::JobOptions;
+use super::RunOptions;
 use crate::device::conn::{Conn, Talk};
 use crate::device::grbl::protocol::{alarm_meaning, error_meaning, Message};
 use crate::device::grbl::streamer::{Event, JobLine, StreamConfig, Streamer};
@@ -111,7 +111,7 @@ pub(crate) fn check_stored_offsets(
 pub(crate) fn preflight(
     conn: &mut Conn,
     talk: &mut Talk,
-    opts: &JobOptions,
+    opts: &RunOptions,
     profile: &Profile,
     bounds: Option<[f64; 4]>,
     link: &str,
@@ -192,7 +192,7 @@ pub(crate) fn lost_or(conn: &Conn, link: &str, e: String) -> Refusal {
 pub(crate) fn check_mode(
     conn: &mut Conn,
     talk: &mut Talk,
-    opts: &JobOptions,
+    opts: &RunOptions,
     lines: &[JobLine],
     profile: &Profile,
 ) -> Result<(), Refusal> {

@@ -11,6 +11,8 @@
 //! The figure to meet (issue [fuse]): the fuse stage on the Buddha at most 0.8 s on the 2-core
 //! machine. The median of 5 runs is printed (3 for the Buddha); the first run warms the caches.
 
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 #[path = "support/timing.rs"]
@@ -74,29 +76,39 @@ fn generated_scan() -> Mesh {
     Mesh::new(points, faces)
 }
 
-fn print(name: &str, faces_in: usize, seconds: f64, r: &FuseReport) {
+/// Prints one input's figures and records them under `name`.
+fn print(rec: &mut record::Record, name: &str, faces_in: usize, seconds: f64, r: &FuseReport) {
     println!(
         "{name:<34} {faces_in:>9} faces in  fuse {seconds:>6.3} s (median)  voxel {:.3} mm  peak_voxels {:>9}  \
          faces_out {:>7}  pieces {} -> {}  holes closed {} / left open {}",
         r.voxel_mm, r.peak_voxels, r.faces_out, r.pieces_in, r.pieces_out, r.holes_closed, r.holes_left_open
     );
+    if name.starts_with("happy-buddha") {
+        rec.add_with_limit(&format!("{name}/fuse seconds"), seconds, "s", 0.8);
+    } else {
+        rec.add(&format!("{name}/fuse seconds"), seconds, "s");
+    }
+    rec.add(&format!("{name}/peak voxels"), r.peak_voxels as f64, "voxels");
+    rec.add(&format!("{name}/faces out"), r.faces_out as f64, "faces");
 }
 
 fn main() {
     // As `run` calls it: the plate's default voxel, no Hausdorff measurement.
     let options = FuseOptions { hausdorff_samples: 0, ..FuseOptions::default() };
 
+    let mut rec = record::Record::new("fuse");
     let scan = generated_scan();
     let (s, (_, r)) = median(5, || fuse(&scan, &options).expect("the generated scan fuses"));
-    print("generated: 4 passes + 2 floaters", scan.faces.len(), s, &r);
+    print(&mut rec, "generated: 4 passes + 2 floaters", scan.faces.len(), s, &r);
 
     for (file, runs) in [("happy-buddha-rawscans-1949k.stl", 3), ("face-rangemap-raw-166k.stl", 5)] {
         let Some(path) = scans::scan_or_skip("bench fuse", file) else { continue };
         let mesh = load_mesh(&path, &LoadOptions::default()).expect("the scan loads").mesh;
         let (s, (_, r)) = median(runs, || fuse(&mesh, &options).expect("the scan fuses"));
-        print(file, mesh.faces.len(), s, &r);
+        print(&mut rec, file, mesh.faces.len(), s, &r);
         if file.starts_with("happy-buddha") {
             println!("  figure: Buddha fuse stage <= 0.8 s: {}", if s <= 0.8 { "met" } else { "NOT met" });
         }
     }
+    rec.finish();
 }

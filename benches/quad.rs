@@ -11,6 +11,8 @@
 
 #[path = "../tests/support/cluster_decimate.rs"]
 mod cluster_decimate;
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 #[path = "support/timing.rs"]
@@ -75,20 +77,25 @@ fn main() {
     edgelit::alloc::keep_freed_memory();
     let target5k = QuadOptions { grid: GridChoice::TargetQuads(5000), ..QuadOptions::default() };
 
+    let mut rec = record::Record::new("quad");
     println!("== generated bumpy blob");
     let blob = bumpy_blob(100, 101);
     println!("{} triangles", blob.faces.len());
     let (t_bvh, bvh) = median(11, || Bvh::build(&blob));
     println!("BVH build: {:.2} ms", t_bvh * 1e3);
+    rec.add("blob/bvh build seconds", t_bvh, "s");
     let (t, result) = median(11, || quadrangulate(&blob, &target5k).unwrap());
     println!("quadrangulate to ~5000 (BVH included): {:.1} ms — {}", t * 1e3, figures(&result.report));
+    rec.add_with_limit("blob/quadrangulate to 5000 seconds", t, "s", 0.1);
     let grid = result.report.grid;
     let fixed = QuadOptions { grid: GridChoice::Cells { u: grid[0], v: grid[1] }, ..QuadOptions::default() };
     let (t, _) = median(11, || quadrangulate_with(&blob, &bvh, &fixed).unwrap());
     println!("one grid pass {}x{} (BVH prebuilt): {:.1} ms", grid[0], grid[1], t * 1e3);
+    rec.add("blob/one grid pass seconds", t, "s");
 
     let Some(scans) = scans::scans_dir() else {
         println!("no scans folder: real-scan figures skipped");
+        rec.finish();
         return;
     };
     let work = tempfile::tempdir().unwrap();
@@ -109,8 +116,11 @@ fn main() {
             t_bvh * 1e3,
             rays
         );
+        rec.add(&format!("{name}/bvh build seconds"), t_bvh, "s");
+        rec.add(&format!("{name}/rays Mrays/s"), rays, "Mrays/s");
         let (t, r) = median(3, || quadrangulate(&full, &target5k).unwrap());
         println!("full resolution, target 5000: {:.0} ms — {}", t * 1e3, figures(&r.report));
+        rec.add(&format!("{name}/full resolution quadrangulate seconds"), t, "s");
 
         let small = cluster_decimate::decimate_to(&full, 20_000);
         let (t, r) = median(11, || quadrangulate(&small, &QuadOptions::default()).unwrap());
@@ -120,6 +130,9 @@ fn main() {
             t * 1e3,
             figures(&r.report)
         );
+        rec.add(&format!("{name}/20k quadrangulate seconds"), t, "s");
+        rec.add_with_limit(&format!("{name}/20k coverage"), r.report.coverage, "share", 0.9);
+        rec.add_with_limit(&format!("{name}/20k regular fraction"), r.report.regular_fraction, "share", 0.95);
         let input = work.path().join(format!("{name}-20k.stl"));
         save_mesh(&input, &small).unwrap();
         let output = work.path().join("out.obj");
@@ -131,6 +144,7 @@ fn main() {
         });
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         println!("whole `edgelit quad --json` on the 20k STL: {:.0} ms (wall, process included)", t * 1e3);
+        rec.add_with_limit(&format!("{name}/whole quad command seconds"), t, "s", 0.6);
         let png = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("target/quad-wireframe-{name}.png"));
         let small_bvh = Bvh::build(&small);
         let view = if name.starts_with("nefertiti") { DVec3::Y } else { DVec3::Z };
@@ -139,6 +153,7 @@ fn main() {
         write_png_side_by_side(&png, &front, &back, 700);
         println!("wireframe: {}", png.display());
     }
+    rec.finish();
 }
 
 /// Millions of rays per second: rays from a sphere around the mesh toward its centre.

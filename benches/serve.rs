@@ -5,18 +5,27 @@
 //! - how long job events take from the link to the page: each SSE event's `at_unix_ms` (when the
 //!   tap saw the change) against the time it was read, over a realtime mock job;
 //! - peak memory (VmHWM) of the server with the 1.9M-triangle Buddha scan loaded, when
-//!   ../shared/scans is there.
+//!   scans folder is there (found by `tests/support/scans.rs`).
+//!
+//! The figures are recorded through `benches/support/record.rs` (target/bench-results/serve.json,
+//! compared with benches/baselines/serve.json when there is one).
 
+#[path = "support/record.rs"]
+mod record;
+#[path = "../tests/support/scans.rs"]
+mod scans;
 #[path = "../tests/support/serve.rs"]
 mod serve;
 
 use serde_json::json;
 use std::time::{Duration, Instant};
 
-fn stats(name: &str, unit: &str, mut v: Vec<f64>) {
+/// Prints the count, median, p90 and max of `v`; returns the median.
+fn stats(name: &str, unit: &str, mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
     println!("{name}: n={} median {:.3} {unit}, p90 {:.3}, max {:.3}", v.len(), q(0.5), q(0.9), q(1.0));
+    q(0.5)
 }
 
 fn peak_rss_mib(pid: u32) -> f64 {
@@ -27,6 +36,7 @@ fn peak_rss_mib(pid: u32) -> f64 {
 }
 
 fn main() {
+    let mut rec = record::Record::new("serve");
     let server = serve::Server::start(&["--mock-speed", "realtime"]);
     let (id, summary) = serve::upload_ready(&server, &serve::demo_scan(server.data.path()), "bust.stl");
     println!("demo scan: {} faces after simplification", summary["report"]["simplify"]["faces_out"]);
@@ -39,8 +49,10 @@ fn main() {
         assert_eq!(r.status, 200, "{}", r.text());
         ready.push(r.json()["timings"]["preview_ready"].as_f64().unwrap());
     }
-    stats("view change, preview on disk (server-side)", "s", ready);
-    stats("view change, whole request with the new plan", "s", wall);
+    let m = stats("view change, preview on disk (server-side)", "s", ready);
+    rec.add("demo/view change preview ready seconds (median)", m, "s");
+    let m = stats("view change, whole request with the new plan", "s", wall);
+    rec.add("demo/view change whole request seconds (median)", m, "s");
 
     let start = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": "mock"}));
     assert_eq!(start.status, 201, "{}", start.text());
@@ -56,22 +68,21 @@ fn main() {
         }
     }
     let _ = server.send_json("POST", &format!("/api/jobs/{job}/stop"), &json!({}));
-    stats("job event, link to client", "ms", latency);
+    let m = stats("job event, link to client", "ms", latency);
+    rec.add("demo/job event link to client ms (median)", m, "ms");
     drop(server);
 
-    let buddha =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/scans/happy-buddha-rawscans-1949k.stl");
-    if buddha.exists() {
+    if let Some(buddha) = scans::scan_or_skip("bench serve", "happy-buddha-rawscans-1949k.stl") {
         let server = serve::Server::start(&[]);
         let t = Instant::now();
         let (_, s) = serve::upload_ready(&server, &buddha, "happy-buddha-rawscans-1949k.stl");
+        let (ready_s, peak) = (t.elapsed().as_secs_f64(), peak_rss_mib(server.pid()));
         println!(
-            "Buddha (1.9M triangles): upload to ready {:.1} s, {} faces after simplification; serve peak RSS {:.0} MiB",
-            t.elapsed().as_secs_f64(),
+            "Buddha (1.9M triangles): upload to ready {ready_s:.1} s, {} faces after simplification; serve peak RSS {peak:.0} MiB",
             s["report"]["simplify"]["faces_out"],
-            peak_rss_mib(server.pid())
         );
-    } else {
-        println!("Buddha scan not found at {}: peak memory not measured", buddha.display());
+        rec.add("happy-buddha/upload to ready seconds", ready_s, "s");
+        rec.add("happy-buddha/serve peak RSS MiB", peak, "MiB");
     }
+    rec.finish();
 }

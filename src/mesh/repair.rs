@@ -371,7 +371,13 @@ mod tests {
             prop_assert_eq!(t.unreferenced_vertices, 0);
             prop_assert!(mesh.faces.iter().all(is_proper));
             prop_assert!(report.faces_out <= report.faces_in);
+            // The Mesh contract: one normal per face, and it is the normal of the face's winding
+            // now (not one left over from before the merges).
             prop_assert_eq!(mesh.normals.len(), mesh.faces.len());
+            for (i, n) in mesh.normals.iter().enumerate() {
+                let [a, b, c] = mesh.corners(i);
+                prop_assert_eq!(*n, crate::mesh::face_normal(a, b, c));
+            }
             // Repair is idempotent.
             let again = repair(&mut mesh.clone(), &opts);
             prop_assert_eq!(again.faces_out, again.faces_in);

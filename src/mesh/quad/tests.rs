@@ -186,6 +186,24 @@ fn sphere_nodes_lie_on_the_sphere() {
     }
 }
 
+/// The plane wrap's automatic view direction reads the faces' winding, not `Mesh::normals`: a
+/// mesh whose public `normals` field was left empty (as a caller building a `Mesh` by hand may)
+/// gives the same quads as the same mesh with its normals, instead of indexing past the end.
+#[test]
+fn plane_wrap_needs_no_stored_normals() {
+    let mesh = plate_with_holes(40, &[]);
+    let mut bare = mesh.clone();
+    bare.normals.clear();
+    let o = options(WrapKind::Plane, GridChoice::Cells { u: 8, v: 8 });
+    let with = quadrangulate(&mesh, &o).unwrap();
+    let without = quadrangulate(&bare, &o).unwrap();
+    assert_eq!(with.mesh, without.mesh);
+    assert_eq!(without.mesh.quads.len(), 64);
+    for quad in &without.mesh.quads {
+        assert!(quad_normal(&without.mesh, quad).z > 0.0, "seen from the side the winding faces (+z)");
+    }
+}
+
 #[test]
 fn cells_over_a_hole_are_exactly_the_empty_ones() {
     // 100 × 100 mm plate, 10 × 10 grid: nodes within 0.1 mm of multiples of 10 mm. Hole A covers

@@ -12,6 +12,8 @@
 //! under its cell, the slot is as wide as the widest label, and axis labels live in their own
 //! margins (the tests check it against a brute-force bounding-box comparison).
 
+pub mod cut_model;
+
 use crate::error::{Error, Result};
 use crate::pattern::Polyline;
 use crate::profile::{fmt_num, Profile};
@@ -641,7 +643,7 @@ pub struct CellRun {
     /// The cell's speed, mm/min.
     pub speed_mm_min: f64,
     /// Energy per mm of path of the cell's burned moves, J/mm
-    /// ([`mock_device::render::energy_per_mm`]), averaged over the moves weighted by their length
+    /// ([`cut_model::CutModel::energy_per_mm`]), averaged over the moves weighted by their length
     /// (one pass; 0 when nothing burned).
     pub energy_j_per_mm: f64,
     /// Energy delivered per mm of the cell's programmed line over all its passes, J/mm: the sum
@@ -651,8 +653,8 @@ pub struct CellRun {
     pub burned_mm: f64,
     /// Burned moves inside the cell's square.
     pub moves: usize,
-    /// Whether the mock's material model cuts through: `deposited_j_per_mm` at or above
-    /// [`mock_device::render::cut_through_j_per_mm`].
+    /// Whether the cut-through model cuts through: `deposited_j_per_mm` at or above
+    /// [`cut_model::CutModel::cut_through_j_per_mm`].
     pub cut_through: bool,
 }
 
@@ -670,12 +672,7 @@ pub struct GridRun {
 /// Assigns `burns` (the mock's burn log) to the grid's cells by position: a move belongs to the
 /// cell whose `square_mm` (grown by [`CELL_TOLERANCE_MM`]) holds both its ends; the rest are the
 /// labels' and are not counted in any cell. Each cell's energy is judged with `material`.
-pub fn grid_run(
-    grid: &CalibrationGrid,
-    burns: &[mock_device::BurnRecord],
-    material: &mock_device::render::Material,
-) -> GridRun {
-    use mock_device::render::{cuts_through, energy_per_mm};
+pub fn grid_run(grid: &CalibrationGrid, burns: &[mock_device::BurnRecord], material: &cut_model::CutModel) -> GridRun {
     let t = CELL_TOLERANCE_MM;
     let inside =
         |sq: &[f64; 4], p: &[f64; 3]| p[0] >= sq[0] - t && p[0] <= sq[2] + t && p[1] >= sq[1] - t && p[1] <= sq[3] + t;
@@ -687,7 +684,7 @@ pub fn grid_run(
         match grid.cells.iter().position(|c| inside(&c.square_mm, &b.from) && inside(&c.square_mm, &b.to)) {
             Some(i) => {
                 acc[i].0 += length;
-                acc[i].1 += energy_per_mm(b, material) * length;
+                acc[i].1 += material.energy_per_mm(b) * length;
                 acc[i].2 += 1;
             }
             None => {
@@ -709,7 +706,7 @@ pub fn grid_run(
                 deposited_j_per_mm: deposited,
                 burned_mm: length,
                 moves,
-                cut_through: moves > 0 && cuts_through(deposited, material),
+                cut_through: moves > 0 && material.cuts_through(deposited),
             }
         })
         .collect();
@@ -722,7 +719,7 @@ mod tests {
 
     #[test]
     fn grid_run_counts_only_burns_inside_a_cell_and_sums_passes() {
-        use mock_device::render::Material;
+        use cut_model::CutModel as Material;
         let p = default_profile();
         let grid = build_grid(&p, crate::profile::DEFAULT_MATERIAL, &options(CalibrationMode::Cut, "20:100:2", "300"))
             .unwrap();

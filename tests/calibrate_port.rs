@@ -8,7 +8,7 @@ use serde_json::Value;
 use std::path::Path;
 use stream_support::{assert_burns_match, edgelit, job_burns, MockProc};
 
-/// The mock's documented default material model (mock-device `render::Material::default()`):
+/// The calibration's default cut-through model (`edgelit::calibrate::cut_model::CutModel::default()`):
 /// a 40 W tube, through-cut at 1.2 J/mm per mm of thickness.
 const LASER_W: f64 = 40.0;
 const CUT_J_PER_MM_PER_MM: f64 = 1.2;

@@ -2,6 +2,12 @@
 //! per millimetre of path on the pixels it crosses; a simple material model turns the total per
 //! pixel into darkness: nothing below the mark threshold, a logarithmic grey ramp up to the
 //! cut-through threshold (per mm of thickness), black at and above it.
+//!
+//! The material model here ([`Material`], [`energy_per_mm`], [`cut_through_j_per_mm`],
+//! [`cuts_through`]) is the picture's copy of the calibration's cut-through model
+//! (`edgelit::calibrate::cut_model`, which owns it): edgelit depends on this crate, so this crate
+//! cannot use edgelit's, and a test in edgelit pins the two to the same numbers. Change both
+//! together.
 
 use crate::records::BurnRecord;
 use std::fs::File;

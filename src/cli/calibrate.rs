@@ -4,6 +4,7 @@
 //! are reported, and the burned plate is drawn into `burn.png` next to the program.
 
 use super::Outcome;
+use crate::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
 use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun};
 use crate::device::job::{default_journal_path, JobOutcome, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
@@ -53,7 +54,7 @@ pub struct Args {
     #[arg(long)]
     pub yes: bool,
     /// The simulated engraver's laser power at full S, watts (its material model only).
-    #[arg(long, value_name = "W", default_value_t = mock_device::render::Material::default().laser_watts)]
+    #[arg(long, value_name = "W", default_value_t = DEFAULT_LASER_WATTS)]
     pub laser_watts: f64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
@@ -162,10 +163,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     );
     if let Some(mock) = &report.mock {
         let material = profile.material(&args.material)?;
-        let model = super::run::mock_material(&profile, material.thickness_mm, args.laser_watts);
+        let model = CutModel::for_machine(&profile, material.thickness_mm, args.laser_watts);
         let result = grid_run(&grid, &mock.burns, &model);
         let burn_png = args.output.with_file_name("burn.png");
-        super::run::write_burn_png(&burn_png, &mock.burns, &profile, &model)?;
+        write_burn_png(&burn_png, &mock.burns, &profile, &model)?;
         run_json["cells"] = serde_json::to_value(&result.cells).expect("cells serialise");
         run_json["label_burned_mm"] = result.label_burned_mm.into();
         run_json["label_moves"] = result.label_moves.into();
@@ -177,7 +178,7 @@ pub fn run(args: Args) -> Result<Outcome> {
             "thickness_mm": model.thickness_mm,
             "mark_j_per_mm": model.mark_j_per_mm,
             "cut_j_per_mm_per_mm": model.cut_j_per_mm_per_mm,
-            "cut_through_j_per_mm": mock_device::render::cut_through_j_per_mm(&model),
+            "cut_through_j_per_mm": model.cut_through_j_per_mm(),
         });
         run_json["burn_png"] = burn_png.display().to_string().into();
         human.push('\n');
@@ -190,12 +191,12 @@ pub fn run(args: Args) -> Result<Outcome> {
 }
 
 /// The power × speed table of a mock run: energy per mm in each cell, `*` where it cut through.
-fn cell_table(power: &[f64], speed: &[f64], run: &GridRun, model: &mock_device::render::Material) -> String {
+fn cell_table(power: &[f64], speed: &[f64], run: &GridRun, model: &CutModel) -> String {
     let mut t = format!(
         "energy per mm (J/mm) on the simulated engraver, * = cut through ({} W laser, {} mm plate: {:.2} J/mm cuts)\n",
         crate::profile::fmt_num(model.laser_watts),
         crate::profile::fmt_num(model.thickness_mm),
-        mock_device::render::cut_through_j_per_mm(model)
+        model.cut_through_j_per_mm()
     );
     let _ = write!(t, "{:>14}", "mm/min \\ %");
     for p in power {

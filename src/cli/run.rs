@@ -6,6 +6,7 @@ use super::mesh_args::MeshInputArgs;
 use super::pattern::PatternArgs;
 use super::send::{welcome_timeout, ModeArg};
 use super::Outcome;
+use crate::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
 use crate::device::job::{JobOutcome, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
 use crate::error::{Context, Error, Result};
@@ -200,7 +201,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     };
     let stream = super::send::run_with_operator_controls(&text, &profile, &spec, job_options).context("send")?;
     if let Some(mock) = &stream.mock {
-        let m = mock_material(&profile, material.thickness_mm, mock_device::render::Material::default().laser_watts);
+        let m = CutModel::for_machine(&profile, material.thickness_mm, DEFAULT_LASER_WATTS);
         write_burn_png(&files.burn, &mock.burns, &profile, &m)?;
         prepared.report["files"]["burn"] = files.burn.display().to_string().into();
         prepared.report["mock"] = serde_json::to_value(&mock.summary).expect("summary serialises");
@@ -243,29 +244,6 @@ pub(crate) fn refusal_to_stream(yes: bool, summary: &str, target: &str) -> Resul
         return Ok(Some("no terminal to confirm on (pass --yes)"));
     }
     Ok((!ask(summary, target)?).then_some("not confirmed"))
-}
-
-/// The simulated engraver's material model for `profile`'s machine, a plate `thickness_mm`
-/// thick and a laser of `laser_watts` at full S.
-pub(crate) fn mock_material(profile: &Profile, thickness_mm: f64, laser_watts: f64) -> mock_device::render::Material {
-    mock_device::render::Material {
-        laser_watts,
-        s_max: profile.s_max,
-        thickness_mm,
-        ..mock_device::render::Material::default()
-    }
-}
-
-/// Draws the simulated plate as burned (the profile's work area) into `path`.
-pub(crate) fn write_burn_png(
-    path: &std::path::Path,
-    burns: &[mock_device::BurnRecord],
-    profile: &Profile,
-    model: &mock_device::render::Material,
-) -> Result<()> {
-    let size = (profile.work_area_mm[0], profile.work_area_mm[1]);
-    mock_device::render::write_png(path, burns, size, model)
-        .map_err(|e| Error::other(format!("{}: {e}", path.display())))
 }
 
 /// Shows the summary and asks on the terminal whether to stream; true for y/yes.

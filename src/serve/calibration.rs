@@ -5,6 +5,7 @@
 //! runner's pre-flight, interlocks and one-job-per-machine rule apply), and, once a run on
 //! `mock` has ended, its per-cell table from the mock's burn log ([`grid_run`]).
 
+use crate::calibrate::cut_model::{CutModel, DEFAULT_LASER_WATTS};
 use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationGrid, CalibrationMode};
 use crate::calibrate::{GridOptions, GridRun};
 use crate::error::{Error, Result};
@@ -86,7 +87,7 @@ impl Calibrations {
             Some("cut") => CalibrationMode::Cut,
             Some(other) => return Err(Error::input(format!("--mode {other:?}: expected engrave or cut"))),
         };
-        let laser_watts = number(body, "laser_watts")?.unwrap_or(mock_device::render::Material::default().laser_watts);
+        let laser_watts = number(body, "laser_watts")?.unwrap_or(DEFAULT_LASER_WATTS);
         if !(laser_watts.is_finite() && laser_watts > 0.0) {
             return Err(Error::input(format!("--laser-watts must be above 0, got {laser_watts}")));
         }
@@ -204,7 +205,7 @@ impl Calibration {
         }
         let burns = read_burn_log(&self.burn_log())?;
         let thickness = self.profile.material(&self.material)?.thickness_mm;
-        let model = crate::cli::run::mock_material(&self.profile, thickness, self.laser_watts);
+        let model = CutModel::for_machine(&self.profile, thickness, self.laser_watts);
         let run: GridRun = grid_run(&self.grid, &burns, &model);
         let table = json!({
             "cells": run.cells,
@@ -216,7 +217,7 @@ impl Calibration {
                 "laser_watts": model.laser_watts,
                 "s_max": model.s_max,
                 "thickness_mm": model.thickness_mm,
-                "cut_through_j_per_mm": mock_device::render::cut_through_j_per_mm(&model),
+                "cut_through_j_per_mm": model.cut_through_j_per_mm(),
             },
         });
         *self.table.lock().expect("calibration lock") = Some(table.clone());

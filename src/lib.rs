@@ -1,12 +1,31 @@
 //! edgelit: turns a 3D scan into the engraving and cut pattern of an edge-lit acrylic "3D illusion"
 //! lamp plate, and streams the job to a GRBL laser engraver.
 //!
-//! The pipeline (see docs/ARCHITECTURE.md): [`mesh`] (read, weld, repair, simplify, quad) → view → plan →
-//! G-code → device. Each stage is a library function with typed input, output and report; the
-//! [`cli`] module only parses arguments and prints reports.
+//! The pipeline (see docs/ARCHITECTURE.md): [`mesh`] (read, weld, repair, fuse, simplify, quad,
+//! frame) → [`view`] → [`pattern`] → [`plan`] → [`gcode`] → [`device`]. Each stage is a library
+//! function with typed input, output and report; [`pipeline`] runs the mesh-to-job stages as
+//! `edgelit run` and the operator's page do.
+//!
+//! # The API
+//!
+//! The library's API is the pipeline's stages and their types: [`mesh`], [`view`], [`pattern`]
+//! (with [`svg_read`]), [`plan`], [`gcode`] (`build_job`, `GcodeOptions`, `GcodeReport`),
+//! [`device`] (`device::job::run_job`, `RunOptions`, `RunReport`), [`pipeline`], and beside them
+//! [`calibrate`] (the test grid and its cut-through model), [`profile`] (machine profiles and
+//! materials), [`preview`], [`plate_quality`], [`output`] (atomic file writes), [`error`] and the
+//! front end [`serve`].
+//!
+//! Not API, though public: `cli` is the `edgelit` binary's command line (argument parsing and
+//! report printing). It stays in the library for now because `src/main.rs` runs it, the
+//! operator's page still parses its pattern options through `cli::pattern::PatternArgs`, and
+//! `benches/simplify.rs` runs a command in-process; moving it into the binary waits for those.
+//! `alloc` is the binary's allocator setting, public so the benches measure with it too. Both are
+//! hidden from the documentation.
 
+#[doc(hidden)]
 pub mod alloc;
 pub mod calibrate;
+#[doc(hidden)]
 pub mod cli;
 pub mod device;
 pub mod error;

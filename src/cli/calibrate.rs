@@ -145,7 +145,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         journal: Some(journal),
         job_label: args.output.display().to_string(),
         progress: ProgressStyle::auto(),
-        welcome_timeout: super::send::welcome_timeout(&profile),
+        welcome_timeout: crate::device::job::welcome_timeout(&profile),
         ..RunOptions::default()
     };
     let report = super::send::run_with_operator_controls(&text, &profile, &spec, job_options)

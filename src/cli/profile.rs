@@ -230,7 +230,7 @@ fn read(args: ReadArgs) -> Result<Outcome> {
     let profile = resolved.parse()?;
     let spec = LinkSpec::parse(&args.port)?;
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
-    let machine = read_settings(link, &profile, super::send::welcome_timeout(&profile))?;
+    let machine = read_settings(link, &profile, crate::device::job::welcome_timeout(&profile))?;
     let comparisons = compare(&profile, &machine);
     let differences: Vec<&Comparison> = comparisons.iter().filter(|c| c.differs).collect();
 

@@ -4,10 +4,10 @@
 
 use super::mesh_args::MeshInputArgs;
 use super::pattern::PatternArgs;
-use super::send::{welcome_timeout, ModeArg};
+use super::send::ModeArg;
 use super::Outcome;
 use crate::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
-use crate::device::job::{JobOutcome, ProgressStyle, RunOptions};
+use crate::device::job::{welcome_timeout, JobOutcome, ProgressStyle, RunOptions};
 use crate::device::link::LinkSpec;
 use crate::error::{Context, Error, Result};
 use crate::gcode::JobSettings;

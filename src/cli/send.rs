@@ -8,7 +8,9 @@
 
 use super::Outcome;
 use crate::device::grbl::Mode;
-use crate::device::job::{default_journal_path, Control, JobOutcome, Journal, ProgressStyle, RunOptions};
+use crate::device::job::{
+    default_journal_path, welcome_timeout, Control, JobOutcome, Journal, ProgressStyle, RunOptions,
+};
 use crate::device::link::LinkSpec;
 use crate::error::Result;
 use crate::gcode::grammar::Policy;
@@ -37,13 +39,6 @@ impl ModeArg {
             ModeArg::Ack => Mode::SendResponse,
         }
     }
-}
-
-/// How long to wait for the welcome line after opening the port: a board whose DTR resets it
-/// prints its banner after the bootloader (1-2 s); without that reset no banner is coming, so a
-/// short wait before asking with '?' is enough.
-pub fn welcome_timeout(profile: &Profile) -> Duration {
-    Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 })
 }
 
 /// Arguments of `edgelit send`.

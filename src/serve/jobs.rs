@@ -359,7 +359,7 @@ fn drive(
         job_label: request.label.clone(),
         resume: request.resume.clone(),
         progress: ProgressStyle::Quiet,
-        welcome_timeout: crate::cli::send::welcome_timeout(profile),
+        welcome_timeout: crate::device::job::welcome_timeout(profile),
         control: Some(control),
         events: Some(events),
         ..RunOptions::default()

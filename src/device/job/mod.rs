@@ -47,6 +47,14 @@ use serde::Serialize;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+/// How long to wait for the welcome line after opening the port of `profile`'s machine (the
+/// [`RunOptions::welcome_timeout`] of every front end): a board whose DTR resets it prints its
+/// banner after the bootloader (1-2 s); without that reset no banner is coming, so a short wait
+/// before asking with '?' is enough.
+pub fn welcome_timeout(profile: &Profile) -> Duration {
+    Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 })
+}
+
 /// Options of [`run_job`].
 #[derive(Debug, Clone)]
 pub struct RunOptions {

@@ -8,7 +8,9 @@
 
 use super::Outcome;
 use crate::device::grbl::Mode;
-use crate::device::job::{default_journal_path, Control, JobOptions, JobOutcome, Journal, ProgressStyle};
+use crate::device::job::{
+    default_journal_path, welcome_timeout, Control, JobOutcome, Journal, ProgressStyle, RunOptions,
+};
 use crate::device::link::LinkSpec;
 use crate::error::Result;
 use crate::gcode::grammar::Policy;
@@ -37,13 +39,6 @@ impl ModeArg {
             ModeArg::Ack => Mode::SendResponse,
         }
     }
-}
-
-/// How long to wait for the welcome line after opening the port: a board whose DTR resets it
-/// prints its banner after the bootloader (1-2 s); without that reset no banner is coming, so a
-/// short wait before asking with '?' is enough.
-pub fn welcome_timeout(profile: &Profile) -> Duration {
-    Duration::from_millis(if profile.dtr_on_open { 2500 } else { 600 })
 }
 
 /// Arguments of `edgelit send`.
@@ -224,8 +219,8 @@ pub(crate) fn run_with_operator_controls(
     text: &str,
     profile: &Profile,
     port: &LinkSpec,
-    mut opts: JobOptions,
-) -> Result<crate::device::job::JobReport> {
+    mut opts: RunOptions,
+) -> Result<crate::device::job::RunReport> {
     let done = Arc::new(AtomicBool::new(false));
     let (_control_tx, control, raw) = operator_controls(done.clone());
     opts.control = Some(control);
@@ -253,7 +248,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let resume = args.resume.as_deref().map(Journal::load).transpose()?;
     let journal =
         args.journal.clone().or_else(|| args.resume.clone()).unwrap_or_else(|| default_journal_path(&args.job));
-    let opts = JobOptions {
+    let opts = RunOptions {
         mode: args.mode.streamer_mode(),
         check: args.check,
         journal: Some(journal),
@@ -262,7 +257,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         trust_position: args.trust_position,
         progress: ProgressStyle::auto(),
         welcome_timeout: welcome_timeout(&profile),
-        ..JobOptions::default()
+        ..RunOptions::default()
     };
     let result = run_with_operator_controls(&text, &profile, &spec, opts).map_err(|e| e.context(args.job.display()));
     let report = result?;

@@ -223,16 +223,16 @@ fn the_page_takes_the_demo_scan_to_a_burned_plate_in_headless_chromium() {
     d.script("document.getElementById('view-box').scrollIntoView()");
     d.screenshot("serve-browser-views.png");
 
-    // The style: slices, a new plate.
-    d.click("#style option[value=slices]");
+    // The style: depth (the default is slices), a new plate.
+    d.click("#style option[value=depth]");
     d.wait_until(
-        "the slices style",
-        "return document.getElementById('figures').dataset.style === 'slices'",
+        "the depth style",
+        "return document.getElementById('figures').dataset.style === 'depth'",
         Duration::from_secs(60),
     );
     wait_for_new_preview(&d, &picked);
     d.script("document.getElementById('preview-box').scrollIntoView()");
-    d.screenshot("serve-browser-slices.png");
+    d.screenshot("serve-browser-depth.png");
 
     // A view: front, then turned one step right.
     d.click("#view option[value=front]");

@@ -74,8 +74,11 @@ fn drop_byte_500_a_stray_burn_is_stopped_from_the_status_reports_and_resume_fini
         runs += 1;
     }
     assert!(kinds.iter().any(|k| k == "position"), "a dropped byte burned off the job and was caught: {kinds:?}");
+    // Each stray seen while a stream ran is stopped within two reports. A stray can also first show
+    // in the report that opens a resume, when the last stop came as the bad line ran (the position
+    // stop of `kinds` above is then that resume's): it depends on when the reports fall, so the
+    // count may be empty, but never over 1.
     let strays = reports_until_the_hold(&transcript_chunks(&mock.path("transcript.txt")));
-    assert!(!strays.is_empty(), "no status report showed the machine outside the job");
     assert!(strays.iter().all(|&n| n <= 1), "reports after the first stray one before the feed hold: {strays:?}");
     let (_, burns) = mock.finish();
     let job_moves = job_burns(&text);

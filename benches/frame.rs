@@ -34,8 +34,12 @@
 //! more than without them (the 0.2 s limit is not met: the sheet's plates).
 //!
 //! Best of 5 (frame) or 3 (scans) runs. Real scans are skipped with a message when the folder is
-//! absent. Run: `cargo bench --bench frame [-- FILTER]`.
+//! absent. Run: `cargo bench --bench frame [-- FILTER]`. The figures are recorded through
+//! `benches/support/record.rs` (target/bench-results/frame.json, compared with
+//! benches/baselines/frame.json).
 
+#[path = "support/record.rs"]
+mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 
@@ -44,9 +48,10 @@ use edgelit::mesh::demo::{demo_scan, DemoOptions};
 use edgelit::mesh::frame::{find_frame, FrameOptions};
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use edgelit::pipeline::{prepare, PipelineOptions, RunFiles};
 use edgelit::view::candidates::{candidate_views, save_views_sheet};
-use edgelit::view::{mesh_stages, MeshStageOptions, PatternOptions};
+use edgelit::view::PatternOptions;
 use std::time::Instant;
 
 /// The best wall time of `runs` calls of `f`, seconds.
@@ -60,21 +65,25 @@ fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn frame_time(name: &str, mesh: &Mesh) {
+/// Times `find_frame` on `mesh`, prints and records it (limit 0.15 s).
+fn frame_time(rec: &mut record::Record, name: &str, mesh: &Mesh) {
     let secs = best_of(5, || find_frame(mesh, &FrameOptions::default()));
     println!("{name:<30} find_frame on {:>7} faces  {secs:.3} s", mesh.faces.len());
+    rec.add_with_limit(&format!("{name}/find_frame seconds"), secs, "s", 0.15);
 }
 
 fn main() {
     edgelit::alloc::keep_freed_memory();
     let filter = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let wanted = |n: &str| filter.as_ref().is_none_or(|f| n.contains(f.as_str()));
+    let mut rec = record::Record::new("frame");
     if wanted("demo") {
         let (demo, _) = demo_scan(&DemoOptions { triangles: 20_000, seed: 1 });
-        frame_time("demo", &demo);
+        frame_time(&mut rec, "demo", &demo);
     }
     let Some(dir) = scans::scans_dir() else {
         println!("frame bench: real scans skipped, ../shared/scans not found");
+        rec.finish();
         return;
     };
     let names = [
@@ -93,7 +102,7 @@ fn main() {
         let t = Instant::now();
         let stages = mesh_stages(mesh.clone(), &MeshStageOptions::default()).expect("mesh stages");
         let staged = t.elapsed().as_secs_f64();
-        frame_time(name, &stages.triangles);
+        frame_time(&mut rec, name, &stages.triangles);
         if !name.starts_with("happy-buddha") {
             continue;
         }
@@ -110,6 +119,9 @@ fn main() {
             "{name:<30} views: load {load:.3} s, mesh stages {staged:.3} s (frame {frame_stage:.3} s), \
              candidate views + sheet {views:.3} s"
         );
+        rec.add(&format!("{name}/views load seconds"), load, "s");
+        rec.add(&format!("{name}/views mesh stages seconds"), staged, "s");
+        rec.add_with_limit(&format!("{name}/views candidate views and sheet seconds"), views, "s", 1.5);
         // `edgelit run` without streaming.
         let out = std::env::temp_dir().join(format!("edgelit-bench-frame-{}", std::process::id()));
         let run_options = PipelineOptions {
@@ -135,5 +147,8 @@ fn main() {
              (beside the planner); added by the frame at most {:.3} s",
             frame + views
         );
+        rec.add(&format!("{name}/run seconds (without the load)"), total, "s");
+        rec.add_with_limit(&format!("{name}/run frame + views.png seconds"), frame + views, "s", 0.2);
     }
+    rec.finish();
 }

@@ -25,9 +25,10 @@ use timing::median;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
 use edgelit::pattern::to_svg_string;
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use edgelit::preview::{render_lamp, LampOptions};
 use edgelit::view::lines::Style;
-use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
+use edgelit::view::{make_pattern, PatternOptions};
 use std::time::Instant;
 
 fn bench(rec: &mut record::Record, name: &str, scan: Mesh) {

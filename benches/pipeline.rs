@@ -10,8 +10,9 @@ mod scans;
 
 use edgelit::gcode::JobSettings;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
+use edgelit::pipeline::MeshStageOptions;
 use edgelit::pipeline::{prepare, PipelineOptions, RunFiles};
-use edgelit::view::{MeshStageOptions, PatternOptions};
+use edgelit::view::PatternOptions;
 use std::path::PathBuf;
 use std::time::Instant;
 

@@ -2,8 +2,8 @@
 //!
 //! Prints, per scan and method, the time of the simplification itself (repaired mesh in memory →
 //! simplified mesh, as `mesh::simplify::simplify` does it), the Hausdorff figure and its time,
-//! and the whole `simplify --json` command (load, repair, simplify, Hausdorff, save) run
-//! in-process through the CLI code. Skips with a message when the scans folder is absent. The
+//! and the whole `simplify` command's work (load, repair, simplify, Hausdorff, degenerate count,
+//! save: the library calls `edgelit simplify` makes, in the same order) in-process. Skips with a message when the scans folder is absent. The
 //! process uses the `edgelit` binary's allocator settings (`edgelit::alloc::keep_freed_memory`).
 
 #[path = "support/record.rs"]
@@ -11,12 +11,30 @@ mod record;
 #[path = "../tests/support/scans.rs"]
 mod scans;
 
-use clap::Parser;
-use edgelit::mesh::load::{load_mesh, LoadOptions};
-use edgelit::mesh::repair::{repair, RepairOptions};
+use edgelit::mesh::load::{load_mesh, require_triangles, save_mesh, LoadOptions};
+use edgelit::mesh::repair::{count_degenerate, repair, RepairOptions};
 use edgelit::mesh::simplify::hausdorff::{hausdorff, HausdorffOptions};
 use edgelit::mesh::simplify::{simplify, Goal, Method, SimplifyOptions};
+use std::path::Path;
 use std::time::Instant;
+
+/// What `edgelit simplify IN -o OUT --target-faces N --method M` does, through the same library
+/// calls: load, repair with the defaults, simplify, the Hausdorff distance to the loaded scan
+/// (100,000 samples, the command's default), the degenerate count of the result, save. Returns
+/// the faces written and the Hausdorff distance (mm).
+fn whole_command(input: &Path, output: &Path, options: &SimplifyOptions) -> (usize, f64) {
+    let loaded = load_mesh(input, &LoadOptions::default()).expect("scan loads");
+    require_triangles(input, &loaded).expect("a triangle mesh");
+    let mut repaired = loaded.mesh.clone();
+    repaired.normals.clear();
+    repair(&mut repaired, &RepairOptions::default());
+    let (out, _) = simplify(&repaired, options).expect("simplifies");
+    drop(repaired);
+    let h = hausdorff(&loaded.mesh, &out, &HausdorffOptions { samples: 100_000, ..Default::default() });
+    std::hint::black_box(count_degenerate(&out, &RepairOptions::default().degenerate).total());
+    save_mesh(output, &out).expect("saves");
+    (out.faces.len(), h.hausdorff_mm)
+}
 
 /// The best of `runs` wall times of `f`, seconds, and its last result.
 fn best_of<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, T) {
@@ -70,24 +88,8 @@ fn main() {
             rec.add(&format!("{name}/{} hausdorff mm", method.name()), h.hausdorff_mm, "mm");
             let out_path = std::env::temp_dir().join(format!("edgelit-bench-{name}-{}.stl", method.name()));
             let runs = if mesh.faces.len() > 1_000_000 { 1 } else { 3 };
-            let (csecs, outcome) = best_of(runs, || {
-                let cli = edgelit::cli::Cli::try_parse_from([
-                    "edgelit",
-                    "simplify",
-                    path.to_str().expect("utf-8 path"),
-                    "-o",
-                    out_path.to_str().expect("utf-8 path"),
-                    "--target-faces",
-                    &target.to_string(),
-                    "--method",
-                    method.name(),
-                    "--json",
-                ])
-                .expect("arguments parse");
-                let edgelit::cli::Command::Simplify(args) = cli.command else { unreachable!() };
-                edgelit::cli::simplify::run(args).expect("command runs")
-            });
-            println!("        whole command {:.3} s  ({})", csecs, outcome.json["timings"]);
+            let (csecs, (faces, hmm)) = best_of(runs, || whole_command(&path, &out_path, &options));
+            println!("        whole command {csecs:.3} s  ({faces} faces, Hausdorff {hmm:.4} mm)");
             rec.add(&format!("{name}/{} whole command seconds", method.name()), csecs, "s");
             let _ = std::fs::remove_file(&out_path);
         }

@@ -43,8 +43,9 @@ mod scans;
 
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use edgelit::view::candidates::{candidate_views, candidate_views_reusing, save_views_sheet, CandidateView};
-use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
+use edgelit::view::{make_pattern, PatternOptions};
 use std::time::Instant;
 
 /// CPU seconds (user + sys) of this process so far.

@@ -3,8 +3,9 @@
 //!
 //! The pipeline (see docs/ARCHITECTURE.md): [`mesh`] (read, weld, repair, fuse, simplify, quad,
 //! frame) → [`view`] → [`pattern`] → [`plan`] → [`gcode`] → [`device`]. Each stage is a library
-//! function with typed input, output and report; [`pipeline`] runs the mesh-to-job stages as
-//! `edgelit run` and the operator's page do.
+//! function with typed input, output and report; [`pipeline`] holds the entry points that run
+//! them in order (`mesh_stages`, `load_pattern_input`, `prepare`) and the pattern flags the
+//! command line and the operator's page share (`pipeline::flags`).
 //!
 //! # The API
 //!
@@ -15,18 +16,14 @@
 //! materials), [`preview`], [`plate_quality`], [`output`] (atomic file writes), [`error`] and the
 //! front end [`serve`].
 //!
-//! Not API, though public: `cli` is the `edgelit` binary's command line (argument parsing and
-//! report printing). It stays in the library for now because `src/main.rs` runs it, the
-//! operator's page still parses its pattern options through `cli::pattern::PatternArgs`, and
-//! `benches/simplify.rs` runs a command in-process; moving it into the binary waits for those.
-//! `alloc` is the binary's allocator setting, public so the benches measure with it too. Both are
-//! hidden from the documentation.
+//! The command line is the `edgelit` binary's own (`src/cli/`, a module of `src/main.rs`): it
+//! parses arguments, calls these entry points and prints their reports. `alloc` is the binary's
+//! allocator setting, public so the benches measure with it too; it is hidden from the
+//! documentation.
 
 #[doc(hidden)]
 pub mod alloc;
 pub mod calibrate;
-#[doc(hidden)]
-pub mod cli;
 pub mod device;
 pub mod error;
 pub mod gcode;

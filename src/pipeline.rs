@@ -1,24 +1,256 @@
-//! The operator's whole job up to the machine: scan → repair → simplify → quad → pattern → plan →
-//! G-code, each stage's result written into one run folder, with a report of every stage and its
-//! share of the time. Streaming (the last step of `edgelit run`) is [`crate::device::job`]'s.
+//! The pipeline's entry points, readable in one file: the mesh stages a scan goes through
+//! ([`mesh_stages`]: fuse, repair, simplify, frame, quad), the input of the pattern stage from a
+//! file ([`load_pattern_input`], [`pattern_from_file`]), and the operator's whole job up to the
+//! machine ([`prepare`]: scan → repair → simplify → quad → pattern → plan → G-code, each stage's
+//! result written into one run folder, with a report of every stage and its share of the time).
+//! Streaming (the last step of `edgelit run`) is [`crate::device::job`]'s. The pattern options as
+//! the command line and the operator's page give them are [`flags`]'.
 //!
 //! Output files are written atomically as each stage finishes; `job.gcode` and `report.json` are
 //! removed first, so a run that fails part-way never leaves a job from an earlier run looking like
 //! the result of this one.
 
+pub mod flags;
+
 use crate::error::{Context, Result};
 use crate::gcode::{build_job, GcodeOptions, Job, JobSettings};
-use crate::mesh::load::save_mesh;
-use crate::mesh::obj::write_obj;
-use crate::mesh::Mesh;
+use crate::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
+use crate::mesh::fuse::{fuse, needs_fusion, FuseNeed, FuseOptions, FuseReport};
+use crate::mesh::load::{load_mesh, read_input_file, save_mesh, LoadOptions};
+use crate::mesh::obj::{parse_obj, write_obj};
+use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport, WrapKind};
+use crate::mesh::repair::{repair, RepairOptions, RepairReport};
+use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
+use crate::mesh::{Mesh, QuadMesh};
 use crate::output::write_atomic;
 use crate::pattern::{save_svg, Pattern};
 use crate::plate_quality::{plate_quality, PlateQuality};
-use crate::view::{make_pattern, mesh_stages, MeshStageOptions, MeshStages, PatternOptions, PatternReport};
+use crate::view::{make_pattern, PatternOptions, PatternReport};
+use glam::DVec3;
 use serde_json::{json, Value};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Options of [`mesh_stages`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshStageOptions {
+    /// Degenerate-triangle repair (defaults: 2°, 0.01 mm).
+    pub repair: RepairOptions,
+    /// Simplification before the quad conversion (default: the paper's edge-length merging to
+    /// [`DEFAULT_FACES`] faces); `None` keeps the repaired scan as it is.
+    pub simplify: Option<SimplifyOptions>,
+    /// Quad conversion: default wrap, [`DEFAULT_QUADS`] quads.
+    pub quad: QuadOptions,
+    /// Volumetric fusion before repair (`--fuse`, default auto) and its options.
+    pub fuse: FuseMode,
+    /// Voxel, hole size and budget of the fusion.
+    pub fuse_options: FuseOptions,
+}
+
+/// When [`mesh_stages`] fuses the scan first (`--fuse on|off|auto`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum FuseMode {
+    /// Fuse when [`needs_fusion`] says the scan needs it (pieces or holes).
+    #[default]
+    Auto,
+    /// Always fuse.
+    On,
+    /// Never fuse.
+    Off,
+}
+
+/// Quads the scan-to-pattern path aims for (the issue: 2,500).
+pub const DEFAULT_QUADS: u32 = 2_500;
+
+/// Faces a scan is simplified to before the quad conversion (the paper's production run: ~20,000).
+pub const DEFAULT_FACES: usize = 20_000;
+
+impl Default for MeshStageOptions {
+    fn default() -> Self {
+        Self {
+            repair: RepairOptions::default(),
+            simplify: Some(SimplifyOptions::new(Method::Merge, Goal::TargetFaces(DEFAULT_FACES))),
+            quad: QuadOptions { grid: GridChoice::TargetQuads(DEFAULT_QUADS), ..QuadOptions::default() },
+            fuse: FuseMode::Auto,
+            fuse_options: FuseOptions::default(),
+        }
+    }
+}
+
+/// The inputs of [`make_pattern`] made from a scan, with the stages' reports.
+#[derive(Debug, Clone)]
+pub struct MeshStages {
+    /// The repaired and simplified triangle mesh: the surface the quads were projected onto and
+    /// hidden lines are tested against.
+    pub triangles: Mesh,
+    /// The quad wireframe.
+    pub quads: QuadMesh,
+    /// What repair did.
+    pub repair: RepairReport,
+    /// What simplification did (`None` when it was skipped or the scan was already small enough).
+    pub simplify: Option<SimplifyReport>,
+    /// What the quad conversion did.
+    pub quad: QuadReport,
+    /// The subject's up and front, found on the simplified mesh.
+    pub frame: SubjectFrame,
+    /// What the fusion did (`None` when it did not run).
+    pub fuse: Option<FuseReport>,
+    /// The auto-mode verdict (`None` with `--fuse on|off`).
+    pub fuse_need: Option<FuseNeed>,
+    /// Wall time of each stage, seconds: `fuse`, `repair`, `simplify`, `frame`, `quad`.
+    pub seconds: Vec<(&'static str, f64)>,
+}
+
+/// The mesh stages a scan goes through before [`make_pattern`]: fusion (by `options.fuse`; see
+/// [`crate::mesh::fuse`]), repair, simplification to about
+/// [`DEFAULT_FACES`] faces (skipped when the repaired scan is no larger), then the quad conversion
+/// to about [`DEFAULT_QUADS`] quads. Errors name the stage.
+pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
+    let t = Instant::now();
+    let fuse_need = (options.fuse == FuseMode::Auto).then(|| needs_fusion(&scan));
+    let (mut scan, fuse_report) = match (options.fuse, &fuse_need) {
+        (FuseMode::On, _) | (FuseMode::Auto, Some(FuseNeed { fuse: true, .. })) => {
+            let (fused, report) = fuse(&scan, &options.fuse_options).context("fuse")?;
+            (fused, Some(report))
+        }
+        _ => (scan, None),
+    };
+    let fuse_seconds = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let repair_report = repair(&mut scan, &options.repair);
+    let simplify_options = options.simplify.filter(|opts| needs_simplify(&scan, opts));
+    let mut seconds = vec![("fuse", fuse_seconds), ("repair", t.elapsed().as_secs_f64())];
+    let t = Instant::now();
+    let (mesh, simplify_report) = match simplify_options {
+        Some(opts) => {
+            let (m, r) = simplify(&scan, &opts).context("simplify")?;
+            (m, Some(r))
+        }
+        None => (scan, None),
+    };
+    seconds.push(("simplify", t.elapsed().as_secs_f64()));
+    // The subject's frame: its up is the quad stage's guide axis unless one was given.
+    let t = Instant::now();
+    let frame = find_frame(&mesh, &FrameOptions::default());
+    let mut quad_options = options.quad.clone();
+    if quad_options.axis == AxisChoice::Auto && quad_options.wrap != WrapKind::Plane && frame.warning.is_none() {
+        quad_options.axis = AxisChoice::Given(frame.up);
+    }
+    seconds.push(("frame", t.elapsed().as_secs_f64()));
+    let t = Instant::now();
+    let quad = quadrangulate(&mesh, &quad_options).context("quad")?;
+    seconds.push(("quad", t.elapsed().as_secs_f64()));
+    Ok(MeshStages {
+        triangles: mesh,
+        quads: quad.mesh,
+        repair: repair_report,
+        simplify: simplify_report,
+        quad: quad.report,
+        frame,
+        fuse: fuse_report,
+        fuse_need,
+        seconds,
+    })
+}
+
+/// Whether `opts` would reduce `mesh` at all (a target at or above its size is a no-op).
+fn needs_simplify(mesh: &Mesh, opts: &SimplifyOptions) -> bool {
+    match opts.goal {
+        Goal::TargetFaces(n) => mesh.faces.len() > n,
+        Goal::EdgeThreshold(_) => true,
+    }
+}
+
+/// What an input file became.
+#[derive(Debug, Clone)]
+pub struct PatternInput {
+    /// The wireframe.
+    pub quads: QuadMesh,
+    /// The surface for hidden lines.
+    pub triangles: Mesh,
+    /// `quad-obj` or `scan`.
+    pub kind: &'static str,
+    /// The mesh stages' reports, for a scan.
+    pub stages: Option<(RepairReport, QuadReport)>,
+    /// The subject's frame the mesh stages found, for a scan.
+    pub frame: Option<SubjectFrame>,
+    /// What the fusion did, for a scan that was fused.
+    pub fuse: Option<FuseReport>,
+}
+
+/// Reads `path` for [`make_pattern`]: an OBJ with quad faces is the wireframe (its faces split into
+/// triangles are the surface); any other mesh (STL, or an OBJ of triangles) is a scan and goes
+/// through [`mesh_stages`]. Units as [`load_mesh`]. `axis` is the guide axis for the quad stage.
+pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOptions) -> Result<PatternInput> {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        let bytes = read_input_file(path)?;
+        let mut data = parse_obj(&bytes).context(path.display())?;
+        if !data.quads.is_empty() {
+            let (lo, hi) = data
+                .points
+                .iter()
+                .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
+                    (lo.min(p.as_dvec3()), hi.max(p.as_dvec3()))
+                });
+            let diagonal = if lo.is_finite() { (hi - lo).length() } else { 0.0 };
+            let factor = load.units.resolve(diagonal).mm_per_unit();
+            for p in &mut data.points {
+                *p *= factor;
+            }
+            let quads = QuadMesh { points: data.points.clone(), quads: data.quads.clone() };
+            let triangles = data.into_mesh();
+            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None, frame: None, fuse: None });
+        }
+    }
+    let loaded = load_mesh(path, load)?;
+    let s = mesh_stages(loaded.mesh, stages).context(path.display())?;
+    Ok(PatternInput {
+        quads: s.quads,
+        triangles: s.triangles,
+        kind: "scan",
+        stages: Some((s.repair, s.quad)),
+        frame: Some(s.frame),
+        fuse: s.fuse,
+    })
+}
+
+/// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
+/// (the guide axis of `options.up`, if given, is also the quad stage's axis). For a quad OBJ the
+/// surface is its own quads, so the chord allowance of the hidden-line test is turned off.
+pub fn pattern_from_file(
+    path: &Path,
+    load: &LoadOptions,
+    options: &PatternOptions,
+) -> Result<(Pattern, PatternReport)> {
+    pattern_from_file_fused(path, load, options, FuseMode::Auto).map(|(pattern, report, _)| (pattern, report))
+}
+
+/// [`pattern_from_file`] with the fusion of a scan chosen by `fuse` (its default voxel from the
+/// plate of `options`, no Hausdorff measurement); also returns the fusion's report when it ran.
+pub fn pattern_from_file_fused(
+    path: &Path,
+    load: &LoadOptions,
+    options: &PatternOptions,
+    fuse: FuseMode,
+) -> Result<(Pattern, PatternReport, Option<FuseReport>)> {
+    let mut stages = MeshStageOptions { fuse, ..MeshStageOptions::default() };
+    stages.fuse_options.plate_mm = options.plate_mm;
+    stages.fuse_options.hausdorff_samples = 0;
+    if let Some(up) = options.up {
+        stages.quad.axis = AxisChoice::Given(up);
+    }
+    let input = load_pattern_input(path, load, &stages)?;
+    let mut options = options.clone();
+    if input.kind == "quad-obj" {
+        options.hidden.chord_factor = 0.0;
+    }
+    if options.subject.is_none() {
+        options.subject = input.frame.clone();
+    }
+    let (pattern, report) = make_pattern(&input.quads, &input.triangles, &options).context(path.display())?;
+    Ok((pattern, report, input.fuse))
+}
 
 /// What the pipeline is told, each stage's options in one place.
 #[derive(Debug, Clone)]

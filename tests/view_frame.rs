@@ -11,7 +11,7 @@ use edgelit::mesh::frame::{find_frame, FrameOptions};
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::shapes::grid;
 use edgelit::mesh::Mesh;
-use edgelit::view::{mesh_stages, MeshStageOptions};
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use glam::{DVec3, Vec3};
 
 fn edgelit() -> Command {

@@ -15,7 +15,7 @@ use edgelit::mesh::demo::{demo_scan, DemoOptions};
 use edgelit::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::Mesh;
-use edgelit::view::{mesh_stages, MeshStageOptions};
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use glam::{DQuat, DVec3};
 
 /// Rotations per mesh.

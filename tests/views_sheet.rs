@@ -3,9 +3,10 @@
 //! (src/view/thumbnail.rs), and the sheet still drawn for every candidate.
 
 use edgelit::mesh::demo::{demo_scan, DemoOptions};
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 use edgelit::view::candidates::{candidate_views, candidate_views_reusing, save_views_sheet};
 use edgelit::view::lines::Style;
-use edgelit::view::{make_pattern, mesh_stages, MeshStageOptions, PatternOptions};
+use edgelit::view::{make_pattern, PatternOptions};
 
 /// `run`'s sheet: the candidate seen from the real plate's view is that plate (its fine hidden
 /// lines, its kerf-offset cut), the others are the sheet's own pictures, the same as `views`
@@ -62,7 +63,7 @@ fn a_thumbnail_draws_the_plates_own_view_outline_and_lines() {
     }
 }
 
-fn check_thumbnails(stages: &edgelit::view::MeshStages, options: &PatternOptions, low: f64, high: f64) {
+fn check_thumbnails(stages: &edgelit::pipeline::MeshStages, options: &PatternOptions, low: f64, high: f64) {
     let views = candidate_views(&stages.quads, &stages.triangles, options).unwrap();
     for name in ["front", "three-quarter-left", "right", "back"] {
         let v = views.iter().find(|v| v.name == name).unwrap();

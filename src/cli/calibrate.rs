@@ -4,14 +4,16 @@
 //! are reported, and the burned plate is drawn into `burn.png` next to the program.
 
 use super::Outcome;
-use crate::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
-use crate::calibrate::{build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun};
-use crate::device::job::{default_journal_path, JobOutcome, ProgressStyle, RunOptions};
-use crate::device::link::LinkSpec;
-use crate::error::{Error, Result};
-use crate::gcode::JobSettings;
-use crate::output::write_atomic;
-use crate::profile::Profile;
+use edgelit::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
+use edgelit::calibrate::{
+    build_grid, calibration_program, grid_run, parse_range, CalibrationMode, GridOptions, GridRun,
+};
+use edgelit::device::job::{default_journal_path, JobOutcome, ProgressStyle, RunOptions};
+use edgelit::device::link::LinkSpec;
+use edgelit::error::{Error, Result};
+use edgelit::gcode::JobSettings;
+use edgelit::output::write_atomic;
+use edgelit::profile::Profile;
 use std::fmt::Write as _;
 use std::io::Write;
 use std::path::PathBuf;
@@ -20,10 +22,10 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Machine profile: a name or a `.toml` path.
-    #[arg(long, value_name = "NAME|PATH", default_value = crate::profile::DEFAULT_PROFILE)]
+    #[arg(long, value_name = "NAME|PATH", default_value = edgelit::profile::DEFAULT_PROFILE)]
     pub profile: String,
     /// Material of the profile whose passes and air assist apply (and whose values centre the grid).
-    #[arg(long, value_name = "NAME", default_value = crate::profile::DEFAULT_MATERIAL)]
+    #[arg(long, value_name = "NAME", default_value = edgelit::profile::DEFAULT_MATERIAL)]
     pub material: String,
     /// Look for profiles in this folder first.
     #[arg(long, value_name = "DIR")]
@@ -138,14 +140,20 @@ pub fn run(args: Args) -> Result<Outcome> {
     let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
     // The job grammar and the work area, before the port opens (the check `send` makes).
     let label = args.output.display().to_string();
-    let policy = crate::gcode::grammar::Policy::default();
-    crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
+    let policy = edgelit::gcode::grammar::Policy::default();
+    edgelit::gcode::streamable::check_streamable(
+        &label,
+        text.as_bytes(),
+        &policy,
+        profile.work_area_mm,
+        &profile.name,
+    )?;
     let journal = default_journal_path(&args.output);
     let job_options = RunOptions {
         journal: Some(journal),
         job_label: args.output.display().to_string(),
         progress: ProgressStyle::auto(),
-        welcome_timeout: crate::device::job::welcome_timeout(&profile),
+        welcome_timeout: edgelit::device::job::welcome_timeout(&profile),
         ..RunOptions::default()
     };
     let report = super::send::run_with_operator_controls(&text, &profile, &spec, job_options)
@@ -194,16 +202,16 @@ pub fn run(args: Args) -> Result<Outcome> {
 fn cell_table(power: &[f64], speed: &[f64], run: &GridRun, model: &CutModel) -> String {
     let mut t = format!(
         "energy per mm (J/mm) on the simulated engraver, * = cut through ({} W laser, {} mm plate: {:.2} J/mm cuts)\n",
-        crate::profile::fmt_num(model.laser_watts),
-        crate::profile::fmt_num(model.thickness_mm),
+        edgelit::profile::fmt_num(model.laser_watts),
+        edgelit::profile::fmt_num(model.thickness_mm),
         model.cut_through_j_per_mm()
     );
     let _ = write!(t, "{:>14}", "mm/min \\ %");
     for p in power {
-        let _ = write!(t, " {:>9}", crate::calibrate::label_number(*p));
+        let _ = write!(t, " {:>9}", edgelit::calibrate::label_number(*p));
     }
     for (r, s) in speed.iter().enumerate() {
-        let _ = write!(t, "\n{:>14}", crate::calibrate::label_number(*s));
+        let _ = write!(t, "\n{:>14}", edgelit::calibrate::label_number(*s));
         for c in 0..power.len() {
             let cell = &run.cells[r * power.len() + c];
             let mark = if cell.cut_through { "*" } else { " " };

@@ -1,10 +1,10 @@
 //! `edgelit demo-scan -o scan.stl`: writes the built-in synthetic bust scan (see `mesh::demo`).
 
 use super::Outcome;
-use crate::error::{Error, Result};
-use crate::mesh::demo::{demo_scan, DemoOptions};
-use crate::mesh::stl::write_binary_stl;
-use crate::output::write_atomic;
+use edgelit::error::{Error, Result};
+use edgelit::mesh::demo::{demo_scan, DemoOptions};
+use edgelit::mesh::stl::write_binary_stl;
+use edgelit::output::write_atomic;
 use std::path::PathBuf;
 
 /// Arguments of `edgelit demo-scan`.

@@ -1,12 +1,12 @@
 //! `edgelit fuse IN -o OUT [--voxel MM] [--close-holes MM] [--json]`: one surface from a raw scan
-//! (overlapping passes merged, floaters dropped, small holes closed); see [`crate::mesh::fuse`].
+//! (overlapping passes merged, floaters dropped, small holes closed); see [`edgelit::mesh::fuse`].
 
 use super::mesh_args::MeshInputArgs;
 use super::Outcome;
-use crate::error::{Context, Result};
-use crate::mesh::fuse::{fuse, FuseOptions, FuseReport};
-use crate::mesh::load::{load_mesh, save_mesh};
-use crate::plate_quality::PlateQuality;
+use edgelit::error::{Context, Result};
+use edgelit::mesh::fuse::{fuse, FuseOptions, FuseReport};
+use edgelit::mesh::load::{load_mesh, save_mesh};
+use edgelit::plate_quality::PlateQuality;
 use std::path::PathBuf;
 use std::time::Instant;
 

@@ -1,11 +1,11 @@
 //! `edgelit gcode IN -o OUT.gcode`: plan a plate pattern and write the GRBL laser job.
 
 use super::Outcome;
-use crate::error::Result;
-use crate::gcode::{build_job, GcodeOptions, JobSettings};
-use crate::output::write_atomic;
-use crate::pattern::{load_svg_with, SvgReadOptions};
-use crate::plan::PlanOptions;
+use edgelit::error::Result;
+use edgelit::gcode::{build_job, GcodeOptions, JobSettings};
+use edgelit::output::write_atomic;
+use edgelit::pattern::{load_svg_with, SvgReadOptions};
+use edgelit::plan::PlanOptions;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -28,12 +28,12 @@ pub struct Args {
     #[arg(long, value_name = "DIR")]
     pub profile_dir: Option<PathBuf>,
     /// Time budget of the stroke-order improvement in ms (deterministic for a given input; 0 = nearest neighbour only).
-    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS,
+    #[arg(long, value_name = "MS", default_value_t = edgelit::plan::DEFAULT_BUDGET_MS,
           value_parser = super::limits::count::<u64, { super::limits::PLAN_BUDGET_MS }>)]
     pub plan_budget_ms: u64,
     /// Largest distance (mm on the plate) between a curve of an SVG input and the straight
     /// segments it is flattened into.
-    #[arg(long, value_name = "MM", default_value_t = crate::svg_read::DEFAULT_TOLERANCE_MM)]
+    #[arg(long, value_name = "MM", default_value_t = edgelit::svg_read::DEFAULT_TOLERANCE_MM)]
     pub tolerance: f64,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
@@ -46,9 +46,9 @@ pub fn run(args: Args) -> Result<Outcome> {
     let ext = args.input.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
     let (pattern, plate_height) = if ext == "obj" || ext == "stl" {
         // A quad OBJ or a scan: run the pattern stage with its defaults first.
-        let options = crate::view::PatternOptions::default();
-        let load = crate::mesh::load::LoadOptions::default();
-        let (pattern, _) = crate::view::pattern_from_file(&args.input, &load, &options)?;
+        let options = edgelit::view::PatternOptions::default();
+        let load = edgelit::mesh::load::LoadOptions::default();
+        let (pattern, _) = edgelit::pipeline::pattern_from_file(&args.input, &load, &options)?;
         (pattern, Some(options.plate_mm[1]))
     } else {
         let svg = load_svg_with(&args.input, &SvgReadOptions { tolerance_mm: args.tolerance })?;

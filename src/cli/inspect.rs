@@ -2,8 +2,8 @@
 
 use super::mesh_args::{DegenerateArgs, MeshInputArgs};
 use super::Outcome;
-use crate::error::Result;
-use crate::mesh::inspect::inspect_file;
+use edgelit::error::Result;
+use edgelit::mesh::inspect::inspect_file;
 use std::path::PathBuf;
 
 /// Arguments of `edgelit inspect`.

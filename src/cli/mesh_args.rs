@@ -1,9 +1,9 @@
 //! Arguments shared by every subcommand that reads a mesh file.
 
-use crate::error::{Error, Result};
-use crate::mesh::load::LoadOptions;
-use crate::mesh::repair::DegenerateOptions;
-use crate::mesh::units::Units;
+use edgelit::error::{Error, Result};
+use edgelit::mesh::load::LoadOptions;
+use edgelit::mesh::repair::DegenerateOptions;
+use edgelit::mesh::units::Units;
 
 /// How to read the input mesh.
 #[derive(Debug, Clone, clap::Args)]

@@ -6,8 +6,8 @@
 //! - No algorithm lives here: each subcommand file turns its arguments into one library call and its
 //!   report into an [`Outcome`].
 
-use crate::error::Error;
 use clap::{Parser, Subcommand};
+use edgelit::error::Error;
 use std::io::Write;
 
 pub mod calibrate;

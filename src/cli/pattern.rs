@@ -2,101 +2,14 @@
 //! its lit-lamp preview.
 
 use super::mesh_args::MeshInputArgs;
-use super::quad::parse_axis;
 use super::Outcome;
-use crate::error::{Error, Result};
-use crate::mesh::quad::AxisChoice;
-use crate::pattern::{load_svg_with, save_svg, SvgReadOptions};
-use crate::preview::{save_lamp_png, LampOptions};
-use crate::view::lines::{LineSet, LinesOptions, Style};
-use crate::view::orient::parse_view;
-use crate::view::outline::OutlineOptions;
-use crate::view::project::{HiddenMode, HiddenOptions, Projection};
-use crate::view::{pattern_from_file_fused, FuseMode, PatternOptions};
+use edgelit::error::{Error, Result};
+use edgelit::pattern::{load_svg_with, save_svg, SvgReadOptions};
+use edgelit::pipeline::flags::PatternFlags;
+use edgelit::pipeline::{pattern_from_file_fused, FuseMode};
+use edgelit::preview::{save_lamp_png, LampOptions};
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// `--projection`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ProjectionArg {
-    /// Orthographic (parallel) projection.
-    Ortho,
-    /// Perspective projection (see --fov).
-    Persp,
-}
-
-/// `--hidden`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum HiddenArg {
-    /// Remove the lines the surface hides.
-    Remove,
-    /// Keep every line (see-through wireframe).
-    Keep,
-}
-
-/// The view, hidden-line, outline and plate options, shared by `pattern`, `gcode` and `run`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct PatternArgs {
-    /// View: auto (the subject's front), front, three-quarter-left, three-quarter-right, left, right,
-    /// back, top, bottom (relative to the subject), or AZ,EL in degrees on the file's axes.
-    #[arg(long, default_value = "auto", allow_hyphen_values = true)]
-    pub view: String,
-    /// Turn the picture counter-clockwise on the plate by this many degrees.
-    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_hyphen_values = true)]
-    pub roll: f64,
-    /// Guide axis, vertical on the plate (and the quad stage's axis for a scan): auto, x, y, z, -y, or X,Y,Z.
-    #[arg(long, value_name = "AXIS", default_value = "auto", allow_hyphen_values = true)]
-    pub axis: String,
-    /// Projection.
-    #[arg(long, value_enum, default_value = "ortho")]
-    pub projection: ProjectionArg,
-    /// Field of view of the perspective projection (degrees).
-    #[arg(long, value_name = "DEG", default_value_t = 30.0)]
-    pub fov: f64,
-    /// Remove or keep hidden lines.
-    #[arg(long, value_enum, default_value = "remove")]
-    pub hidden: HiddenArg,
-    /// Engrave the outer silhouette just inside the cut (the default; kept for old scripts).
-    #[arg(long, conflicts_with = "no_silhouette")]
-    pub silhouette: bool,
-    /// Do not engrave the outer silhouette.
-    #[arg(long)]
-    pub no_silhouette: bool,
-    /// Accent lines: any of contours, creases, suggestive (comma-separated), or none.
-    #[arg(long, value_name = "KINDS", default_value = "contours")]
-    pub lines: String,
-    /// Line style: slices (sections across the up axis, the default), grid (the paper's U/V quads)
-    /// or depth (lines of constant depth).
-    #[arg(long, value_name = "STYLE", default_value = "slices")]
-    pub style: String,
-    /// Line pitch of the slices and depth styles on the plate (mm); the grid's is set by --quads.
-    #[arg(long, value_name = "MM", default_value_t = 3.0, allow_hyphen_values = true)]
-    pub spacing: f64,
-    /// Outward offset of the cut outline from the silhouette (mm; negative shrinks).
-    #[arg(long, value_name = "MM", default_value_t = 4.0, allow_hyphen_values = true)]
-    pub outline_offset: f64,
-    /// The LED-base tab under the object, WxH in mm (0x0 for none).
-    #[arg(long, value_name = "WxH", default_value = "60x8")]
-    pub base_tab: String,
-    /// Laser kerf (mm); the cut path runs half of it outside the outline.
-    #[arg(long, value_name = "MM", default_value_t = 0.2)]
-    pub kerf: f64,
-    /// Width of the bridges that join separate pieces (mm).
-    #[arg(long, value_name = "MM", default_value_t = 4.0)]
-    pub bridge_width: f64,
-    /// The plate, WxH in mm.
-    #[arg(long, value_name = "WxH", default_value = "150x200")]
-    pub plate: String,
-    /// Keep everything this far inside the plate edge (mm).
-    #[arg(long, value_name = "MM", default_value_t = 5.0)]
-    pub margin: f64,
-    /// Plate mm per model mm (default: as large as fits).
-    #[arg(long)]
-    pub scale: Option<f64>,
-    /// Mirror in X (engrave on the back face).
-    #[arg(long)]
-    pub mirror: bool,
-}
 
 /// Arguments of `edgelit pattern`.
 #[derive(Debug, clap::Args)]
@@ -108,9 +21,9 @@ pub struct Args {
     #[arg(short, long, value_name = "OUT.svg")]
     pub output: PathBuf,
     #[command(flatten)]
-    pub pattern: PatternArgs,
+    pub pattern: PatternFlags,
     /// For an SVG input: largest distance (mm) between a curve and its flattened segments.
-    #[arg(long, value_name = "MM", default_value_t = crate::svg_read::DEFAULT_TOLERANCE_MM)]
+    #[arg(long, value_name = "MM", default_value_t = edgelit::svg_read::DEFAULT_TOLERANCE_MM)]
     pub tolerance: f64,
     /// Also write the lit-lamp preview PNG here.
     #[arg(long, value_name = "PREVIEW.png")]
@@ -126,68 +39,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// Parses `WxH` (e.g. `150x200`) for the option `name`; both ≥ 0.
-pub fn parse_size(name: &str, text: &str) -> Result<[f64; 2]> {
-    let bad = || Error::input(format!("--{name} {text:?}: expected WxH in mm, e.g. 150x200"));
-    let (w, h) = text.trim().split_once(['x', 'X']).ok_or_else(bad)?;
-    let (w, h): (f64, f64) = (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
-    if !(w.is_finite() && h.is_finite()) || w < 0.0 || h < 0.0 {
-        return Err(bad());
-    }
-    Ok([w, h])
-}
-
-/// The library options from the command line.
-pub fn options(args: &PatternArgs) -> Result<PatternOptions> {
-    let up = match parse_axis(&args.axis)? {
-        AxisChoice::Auto => None,
-        AxisChoice::Given(a) => Some(a),
-    };
-    // Checked whatever the projection, so a bad value never waits for `--projection persp`.
-    if !(args.fov.is_finite() && args.fov > 0.0 && args.fov < 180.0) {
-        return Err(Error::input(format!("--fov must be between 0 and 180 degrees (exclusive), got {}", args.fov)));
-    }
-    let plate = parse_size("plate", &args.plate)?;
-    if plate[0] <= 0.0 || plate[1] <= 0.0 {
-        return Err(Error::input(format!("--plate {}: width and height must be > 0 mm", args.plate)));
-    }
-    Ok(PatternOptions {
-        view: parse_view(&args.view)?,
-        roll_deg: args.roll,
-        up,
-        projection: match args.projection {
-            ProjectionArg::Ortho => Projection::Orthographic,
-            ProjectionArg::Persp => Projection::Perspective { fov_deg: args.fov },
-        },
-        hidden: HiddenOptions {
-            mode: match args.hidden {
-                HiddenArg::Remove => HiddenMode::Remove,
-                HiddenArg::Keep => HiddenMode::Keep,
-            },
-            ..HiddenOptions::default()
-        },
-        silhouette: !args.no_silhouette,
-        lines: LinesOptions {
-            style: Style::parse(&args.style)?,
-            lines: LineSet::parse(&args.lines)?,
-            spacing_mm: args.spacing,
-            ..LinesOptions::default()
-        },
-        outline: OutlineOptions {
-            offset_mm: args.outline_offset,
-            base_tab_mm: parse_size("base-tab", &args.base_tab)?,
-            kerf_mm: args.kerf,
-            bridge_width_mm: args.bridge_width,
-            ..OutlineOptions::default()
-        },
-        plate_mm: plate,
-        margin_mm: args.margin,
-        scale: args.scale,
-        mirror: args.mirror,
-        ..PatternOptions::default()
-    })
-}
-
 /// Runs `pattern`.
 pub fn run(args: Args) -> Result<Outcome> {
     let start = Instant::now();
@@ -197,7 +48,7 @@ pub fn run(args: Args) -> Result<Outcome> {
             args.output.display()
         )));
     }
-    let options = options(&args.pattern)?;
+    let options = args.pattern.options()?;
     let load = args.mesh.load_options()?;
     let is_svg = args.input.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if is_svg {
@@ -236,7 +87,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         return Ok(Outcome::ok(json, human));
     }
     let (pattern, report, fuse) = pattern_from_file_fused(&args.input, &load, &options, args.fuse)?;
-    let quality = crate::plate_quality::plate_quality(
+    let quality = edgelit::plate_quality::plate_quality(
         &pattern,
         report.tab_mm,
         options.outline.offset_mm,
@@ -283,17 +134,4 @@ pub fn run(args: Args) -> Result<Outcome> {
     );
     human.push_str(&super::fuse::quality_lines(&quality, fuse.as_ref()));
     Ok(Outcome::ok(json, human))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn size_syntax() {
-        assert_eq!(parse_size("plate", "150x200").unwrap(), [150.0, 200.0]);
-        assert_eq!(parse_size("base-tab", " 60X8.5 ").unwrap(), [60.0, 8.5]);
-        assert!(parse_size("plate", "150").unwrap_err().message.contains("WxH"));
-        assert!(parse_size("plate", "-1x5").is_err());
-    }
 }

@@ -1,5 +1,5 @@
 //! `edgelit peripherals status|on NAME|off NAME --profile NAME`: read and switch the Modbus
-//! peripherals a profile's `[peripherals]` section names (see [`crate::profile::peripherals`]).
+//! peripherals a profile's `[peripherals]` section names (see [`edgelit::profile::peripherals`]).
 //!
 //! `status --json` prints `{"points": {NAME: value}, "ok": bool, "faults": [text, ...]}` (bools
 //! for coils and inputs, scaled numbers for registers, null for a point that could not be read)
@@ -7,9 +7,9 @@
 //! print `{"point": NAME, "value": bool}` with the value read back.
 
 use super::Outcome;
-use crate::device::modbus::Peripherals;
-use crate::error::{Error, Result};
-use crate::profile::{Profile, DEFAULT_PROFILE};
+use edgelit::device::modbus::Peripherals;
+use edgelit::error::{Error, Result};
+use edgelit::profile::{Profile, DEFAULT_PROFILE};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::PathBuf;

@@ -3,13 +3,13 @@
 //!
 //! Wherever a profile is named, a path to a `.toml` file works too. Names are looked up in
 //! `--profile-dir`, then the built-in `firmware-profiles/` folder, then the copies built into the
-//! binary (see [`crate::profile::sources`]).
+//! binary (see [`edgelit::profile::sources`]).
 
 use super::Outcome;
-use crate::device::link::{Link, LinkSpec, SerialParams};
-use crate::device::settings::{compare, profile_updates, read_settings, Comparison};
-use crate::error::Result;
-use crate::profile::{edit, list_profiles, sources};
+use edgelit::device::link::{Link, LinkSpec, SerialParams};
+use edgelit::device::settings::{compare, profile_updates, read_settings, Comparison};
+use edgelit::error::Result;
+use edgelit::profile::{edit, list_profiles, sources};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -83,7 +83,7 @@ pub struct ReadArgs {
     #[arg(long, value_name = "PATH|tcp://HOST:PORT|mock")]
     pub port: String,
     /// The profile to compare with: a name or a path to a .toml file.
-    #[arg(long, value_name = "NAME|PATH", default_value = crate::profile::DEFAULT_PROFILE)]
+    #[arg(long, value_name = "NAME|PATH", default_value = edgelit::profile::DEFAULT_PROFILE)]
     pub profile: String,
     /// Write the machine's values into the profile's file (comments and layout kept, validated first).
     #[arg(long)]
@@ -136,7 +136,7 @@ fn list(args: ListArgs) -> Result<Outcome> {
 fn show(args: NamedArgs) -> Result<Outcome> {
     let resolved = sources::resolve(&args.profile, args.common.profile_dir.as_deref())?;
     let p = resolved.parse()?;
-    let f = crate::profile::fmt_num;
+    let f = edgelit::profile::fmt_num;
     let mut human = format!(
         "{} ({})\n\
          firmware {}, {} baud, rx buffer {} bytes, {} planner blocks, laser mode {}, power {}, air assist {}\n\
@@ -165,7 +165,7 @@ fn show(args: NamedArgs) -> Result<Outcome> {
         p.dtr_on_open,
     );
     for m in p.materials.values() {
-        let op = |o: &crate::profile::Operation| {
+        let op = |o: &edgelit::profile::Operation| {
             format!(
                 "{} % at {} mm/min x{}{}",
                 f(o.power_pct),
@@ -194,8 +194,8 @@ fn check(args: NamedArgs) -> Result<Outcome> {
     let mut human =
         format!("{}: ok ({} materials: {})", resolved.label(), p.materials.len(), p.material_names().join(", "));
     // Valid, but maybe not runnable: the step rate the max rates ask for (warnings, exit 0).
-    let line = crate::profile::schema_key_line(&resolved.text, "steps_per_mm").unwrap_or(1);
-    let warnings: Vec<String> = crate::profile::step_rate::step_rate_warnings(&p)
+    let line = edgelit::profile::schema_key_line(&resolved.text, "steps_per_mm").unwrap_or(1);
+    let warnings: Vec<String> = edgelit::profile::step_rate::step_rate_warnings(&p)
         .iter()
         .map(|w| format!("{}:{line}: steps_per_mm: {}", resolved.label(), w.message(p.firmware)))
         .collect();
@@ -230,7 +230,7 @@ fn read(args: ReadArgs) -> Result<Outcome> {
     let profile = resolved.parse()?;
     let spec = LinkSpec::parse(&args.port)?;
     let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, None)?;
-    let machine = read_settings(link, &profile, crate::device::job::welcome_timeout(&profile))?;
+    let machine = read_settings(link, &profile, edgelit::device::job::welcome_timeout(&profile))?;
     let comparisons = compare(&profile, &machine);
     let differences: Vec<&Comparison> = comparisons.iter().filter(|c| c.differs).collect();
 
@@ -269,9 +269,9 @@ fn read(args: ReadArgs) -> Result<Outcome> {
         if assignments.is_empty() {
             let _ = write!(human, "; --update: nothing to write, {} unchanged", resolved.label());
         } else {
-            let refused = |e: crate::error::Error| {
+            let refused = |e: edgelit::error::Error| {
                 let values: Vec<String> = assignments.iter().map(|(k, v)| format!("{k}={v}")).collect();
-                crate::error::Error::input(format!(
+                edgelit::error::Error::input(format!(
                     "--update refused: the machine's values ({}) do not make a valid profile: {}",
                     values.join(", "),
                     e.message

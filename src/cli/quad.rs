@@ -2,12 +2,12 @@
 
 use super::mesh_args::MeshInputArgs;
 use super::Outcome;
-use crate::error::{Error, Result};
-use crate::mesh::load::load_mesh;
-use crate::mesh::obj::write_obj;
-use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, WrapKind};
-use crate::output::write_atomic;
-use glam::DVec3;
+use edgelit::error::{Error, Result};
+use edgelit::mesh::load::load_mesh;
+use edgelit::mesh::obj::write_obj;
+use edgelit::mesh::quad::{quadrangulate, GridChoice, QuadOptions, WrapKind};
+use edgelit::output::write_atomic;
+use edgelit::pipeline::flags::parse_axis;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -48,41 +48,6 @@ pub struct Args {
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
-}
-
-/// Parses `--axis`: `auto`, `x`, `y`, `z` (either case, optionally signed: `-z`), or `X,Y,Z`.
-pub fn parse_axis(text: &str) -> Result<AxisChoice> {
-    let t = text.trim().to_ascii_lowercase();
-    let unit = match t.as_str() {
-        "auto" => return Ok(AxisChoice::Auto),
-        "x" | "+x" => Some(DVec3::X),
-        "y" | "+y" => Some(DVec3::Y),
-        "z" | "+z" => Some(DVec3::Z),
-        "-x" => Some(DVec3::NEG_X),
-        "-y" => Some(DVec3::NEG_Y),
-        "-z" => Some(DVec3::NEG_Z),
-        _ => None,
-    };
-    if let Some(a) = unit {
-        return Ok(AxisChoice::Given(a));
-    }
-    let parts: Vec<&str> = t.split(',').map(str::trim).collect();
-    let bad = || Error::input(format!("--axis {text:?}: expected auto, x, y, z or three numbers X,Y,Z"));
-    if parts.len() != 3 {
-        return Err(bad());
-    }
-    let mut v = [0.0f64; 3];
-    for (slot, p) in v.iter_mut().zip(&parts) {
-        *slot = p.parse::<f64>().map_err(|_| bad())?;
-    }
-    let a = DVec3::from_array(v);
-    if !a.is_finite() {
-        return Err(Error::input(format!("--axis {text:?}: components must be finite")));
-    }
-    if a.length() <= 1e-12 {
-        return Err(Error::input(format!("--axis {text:?}: the axis has zero length")));
-    }
-    Ok(AxisChoice::Given(a))
 }
 
 /// Parses `--grid UxV` (both at least 1; the wrap may require more, see `quadrangulate`).
@@ -129,7 +94,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     }
     let load_options = args.mesh.load_options()?;
     let loaded = load_mesh(&args.input, &load_options)?;
-    crate::mesh::load::require_triangles(&args.input, &loaded)?;
+    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
     let options = QuadOptions { wrap, axis, grid, ..QuadOptions::default() };
     let result = quadrangulate(&loaded.mesh, &options).map_err(|e| e.context(args.input.display()))?;
     write_atomic(&args.output, |w| write_obj(w, &result.mesh.points, &result.mesh.quads))?;
@@ -173,14 +138,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn axis_and_grid_syntax() {
-        assert_eq!(parse_axis("auto").unwrap(), AxisChoice::Auto);
-        assert_eq!(parse_axis("Y").unwrap(), AxisChoice::Given(DVec3::Y));
-        assert_eq!(parse_axis("-z").unwrap(), AxisChoice::Given(DVec3::NEG_Z));
-        assert_eq!(parse_axis("0, 2 ,0").unwrap(), AxisChoice::Given(DVec3::new(0.0, 2.0, 0.0)));
-        assert!(parse_axis("0,0,0").unwrap_err().message.contains("zero length"));
-        assert!(parse_axis("1,2").unwrap_err().message.contains("X,Y,Z"));
-        assert!(parse_axis("nan,1,1").unwrap_err().message.contains("finite"));
+    fn grid_syntax() {
         assert_eq!(parse_grid("96x48").unwrap(), (96, 48));
         assert_eq!(parse_grid(" 3X1 ").unwrap(), (3, 1));
         assert!(parse_grid("0x5").unwrap_err().message.contains("at least 1"));

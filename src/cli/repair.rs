@@ -2,9 +2,9 @@
 
 use super::mesh_args::{DegenerateArgs, MeshInputArgs};
 use super::Outcome;
-use crate::error::Result;
-use crate::mesh::load::{load_mesh, save_mesh};
-use crate::mesh::repair::{repair, RepairOptions};
+use edgelit::error::Result;
+use edgelit::mesh::load::{load_mesh, save_mesh};
+use edgelit::mesh::repair::{repair, RepairOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -36,7 +36,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let load_options = args.mesh.load_options()?;
     let start = Instant::now();
     let mut loaded = load_mesh(&args.input, &load_options)?;
-    crate::mesh::load::require_triangles(&args.input, &loaded)?;
+    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
     let report = repair(&mut loaded.mesh, &options);
     save_mesh(&args.output, &loaded.mesh)?;
     let seconds = start.elapsed().as_secs_f64();

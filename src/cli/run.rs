@@ -3,19 +3,19 @@
 //! without `--port`, to the embedded simulated engraver, which also renders the burned plate).
 
 use super::mesh_args::MeshInputArgs;
-use super::pattern::PatternArgs;
 use super::send::ModeArg;
 use super::Outcome;
-use crate::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
-use crate::device::job::{welcome_timeout, JobOutcome, ProgressStyle, RunOptions};
-use crate::device::link::LinkSpec;
-use crate::error::{Context, Error, Result};
-use crate::gcode::JobSettings;
-use crate::mesh::demo::{demo_scan, DemoOptions};
-use crate::mesh::load::load_mesh;
-use crate::pipeline::{prepare, write_report, PipelineOptions, RunFiles};
-use crate::profile::Profile;
-use crate::view::MeshStageOptions;
+use edgelit::calibrate::cut_model::{write_burn_png, CutModel, DEFAULT_LASER_WATTS};
+use edgelit::device::job::{welcome_timeout, JobOutcome, ProgressStyle, RunOptions};
+use edgelit::device::link::LinkSpec;
+use edgelit::error::{Context, Error, Result};
+use edgelit::gcode::JobSettings;
+use edgelit::mesh::demo::{demo_scan, DemoOptions};
+use edgelit::mesh::load::load_mesh;
+use edgelit::pipeline::flags::PatternFlags;
+use edgelit::pipeline::MeshStageOptions;
+use edgelit::pipeline::{prepare, write_report, PipelineOptions, RunFiles};
+use edgelit::profile::Profile;
 use std::io::{BufRead, IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -33,10 +33,10 @@ pub struct Args {
     #[arg(long, value_name = "PATH|tcp://HOST:PORT|mock")]
     pub port: Option<String>,
     /// Machine profile: a name or a `.toml` path.
-    #[arg(long, value_name = "NAME|PATH", default_value = crate::profile::DEFAULT_PROFILE)]
+    #[arg(long, value_name = "NAME|PATH", default_value = edgelit::profile::DEFAULT_PROFILE)]
     pub profile: String,
     /// Material of the profile.
-    #[arg(long, value_name = "NAME", default_value = crate::profile::DEFAULT_MATERIAL)]
+    #[arg(long, value_name = "NAME", default_value = edgelit::profile::DEFAULT_MATERIAL)]
     pub material: String,
     /// Look for profiles in this folder first.
     #[arg(long, value_name = "DIR")]
@@ -55,24 +55,24 @@ pub struct Args {
           value_parser = super::limits::count::<usize, { super::limits::FACES }>)]
     pub faces: usize,
     /// Quads of the wireframe.
-    #[arg(long, value_name = "N", default_value_t = crate::view::DEFAULT_QUADS,
+    #[arg(long, value_name = "N", default_value_t = edgelit::pipeline::DEFAULT_QUADS,
           value_parser = super::limits::count::<u32, { super::limits::QUADS }>)]
     pub quads: u32,
     /// Stroke-order improvement budget, ms.
-    #[arg(long, value_name = "MS", default_value_t = crate::plan::DEFAULT_BUDGET_MS,
+    #[arg(long, value_name = "MS", default_value_t = edgelit::plan::DEFAULT_BUDGET_MS,
           value_parser = super::limits::count::<u64, { super::limits::PLAN_BUDGET_MS }>)]
     pub plan_budget_ms: u64,
     /// Flow control: character counting (default) or send-response.
     #[arg(long, value_enum, default_value_t = ModeArg::Count)]
     pub mode: ModeArg,
     #[command(flatten)]
-    pub pattern: PatternArgs,
+    pub pattern: PatternFlags,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
     /// Fuse the scan's overlapping passes, holes and floaters into one surface first: auto (when
     /// the scan needs it), on, off.
     #[arg(long, value_enum, default_value = "auto")]
-    pub fuse: crate::view::FuseMode,
+    pub fuse: edgelit::pipeline::FuseMode,
     /// Print the report as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -81,10 +81,10 @@ pub struct Args {
 /// Runs `run`.
 pub fn run(args: Args) -> Result<Outcome> {
     let start = std::time::Instant::now();
-    if args.faces < crate::mesh::simplify::MIN_TARGET_FACES {
+    if args.faces < edgelit::mesh::simplify::MIN_TARGET_FACES {
         return Err(Error::input(format!(
             "--faces must be at least {}, got {}",
-            crate::mesh::simplify::MIN_TARGET_FACES,
+            edgelit::mesh::simplify::MIN_TARGET_FACES,
             args.faces
         )));
     }
@@ -92,7 +92,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     let profile = Profile::load(&args.profile, args.profile_dir.as_deref())?;
     let settings = JobSettings::from_profile(&profile, &args.material)?;
     let material = profile.material(&args.material)?.clone();
-    let pattern_options = super::pattern::options(&args.pattern)?;
+    let pattern_options = args.pattern.options()?;
     pattern_options.validate()?;
 
     // The run folder first: whatever fails from here on, no job of an earlier run in it may pass
@@ -110,22 +110,22 @@ pub fn run(args: Args) -> Result<Outcome> {
     let (scan, source) = match &args.scan {
         Some(path) => {
             let loaded = load_mesh(path, &args.mesh.load_options()?).context("load")?;
-            crate::mesh::load::require_triangles(path, &loaded).context("load")?;
+            edgelit::mesh::load::require_triangles(path, &loaded).context("load")?;
             (loaded.mesh, path.display().to_string())
         }
         None => {
             let (mesh, _) = demo_scan(&DemoOptions::default());
             // As a scanner delivers it: an STL soup, welded again.
-            (crate::mesh::weld::weld_exact(&mesh.to_soup()), "built-in demo scan".to_string())
+            (edgelit::mesh::weld::weld_exact(&mesh.to_soup()), "built-in demo scan".to_string())
         }
     };
     let load_seconds = t.elapsed().as_secs_f64();
 
     let mut mesh = MeshStageOptions::default();
     if let Some(s) = mesh.simplify.as_mut() {
-        s.goal = crate::mesh::simplify::Goal::TargetFaces(args.faces);
+        s.goal = edgelit::mesh::simplify::Goal::TargetFaces(args.faces);
     }
-    mesh.quad.grid = crate::mesh::quad::GridChoice::TargetQuads(args.quads);
+    mesh.quad.grid = edgelit::mesh::quad::GridChoice::TargetQuads(args.quads);
     mesh.fuse = args.fuse;
     mesh.fuse_options.plate_mm = pattern_options.plate_mm;
     mesh.fuse_options.quads = args.quads;
@@ -134,7 +134,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         mesh.fuse_options.hausdorff_samples = 0;
     }
     if let Some(up) = pattern_options.up {
-        mesh.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
+        mesh.quad.axis = edgelit::mesh::quad::AxisChoice::Given(up);
     }
     let options = PipelineOptions { mesh, pattern: pattern_options, settings, plan_budget_ms: args.plan_budget_ms };
     let scan_for_error = args.measure_error.then(|| scan.clone());
@@ -142,10 +142,10 @@ pub fn run(args: Args) -> Result<Outcome> {
     prepared.report["timings"]["load"] = load_seconds.into();
     if let Some(original) = scan_for_error {
         let t = std::time::Instant::now();
-        let h = crate::mesh::simplify::hausdorff::hausdorff(
+        let h = edgelit::mesh::simplify::hausdorff::hausdorff(
             &original,
             &prepared.stages.triangles,
-            &crate::mesh::simplify::hausdorff::HausdorffOptions::default(),
+            &edgelit::mesh::simplify::hausdorff::HausdorffOptions::default(),
         );
         prepared.report["hausdorff_mm"] = h.hausdorff_mm.into();
         prepared.report["timings"]["hausdorff"] = t.elapsed().as_secs_f64().into();
@@ -188,8 +188,14 @@ pub fn run(args: Args) -> Result<Outcome> {
     let text = prepared.job.text();
     // The job grammar and the work area, before the port opens (the check `send` makes).
     let label = files.job.display().to_string();
-    let policy = crate::gcode::grammar::Policy::default();
-    crate::gcode::streamable::check_streamable(&label, text.as_bytes(), &policy, profile.work_area_mm, &profile.name)?;
+    let policy = edgelit::gcode::grammar::Policy::default();
+    edgelit::gcode::streamable::check_streamable(
+        &label,
+        text.as_bytes(),
+        &policy,
+        profile.work_area_mm,
+        &profile.name,
+    )?;
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
     let job_options = RunOptions {
         mode: args.mode.streamer_mode(),

@@ -7,15 +7,15 @@
 //! Everything else (link, peripherals, pre-flight, stream, journal) is the library's job runner.
 
 use super::Outcome;
-use crate::device::grbl::Mode;
-use crate::device::job::{
+use edgelit::device::grbl::Mode;
+use edgelit::device::job::{
     default_journal_path, welcome_timeout, Control, JobOutcome, Journal, ProgressStyle, RunOptions,
 };
-use crate::device::link::LinkSpec;
-use crate::error::Result;
-use crate::gcode::grammar::Policy;
-use crate::gcode::streamable::check_streamable;
-use crate::profile::{Profile, DEFAULT_PROFILE};
+use edgelit::device::link::LinkSpec;
+use edgelit::error::Result;
+use edgelit::gcode::grammar::Policy;
+use edgelit::gcode::streamable::check_streamable;
+use edgelit::profile::{Profile, DEFAULT_PROFILE};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -211,7 +211,7 @@ fn operator_controls(
     (tx, rx, raw)
 }
 
-/// Streams `text` to `port` through the library's job runner ([`crate::device::job::run`]: link,
+/// Streams `text` to `port` through the library's job runner ([`edgelit::device::job::run`]: link,
 /// peripherals, pre-flight, stream, journal) with the operator's controls live (Ctrl-C once =
 /// stop, twice = reset; SIGTERM/SIGHUP = stop; on a terminal p/r/s keys), restoring the terminal
 /// and the default signal actions afterwards. Shared by `send`, `run` and `calibrate`.
@@ -220,11 +220,11 @@ pub(crate) fn run_with_operator_controls(
     profile: &Profile,
     port: &LinkSpec,
     mut opts: RunOptions,
-) -> Result<crate::device::job::RunReport> {
+) -> Result<edgelit::device::job::RunReport> {
     let done = Arc::new(AtomicBool::new(false));
     let (_control_tx, control, raw) = operator_controls(done.clone());
     opts.control = Some(control);
-    let result = crate::device::job::run(text, profile, port, &opts);
+    let result = edgelit::device::job::run(text, profile, port, &opts);
     done.store(true, Ordering::Relaxed);
     drop(raw);
     // SAFETY: back to the default actions.
@@ -239,7 +239,7 @@ pub(crate) fn run_with_operator_controls(
 /// Runs `send`.
 pub fn run(args: Args) -> Result<Outcome> {
     let profile = Profile::load(args.profile.as_deref().unwrap_or(DEFAULT_PROFILE), args.profile_dir.as_deref())?;
-    let bytes = crate::mesh::load::read_input_file(&args.job)?;
+    let bytes = edgelit::mesh::load::read_input_file(&args.job)?;
     // Before the port opens: a job the grammar or the work area refuses never reaches the machine.
     let label = args.job.display().to_string();
     check_streamable(&label, &bytes, &args.policy(), profile.work_area_mm, &profile.name)?;

@@ -1,9 +1,9 @@
 //! `edgelit serve [--listen 127.0.0.1:8080] [--token TOKEN] [--profile NAME] [--port PORT|mock]
-//! [--data DIR]`: the operator's page (see [`crate::serve`]).
+//! [--data DIR]`: the operator's page (see [`edgelit::serve`]).
 
 use super::Outcome;
-use crate::error::{Error, Result};
-use crate::serve::{serve, ServeOptions, DEFAULT_MAX_UPLOAD};
+use edgelit::error::{Error, Result};
+use edgelit::serve::{serve, ServeOptions, DEFAULT_MAX_UPLOAD};
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -19,7 +19,7 @@ pub struct Args {
     #[arg(long, value_name = "TOKEN")]
     pub token: Option<String>,
     /// The machine profile the page starts with.
-    #[arg(long, value_name = "NAME", default_value = crate::profile::DEFAULT_PROFILE)]
+    #[arg(long, value_name = "NAME", default_value = edgelit::profile::DEFAULT_PROFILE)]
     pub profile: String,
     /// The port the page starts with: a serial device, tcp://HOST:PORT, or mock.
     #[arg(long, value_name = "PORT|mock")]
@@ -42,12 +42,12 @@ pub fn run(args: Args) -> Result<Outcome> {
         .parse()
         .map_err(|_| Error::input(format!("--listen {:?}: expected ADDRESS:PORT, e.g. 127.0.0.1:8080", args.listen)))?;
     if let Some(p) = &args.port {
-        crate::device::link::LinkSpec::parse(p)?;
+        edgelit::device::link::LinkSpec::parse(p)?;
     }
     let profile_dir = args.data.join("profiles");
     std::fs::create_dir_all(&profile_dir)
         .map_err(|e| Error::input(format!("--data {}: cannot create: {e}", args.data.display())))?;
-    crate::profile::Profile::load(&args.profile, Some(&profile_dir))?;
+    edgelit::profile::Profile::load(&args.profile, Some(&profile_dir))?;
     let mock_speed = match args.mock_speed.parse::<mock_device::Speed>() {
         Ok(mock_device::Speed::Max) => None,
         Ok(mock_device::Speed::Factor(f)) => Some(f),

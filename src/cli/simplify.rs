@@ -3,11 +3,11 @@
 
 use super::mesh_args::MeshInputArgs;
 use super::Outcome;
-use crate::error::{Error, Result};
-use crate::mesh::load::{load_mesh, save_mesh};
-use crate::mesh::repair::{count_degenerate, repair, RepairOptions};
-use crate::mesh::simplify::hausdorff::{hausdorff, HausdorffOptions};
-use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions};
+use edgelit::error::{Error, Result};
+use edgelit::mesh::load::{load_mesh, save_mesh};
+use edgelit::mesh::repair::{count_degenerate, repair, RepairOptions};
+use edgelit::mesh::simplify::hausdorff::{hausdorff, HausdorffOptions};
+use edgelit::mesh::simplify::{simplify, Goal, Method, SimplifyOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -69,7 +69,7 @@ pub fn run(args: Args) -> Result<Outcome> {
 
     let start = Instant::now();
     let loaded = load_mesh(&args.input, &load_options)?;
-    crate::mesh::load::require_triangles(&args.input, &loaded)?;
+    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
     let load_seconds = start.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut repaired = loaded.mesh.clone();

@@ -5,13 +5,14 @@
 //! labelled with its `--style` value and its contour and silhouette recall.
 
 use super::mesh_args::MeshInputArgs;
-use super::pattern::PatternArgs;
 use super::Outcome;
-use crate::error::{Context, Error, Result};
-use crate::preview::{save_views_png, SheetCell};
-use crate::view::candidates::{save_views_sheet, views_from_file};
-use crate::view::lines::Style;
-use crate::view::{load_pattern_input, make_pattern, MeshStageOptions, PatternOptions};
+use edgelit::error::{Context, Error, Result};
+use edgelit::pipeline::flags::PatternFlags;
+use edgelit::pipeline::{load_pattern_input, MeshStageOptions};
+use edgelit::preview::{save_views_png, SheetCell};
+use edgelit::view::candidates::{save_views_sheet, views_from_file};
+use edgelit::view::lines::Style;
+use edgelit::view::{make_pattern, PatternOptions};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -26,7 +27,7 @@ pub struct Args {
     /// Plate, outline and hidden-line options as `pattern` takes them (`--view` is ignored: every
     /// candidate is drawn; `--axis` and `--roll` apply to all).
     #[command(flatten)]
-    pub pattern: PatternArgs,
+    pub pattern: PatternFlags,
     #[command(flatten)]
     pub mesh: MeshInputArgs,
     /// Instead of the candidate views: the listed line styles (comma-separated, of grid, slices,
@@ -47,7 +48,7 @@ pub fn run(args: Args) -> Result<Outcome> {
             args.output.display()
         )));
     }
-    let options = super::pattern::options(&args.pattern)?;
+    let options = args.pattern.options()?;
     if let Some(list) = &args.styles {
         return run_styles(&args, &Style::parse_list(list)?, options, start);
     }
@@ -81,7 +82,7 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
     stages.fuse_options.plate_mm = options.plate_mm;
     stages.fuse_options.hausdorff_samples = 0;
     if let Some(up) = options.up {
-        stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
+        stages.quad.axis = edgelit::mesh::quad::AxisChoice::Given(up);
     }
     let input = load_pattern_input(&args.input, &args.mesh.load_options()?, &stages)?;
     let mut options = options;
@@ -118,7 +119,7 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
             pattern,
             tab: report.tab_mm,
             label: [a.as_str(), b.as_str()],
-            chosen: *style == crate::view::lines::LinesOptions::default().style,
+            chosen: *style == edgelit::view::lines::LinesOptions::default().style,
         })
         .collect();
     save_views_png(&args.output, &cells, options.plate_mm)?;
@@ -132,7 +133,7 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
                 "contour_recall": r.recall.contour_recall,
                 "contour_mm": r.recall.contour_mm,
                 "silhouette_recall": r.recall.silhouette_recall,
-                "plate_quality": crate::plate_quality::plate_quality(
+                "plate_quality": edgelit::plate_quality::plate_quality(
                     pattern,
                     r.tab_mm,
                     options.outline.offset_mm,

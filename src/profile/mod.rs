@@ -275,7 +275,7 @@ pub(crate) fn problems_error(label: &str, problems: &[Problem]) -> Error {
 }
 
 /// Formats a number the way a person writes it in TOML: `1000`, `0.2`, `0.01`.
-pub(crate) fn fmt_num(v: f64) -> String {
+pub fn fmt_num(v: f64) -> String {
     if v.is_finite() && v.fract() == 0.0 && v.abs() < 1e15 {
         format!("{}", v as i64)
     } else {

@@ -7,17 +7,17 @@
 //! [`build_job`]); the options come from the same flags and parsers as `edgelit run`, so a bad
 //! value gets the CLI's message.
 
-use crate::cli::pattern::PatternArgs;
 use crate::error::{Context, Error, Result};
 use crate::gcode::{build_job, GcodeOptions, JobSettings};
 use crate::mesh::load::{load_mesh, LoadOptions};
 use crate::mesh::Mesh;
 use crate::output::write_atomic;
 use crate::pattern::save_svg;
-use crate::pipeline::{prepare, write_report, PipelineOptions, RunFiles};
+use crate::pipeline::flags::PatternFlags;
+use crate::pipeline::{prepare, write_report, MeshStageOptions, MeshStages, PipelineOptions, RunFiles};
 use crate::plate_quality::plate_quality;
 use crate::profile::Profile;
-use crate::view::{make_pattern, MeshStageOptions, MeshStages, PatternOptions};
+use crate::view::{make_pattern, PatternOptions};
 use serde_json::{json, Map, Value};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -97,9 +97,9 @@ pub const PATTERN_KEYS: &[&str] = &[
 fn mesh_options() -> MeshStageOptions {
     let mut mesh = MeshStageOptions::default();
     if let Some(s) = mesh.simplify.as_mut() {
-        s.goal = crate::mesh::simplify::Goal::TargetFaces(crate::view::DEFAULT_FACES);
+        s.goal = crate::mesh::simplify::Goal::TargetFaces(crate::pipeline::DEFAULT_FACES);
     }
-    mesh.quad.grid = crate::mesh::quad::GridChoice::TargetQuads(crate::view::DEFAULT_QUADS);
+    mesh.quad.grid = crate::mesh::quad::GridChoice::TargetQuads(crate::pipeline::DEFAULT_QUADS);
     mesh
 }
 
@@ -369,32 +369,11 @@ fn safe_name(name: &str) -> Result<String> {
     Ok(base.to_string())
 }
 
-/// The library's pattern options from the page's flags, through the CLI's own parser: each key
-/// becomes its `--flag`, so values get the CLI's checks and messages.
+/// The library's pattern options from the page's flags, through the command line's own parser
+/// ([`PatternFlags::from_json`]): each key becomes its `--flag`, so values get the CLI's checks
+/// and messages.
 pub fn pattern_options(flags: &Map<String, Value>) -> Result<PatternOptions> {
-    #[derive(clap::Parser)]
-    #[command(no_binary_name = true)]
-    struct Flags {
-        #[command(flatten)]
-        pattern: PatternArgs,
-    }
-    let mut argv: Vec<String> = Vec::new();
-    for (k, v) in flags {
-        let flag = format!("--{}", k.replace('_', "-"));
-        match v {
-            Value::Bool(true) => argv.push(flag),
-            Value::Bool(false) | Value::Null => {}
-            Value::String(s) => argv.extend([flag, s.clone()]),
-            Value::Number(n) => argv.extend([flag, n.to_string()]),
-            _ => return Err(Error::input(format!("{k}: expected a number, a string or true/false"))),
-        }
-    }
-    let parsed = <Flags as clap::Parser>::try_parse_from(&argv).map_err(|e| {
-        let text = e.render().to_string();
-        let first = text.lines().next().unwrap_or("").trim_start_matches("error: ").to_string();
-        Error::input(first)
-    })?;
-    let options = crate::cli::pattern::options(&parsed.pattern)?;
+    let options = PatternFlags::from_json(flags)?.options()?;
     options.validate()?;
     Ok(options)
 }

@@ -169,7 +169,7 @@ pub fn save_views_sheet(path: &Path, views: &[CandidateView], plate_mm: [f64; 2]
     save_views_png(path, &cells, plate_mm)
 }
 
-/// The candidate views of a mesh file: [`super::load_pattern_input`] (a scan goes through the
+/// The candidate views of a mesh file: [`crate::pipeline::load_pattern_input`] (a scan goes through the
 /// mesh stages, which find its frame), then [`candidate_views`].
 pub fn views_from_file(
     path: &Path,
@@ -178,13 +178,13 @@ pub fn views_from_file(
 ) -> Result<Vec<CandidateView>> {
     // As `pattern` and `run` fuse: the voxel from this plate, no Hausdorff measurement (it reads
     // the whole scan again and the sheet does not report it).
-    let mut stages = super::MeshStageOptions::default();
+    let mut stages = crate::pipeline::MeshStageOptions::default();
     stages.fuse_options.plate_mm = options.plate_mm;
     stages.fuse_options.hausdorff_samples = 0;
     if let Some(up) = options.up {
         stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }
-    let input = super::load_pattern_input(path, load, &stages)?;
+    let input = crate::pipeline::load_pattern_input(path, load, &stages)?;
     let mut options = options.clone();
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;

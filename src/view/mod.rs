@@ -3,8 +3,8 @@
 //! [`make_pattern`] is the whole stage: choose the view ([`orient`]), fit the projection to the
 //! plate, build the cut outline with its LED-base tab ([`mod@outline`]), project the quad edges and
 //! remove the hidden parts against the triangle mesh ([`project`]), clip the engraving to the
-//! silhouette, centre on the plate and optionally mirror. [`mesh_stages`] and
-//! [`load_pattern_input`] bring a scan or a quad OBJ to its inputs.
+//! silhouette, centre on the plate and optionally mirror. [`crate::pipeline::mesh_stages`] and
+//! [`crate::pipeline::load_pattern_input`] bring a scan or a quad OBJ to its inputs.
 //!
 //! Plate coordinates are those of [`crate::pattern`]: mm, x right, y down, origin at the plate's
 //! top-left corner; the tab is at the bottom.
@@ -23,19 +23,13 @@ use self::outline::{clip_paths_to_region, clip_to_region, outline, silhouette, O
 use self::project::{
     project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, ProjectedEdges, Projection, Projector,
 };
-use crate::error::{Context, Error, Result};
+use crate::error::{Error, Result};
 use crate::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
-use crate::mesh::fuse::{fuse, needs_fusion, FuseNeed, FuseOptions, FuseReport};
-use crate::mesh::load::{load_mesh, read_input_file, LoadOptions};
-use crate::mesh::obj::parse_obj;
-use crate::mesh::quad::{quadrangulate, AxisChoice, GridChoice, QuadOptions, QuadReport, WrapKind};
-use crate::mesh::repair::{repair, RepairOptions, RepairReport};
-use crate::mesh::simplify::{simplify, Goal, Method, SimplifyOptions, SimplifyReport};
+use crate::mesh::quad::QuadOptions;
 use crate::mesh::{Mesh, QuadMesh};
 use crate::pattern::{bounds_of, Pattern, Polyline};
 use glam::{DVec2, DVec3};
 use serde::Serialize;
-use std::path::Path;
 use std::time::Instant;
 
 /// Everything [`make_pattern`] can be told; `Default` is the issue's defaults.
@@ -280,30 +274,10 @@ pub(crate) fn make_pattern_measured(
         Some(s) => s.clone(),
         None => find_frame(triangles, &FrameOptions::default()),
     };
-    let (frame, mut view) = choose_view(quads, &base, &subject, options);
-    view.roll = options.roll_deg;
-    let camera = Camera::new(&frame, view);
-    let unit = Projector::new(camera, options.projection, 1.0)?;
-    let model_bounds =
-        bounds_of(triangles.faces.iter().flatten().map(|&v| unit.project(triangles.points[v as usize].as_dvec3()).0))
-            .ok_or_else(|| Error::input("pattern: the triangle mesh has no faces"))?;
-    let (w0, h0) = (model_bounds[2] - model_bounds[0], model_bounds[3] - model_bounds[1]);
-    let tiny = 1e-9 * frame.radius.max(1e-9);
-    if w0 <= tiny || h0 <= tiny {
-        return Err(Error::input("pattern: the mesh is seen edge-on (no width or height); choose another --view"));
-    }
+    let PlateCamera { frame, view, camera, unit, mut scale, inner_mm: [aw, ah] } =
+        plate_camera(quads, triangles, &base, &subject, options, options.outline.kerf_mm)?;
     let o = &options.outline;
     let [pw, ph] = options.plate_mm;
-    let (aw, ah) = (pw - 2.0 * options.margin_mm, ph - 2.0 * options.margin_mm);
-    // What the outline adds around the silhouette, independent of the scale.
-    let grow = 2.0 * (o.offset_mm.max(0.0) + o.clip_tolerance_mm + 0.01) + o.kerf_mm;
-    let fit = ((aw - grow) / w0).min((ah - grow - o.base_tab_mm[1]) / h0);
-    let mut scale = options.scale.unwrap_or(fit);
-    if scale.is_nan() || scale <= 0.0 {
-        return Err(Error::input(format!(
-            "--plate {pw}x{ph}: no room for the object inside the margin, outline offset and tab"
-        )));
-    }
     let mut attempt = 0;
     let (projector, triangles_2d, sil, outl) = loop {
         let projector = unit.with_scale(scale);
@@ -427,6 +401,66 @@ pub(crate) fn make_pattern_measured(
     Ok((pattern, report))
 }
 
+/// The camera of `options.view` with its roll, fitted to the plate: what [`make_pattern`] and the
+/// candidate views' thumbnails ([`thumbnail`]) share, so a thumbnail shows the plate's own view
+/// at the plate's own scale.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PlateCamera {
+    /// The frame the view is taken in ([`choose_view`]).
+    pub frame: ModelFrame,
+    /// The view, roll included.
+    pub view: ViewAngles,
+    /// The camera of that view.
+    pub camera: Camera,
+    /// Its projection at scale 1 (model mm).
+    pub unit: Projector,
+    /// Plate mm per model mm: `options.scale`, or the largest at which the silhouette, grown by
+    /// what the outline adds (offset, clip tolerance and `kerf_mm`), and the tab fit inside the
+    /// margin.
+    pub scale: f64,
+    /// The plate inside the margin, width and height (mm).
+    pub inner_mm: [f64; 2],
+}
+
+/// The [`PlateCamera`] of `options` for this mesh; `base` and `subject` are the file-axis and
+/// subject frames of `triangles`. `kerf_mm` is the kerf the fit leaves room for (the thumbnails
+/// draw none and pass 0). Errors (input): a mesh without faces, a mesh seen edge-on, a plate with
+/// no room inside the margin, offset and tab.
+pub(crate) fn plate_camera(
+    quads: &QuadMesh,
+    triangles: &Mesh,
+    base: &ModelFrame,
+    subject: &SubjectFrame,
+    options: &PatternOptions,
+    kerf_mm: f64,
+) -> Result<PlateCamera> {
+    let (frame, mut view) = choose_view(quads, base, subject, options);
+    view.roll = options.roll_deg;
+    let camera = Camera::new(&frame, view);
+    let unit = Projector::new(camera, options.projection, 1.0)?;
+    let model_bounds =
+        bounds_of(triangles.faces.iter().flatten().map(|&v| unit.project(triangles.points[v as usize].as_dvec3()).0))
+            .ok_or_else(|| Error::input("pattern: the triangle mesh has no faces"))?;
+    let (w0, h0) = (model_bounds[2] - model_bounds[0], model_bounds[3] - model_bounds[1]);
+    let tiny = 1e-9 * frame.radius.max(1e-9);
+    if w0 <= tiny || h0 <= tiny {
+        return Err(Error::input("pattern: the mesh is seen edge-on (no width or height); choose another --view"));
+    }
+    let o = &options.outline;
+    let [pw, ph] = options.plate_mm;
+    let (aw, ah) = (pw - 2.0 * options.margin_mm, ph - 2.0 * options.margin_mm);
+    // What the outline adds around the silhouette, independent of the scale.
+    let grow = 2.0 * (o.offset_mm.max(0.0) + o.clip_tolerance_mm + 0.01) + kerf_mm;
+    let fit = ((aw - grow) / w0).min((ah - grow - o.base_tab_mm[1]) / h0);
+    let scale = options.scale.unwrap_or(fit);
+    if scale.is_nan() || scale <= 0.0 {
+        return Err(Error::input(format!(
+            "--plate {pw}x{ph}: no room for the object inside the margin, outline offset and tab"
+        )));
+    }
+    Ok(PlateCamera { frame, view, camera, unit, scale, inner_mm: [aw, ah] })
+}
+
 /// The frame and the view (roll 0) of `options.view`: a named view or `auto` in the subject's
 /// frame, `AZ,EL` in the file-axis frame; `auto` on a scan without a front searches the file-axis
 /// frame for the view that shows most surface ([`auto_view`]).
@@ -447,224 +481,4 @@ pub fn choose_view(
         ViewChoice::Subject { az, el } => (ModelFrame::of_subject(base, subject, options.up), at(az, el)),
         ViewChoice::Angles { az, el } => (ModelFrame::file_axes(base, subject, options.up), at(az, el)),
     }
-}
-
-/// Options of [`mesh_stages`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct MeshStageOptions {
-    /// Degenerate-triangle repair (defaults: 2°, 0.01 mm).
-    pub repair: RepairOptions,
-    /// Simplification before the quad conversion (default: the paper's edge-length merging to
-    /// [`DEFAULT_FACES`] faces); `None` keeps the repaired scan as it is.
-    pub simplify: Option<SimplifyOptions>,
-    /// Quad conversion: default wrap, [`DEFAULT_QUADS`] quads.
-    pub quad: QuadOptions,
-    /// Volumetric fusion before repair (`--fuse`, default auto) and its options.
-    pub fuse: FuseMode,
-    /// Voxel, hole size and budget of the fusion.
-    pub fuse_options: FuseOptions,
-}
-
-/// When [`mesh_stages`] fuses the scan first (`--fuse on|off|auto`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum FuseMode {
-    /// Fuse when [`needs_fusion`] says the scan needs it (pieces or holes).
-    #[default]
-    Auto,
-    /// Always fuse.
-    On,
-    /// Never fuse.
-    Off,
-}
-
-/// Quads the scan-to-pattern path aims for (the issue: 2,500).
-pub const DEFAULT_QUADS: u32 = 2_500;
-
-/// Faces a scan is simplified to before the quad conversion (the paper's production run: ~20,000).
-pub const DEFAULT_FACES: usize = 20_000;
-
-impl Default for MeshStageOptions {
-    fn default() -> Self {
-        Self {
-            repair: RepairOptions::default(),
-            simplify: Some(SimplifyOptions::new(Method::Merge, Goal::TargetFaces(DEFAULT_FACES))),
-            quad: QuadOptions { grid: GridChoice::TargetQuads(DEFAULT_QUADS), ..QuadOptions::default() },
-            fuse: FuseMode::Auto,
-            fuse_options: FuseOptions::default(),
-        }
-    }
-}
-
-/// The inputs of [`make_pattern`] made from a scan, with the stages' reports.
-#[derive(Debug, Clone)]
-pub struct MeshStages {
-    /// The repaired and simplified triangle mesh: the surface the quads were projected onto and
-    /// hidden lines are tested against.
-    pub triangles: Mesh,
-    /// The quad wireframe.
-    pub quads: QuadMesh,
-    /// What repair did.
-    pub repair: RepairReport,
-    /// What simplification did (`None` when it was skipped or the scan was already small enough).
-    pub simplify: Option<SimplifyReport>,
-    /// What the quad conversion did.
-    pub quad: QuadReport,
-    /// The subject's up and front, found on the simplified mesh.
-    pub frame: SubjectFrame,
-    /// What the fusion did (`None` when it did not run).
-    pub fuse: Option<FuseReport>,
-    /// The auto-mode verdict (`None` with `--fuse on|off`).
-    pub fuse_need: Option<FuseNeed>,
-    /// Wall time of each stage, seconds: `fuse`, `repair`, `simplify`, `frame`, `quad`.
-    pub seconds: Vec<(&'static str, f64)>,
-}
-
-/// The mesh stages a scan goes through before [`make_pattern`]: fusion (by `options.fuse`; see
-/// [`crate::mesh::fuse`]), repair, simplification to about
-/// [`DEFAULT_FACES`] faces (skipped when the repaired scan is no larger), then the quad conversion
-/// to about [`DEFAULT_QUADS`] quads. Errors name the stage.
-pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages> {
-    let t = Instant::now();
-    let fuse_need = (options.fuse == FuseMode::Auto).then(|| needs_fusion(&scan));
-    let (mut scan, fuse_report) = match (options.fuse, &fuse_need) {
-        (FuseMode::On, _) | (FuseMode::Auto, Some(FuseNeed { fuse: true, .. })) => {
-            let (fused, report) = fuse(&scan, &options.fuse_options).context("fuse")?;
-            (fused, Some(report))
-        }
-        _ => (scan, None),
-    };
-    let fuse_seconds = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let repair_report = repair(&mut scan, &options.repair);
-    let simplify_options = options.simplify.filter(|opts| needs_simplify(&scan, opts));
-    let mut seconds = vec![("fuse", fuse_seconds), ("repair", t.elapsed().as_secs_f64())];
-    let t = Instant::now();
-    let (mesh, simplify_report) = match simplify_options {
-        Some(opts) => {
-            let (m, r) = simplify(&scan, &opts).context("simplify")?;
-            (m, Some(r))
-        }
-        None => (scan, None),
-    };
-    seconds.push(("simplify", t.elapsed().as_secs_f64()));
-    // The subject's frame: its up is the quad stage's guide axis unless one was given.
-    let t = Instant::now();
-    let frame = find_frame(&mesh, &FrameOptions::default());
-    let mut quad_options = options.quad.clone();
-    if quad_options.axis == AxisChoice::Auto && quad_options.wrap != WrapKind::Plane && frame.warning.is_none() {
-        quad_options.axis = AxisChoice::Given(frame.up);
-    }
-    seconds.push(("frame", t.elapsed().as_secs_f64()));
-    let t = Instant::now();
-    let quad = quadrangulate(&mesh, &quad_options).context("quad")?;
-    seconds.push(("quad", t.elapsed().as_secs_f64()));
-    Ok(MeshStages {
-        triangles: mesh,
-        quads: quad.mesh,
-        repair: repair_report,
-        simplify: simplify_report,
-        quad: quad.report,
-        frame,
-        fuse: fuse_report,
-        fuse_need,
-        seconds,
-    })
-}
-
-/// Whether `opts` would reduce `mesh` at all (a target at or above its size is a no-op).
-fn needs_simplify(mesh: &Mesh, opts: &SimplifyOptions) -> bool {
-    match opts.goal {
-        Goal::TargetFaces(n) => mesh.faces.len() > n,
-        Goal::EdgeThreshold(_) => true,
-    }
-}
-
-/// What an input file became.
-#[derive(Debug, Clone)]
-pub struct PatternInput {
-    /// The wireframe.
-    pub quads: QuadMesh,
-    /// The surface for hidden lines.
-    pub triangles: Mesh,
-    /// `quad-obj` or `scan`.
-    pub kind: &'static str,
-    /// The mesh stages' reports, for a scan.
-    pub stages: Option<(RepairReport, QuadReport)>,
-    /// The subject's frame the mesh stages found, for a scan.
-    pub frame: Option<SubjectFrame>,
-    /// What the fusion did, for a scan that was fused.
-    pub fuse: Option<FuseReport>,
-}
-
-/// Reads `path` for [`make_pattern`]: an OBJ with quad faces is the wireframe (its faces split into
-/// triangles are the surface); any other mesh (STL, or an OBJ of triangles) is a scan and goes
-/// through [`mesh_stages`]. Units as [`load_mesh`]. `axis` is the guide axis for the quad stage.
-pub fn load_pattern_input(path: &Path, load: &LoadOptions, stages: &MeshStageOptions) -> Result<PatternInput> {
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
-        let bytes = read_input_file(path)?;
-        let mut data = parse_obj(&bytes).context(path.display())?;
-        if !data.quads.is_empty() {
-            let (lo, hi) = data
-                .points
-                .iter()
-                .fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(lo, hi), p| {
-                    (lo.min(p.as_dvec3()), hi.max(p.as_dvec3()))
-                });
-            let diagonal = if lo.is_finite() { (hi - lo).length() } else { 0.0 };
-            let factor = load.units.resolve(diagonal).mm_per_unit();
-            for p in &mut data.points {
-                *p *= factor;
-            }
-            let quads = QuadMesh { points: data.points.clone(), quads: data.quads.clone() };
-            let triangles = data.into_mesh();
-            return Ok(PatternInput { quads, triangles, kind: "quad-obj", stages: None, frame: None, fuse: None });
-        }
-    }
-    let loaded = load_mesh(path, load)?;
-    let s = mesh_stages(loaded.mesh, stages).context(path.display())?;
-    Ok(PatternInput {
-        quads: s.quads,
-        triangles: s.triangles,
-        kind: "scan",
-        stages: Some((s.repair, s.quad)),
-        frame: Some(s.frame),
-        fuse: s.fuse,
-    })
-}
-
-/// The pattern of a mesh file with these options: [`load_pattern_input`] then [`make_pattern`]
-/// (the guide axis of `options.up`, if given, is also the quad stage's axis). For a quad OBJ the
-/// surface is its own quads, so the chord allowance of the hidden-line test is turned off.
-pub fn pattern_from_file(
-    path: &Path,
-    load: &LoadOptions,
-    options: &PatternOptions,
-) -> Result<(Pattern, PatternReport)> {
-    pattern_from_file_fused(path, load, options, FuseMode::Auto).map(|(pattern, report, _)| (pattern, report))
-}
-
-/// [`pattern_from_file`] with the fusion of a scan chosen by `fuse` (its default voxel from the
-/// plate of `options`, no Hausdorff measurement); also returns the fusion's report when it ran.
-pub fn pattern_from_file_fused(
-    path: &Path,
-    load: &LoadOptions,
-    options: &PatternOptions,
-    fuse: FuseMode,
-) -> Result<(Pattern, PatternReport, Option<FuseReport>)> {
-    let mut stages = MeshStageOptions { fuse, ..MeshStageOptions::default() };
-    stages.fuse_options.plate_mm = options.plate_mm;
-    stages.fuse_options.hausdorff_samples = 0;
-    if let Some(up) = options.up {
-        stages.quad.axis = AxisChoice::Given(up);
-    }
-    let input = load_pattern_input(path, load, &stages)?;
-    let mut options = options.clone();
-    if input.kind == "quad-obj" {
-        options.hidden.chord_factor = 0.0;
-    }
-    if options.subject.is_none() {
-        options.subject = input.frame.clone();
-    }
-    let (pattern, report) = make_pattern(&input.quads, &input.triangles, &options).context(path.display())?;
-    Ok((pattern, report, input.fuse))
 }

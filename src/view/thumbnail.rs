@@ -27,14 +27,14 @@
 //! there is no kerf, and the plate is not mirrored (the sheet shows the lamp from the front, as
 //! preview.png does).
 
-use super::choose_view;
 use super::lines::index::{polyline_length, remove_covered, SegmentIndex};
 use super::lines::iso::{level_sets, level_sets_of};
 use super::lines::{contours::view_vectors, creases, styles, suggestive, LinesOptions, Style};
-use super::orient::{Camera, ModelFrame};
+use super::orient::ModelFrame;
 use super::outline::OutlineOptions;
 use super::project::{project_triangles, visible_edges, visible_polylines, DepthBuffer, LineVisibility, Projector};
 use super::PatternOptions;
+use super::{plate_camera, PlateCamera};
 use crate::error::{Error, Result};
 use crate::mesh::frame::SubjectFrame;
 use crate::mesh::{Mesh, QuadMesh};
@@ -88,28 +88,11 @@ pub fn thumbnail(
     if quads.quads.is_empty() {
         return Err(Error::input("pattern: the wireframe has no quads"));
     }
-    let (frame, mut view) = choose_view(quads, base, subject, options);
-    view.roll = options.roll_deg;
-    let camera = Camera::new(&frame, view);
-    let unit = Projector::new(camera, options.projection, 1.0)?;
-    let model_bounds =
-        bounds_of(triangles.faces.iter().flatten().map(|&v| unit.project(triangles.points[v as usize].as_dvec3()).0))
-            .ok_or_else(|| Error::input("pattern: the triangle mesh has no faces"))?;
-    let (w0, h0) = (model_bounds[2] - model_bounds[0], model_bounds[3] - model_bounds[1]);
-    if w0 <= 1e-9 * frame.radius.max(1e-9) || h0 <= 1e-9 * frame.radius.max(1e-9) {
-        return Err(Error::input("pattern: the mesh is seen edge-on (no width or height); choose another --view"));
-    }
+    // The plate's camera and fit, without the kerf, which the thumbnail does not draw.
+    let PlateCamera { frame, camera, unit, scale, inner_mm: [aw, ah], .. } =
+        plate_camera(quads, triangles, base, subject, options, 0.0)?;
     let o = &options.outline;
     let [pw, ph] = options.plate_mm;
-    let (aw, ah) = (pw - 2.0 * options.margin_mm, ph - 2.0 * options.margin_mm);
-    // The plate fit of make_pattern (without the kerf, which the thumbnail does not draw).
-    let grow = 2.0 * (o.offset_mm.max(0.0) + o.clip_tolerance_mm + 0.01);
-    let scale = options.scale.unwrap_or(((aw - grow) / w0).min((ah - grow - o.base_tab_mm[1]) / h0));
-    if scale.is_nan() || scale <= 0.0 {
-        return Err(Error::input(format!(
-            "--plate {pw}x{ph}: no room for the object inside the margin, outline offset and tab"
-        )));
-    }
     let projector = unit.with_scale(scale);
     let triangles_2d = project_triangles(triangles, &projector);
     let hidden = super::project::HiddenOptions { pixel_mm: THUMBNAIL_PIXEL_MM, ..options.hidden };

@@ -84,7 +84,7 @@ impl Default for FuseOptions {
             voxel_mm: None,
             close_holes_mm: None,
             plate_mm: [150.0, 200.0],
-            quads: crate::view::DEFAULT_QUADS,
+            quads: crate::pipeline::DEFAULT_QUADS,
             floater_share: 0.01,
             min_piece_voxels: 4.0,
             max_voxels: MAX_VOXELS,

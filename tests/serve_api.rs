@@ -1,7 +1,9 @@
 //! `edgelit serve` through a real listening server on 127.0.0.1: the demo scan uploaded, the
 //! view changed, a job on the mock followed over server-sent events to the end and its burn log
 //! compared with the job; pause, resume, stop, a 409 on a second start, resume from the journal;
-//! the token, origin and upload rules.
+//! a job on mock-grbl over a pty that loses its link, says why and resumes to the whole plate;
+//! the views sheet following the style and plate; Connect (`profile read`); the token, origin
+//! and upload rules.
 
 #[path = "support/serve.rs"]
 mod serve;
@@ -146,6 +148,10 @@ fn the_views_sheet_picks_a_view_and_the_line_styles_change_the_plate() {
     assert!(picked["plate_quality"]["fill"].is_number());
     let grid_preview = server.request("GET", &format!("/api/scans/{id}/preview.png"), &[], b"").body;
     let grid_svg = server.request("GET", &format!("/api/scans/{id}/pattern.svg"), &[], b"").text();
+    // Picking a view does not change the sheet: it shows every view already.
+    let sheet_of = || server.request("GET", &format!("/api/scans/{id}/views.png"), &[], b"").body;
+    assert_eq!(sheet_of(), sheet.body, "a view pick re-drew the sheet");
+    assert_eq!(picked["views"], report["views"]);
 
     // Each style makes its own plate; the spacing and the accent lines are the CLI's flags.
     let slices =
@@ -157,6 +163,11 @@ fn the_views_sheet_picks_a_view_and_the_line_styles_change_the_plate() {
     assert_eq!(slices["view_dir"], picked["view_dir"], "a style change keeps the view");
     assert_ne!(server.request("GET", &format!("/api/scans/{id}/preview.png"), &[], b"").body, grid_preview);
     assert_ne!(server.request("GET", &format!("/api/scans/{id}/pattern.svg"), &[], b"").text(), grid_svg);
+    // The sheet follows the spacing: views.png is drawn again, the report says when.
+    let spaced_sheet = sheet_of();
+    assert_ne!(spaced_sheet, sheet.body, "views.png still shows the 3 mm slices after a change to 4 mm");
+    assert!(slices["timings"]["views"].as_f64().unwrap() > 0.0, "{}", slices["timings"]);
+    assert_eq!(slices["views"].as_array().unwrap().len(), views.len());
     let depth = server.send_json(
         "POST",
         &format!("/api/scans/{id}/pattern"),
@@ -165,6 +176,16 @@ fn the_views_sheet_picks_a_view_and_the_line_styles_change_the_plate() {
     assert_eq!(depth.status, 200, "{}", depth.text());
     assert_eq!(depth.json()["pattern"]["style"], "depth");
     assert_eq!(depth.json()["pattern"]["lines"], "contours,creases");
+    let depth_sheet = sheet_of();
+    assert_ne!(depth_sheet, spaced_sheet, "views.png still shows the slices after a change to depth");
+    // A plate change re-draws it at the new plate's proportions.
+    let plate = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"plate": "200x150"}));
+    assert_eq!(plate.status, 200, "{}", plate.text());
+    let (w0, h0) = png_size(&depth_sheet);
+    let (w1, h1) = png_size(&sheet_of());
+    assert!((w1 as f64 / h1 as f64) > (w0 as f64 / h0 as f64) * 1.2, "{w0}x{h0} -> {w1}x{h1} for a landscape plate");
+    let back = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"plate": null}));
+    assert_eq!(back.status, 200, "{}", back.text());
     assert_eq!(server.get_json(&format!("/api/scans/{id}"))["settings"]["flags"]["style"], "depth");
 
     // Bad values: the CLI's messages (the same parser), nothing changes.
@@ -206,6 +227,9 @@ fn pause_resume_stop_a_409_on_a_second_start_and_resume_from_the_journal() {
     let second = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": "mock"}));
     assert_eq!(second.status, 409, "{}", second.text());
     assert!(second.json()["error"].as_str().unwrap().contains("running"), "{}", second.text());
+    // Connect is refused too while the machine runs a job: the port is the job's.
+    let connect = server.send_json("POST", "/api/machine", &json!({"port": "mock"}));
+    assert_eq!(connect.status, 409, "{}", connect.text());
 
     assert_eq!(server.send_json("POST", &format!("/api/jobs/{job}/pause"), &json!({})).status, 200);
     let held = wait_for("Hold", &|ev| ev["state"].as_str().unwrap().starts_with("Hold"));
@@ -252,6 +276,89 @@ fn pause_resume_stop_a_409_on_a_second_start_and_resume_from_the_journal() {
     let journal: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&journal_path).unwrap()).unwrap();
     assert_eq!(journal["finished"], false);
     assert_eq!(journal["reason"], "stopped by the operator", "{journal}");
+}
+
+#[test]
+fn a_job_on_mock_grbl_over_a_pty_loses_its_link_says_why_and_resumes_from_the_journal() {
+    // The external simulated GRBL on a real pty drops the link after 40 lines (a USB cable
+    // pulled); the page's job ends saying why, and the resume from its journal finishes the
+    // plate: the burn log over both connections is the job.
+    let mut mock = stream_support::MockProc::start(&["--fault", "disconnect-after:40"]);
+    let server = Server::start(&[]);
+    let (id, _) = upload_ready(&server, &demo_scan(server.data.path()), "bust.stl");
+    let gcode = server.request("GET", &format!("/api/scans/{id}/job.gcode"), &[], b"").text();
+    let follow = |job: u64| -> serde_json::Value {
+        let mut last = None;
+        for (_, ev) in Events::open(&server, &format!("/api/jobs/{job}/events")) {
+            let done = ev["running"] == false;
+            last = Some(ev);
+            if done {
+                break;
+            }
+        }
+        last.expect("events until the end")
+    };
+    let start = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": mock.port}));
+    assert_eq!(start.status, 201, "{}", start.text());
+    let first = start.json()["id"].as_u64().unwrap();
+    let end = follow(first);
+    assert_eq!(end["running"], false, "{end}");
+    assert_eq!(end["outcome"], "aborted", "{end}");
+    assert!(end["reason"].as_str().unwrap().starts_with("link lost"), "{end}");
+    let journal: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(end["journal"].as_str().unwrap()).unwrap()).unwrap();
+    assert_eq!(journal["finished"], false);
+    assert!(journal["completed_line"].as_u64().unwrap() > 0, "{journal}");
+    assert_eq!(server.get_json(&format!("/api/jobs/{first}"))["reason"], end["reason"]);
+
+    // The cable is back (the mock's next pty): Resume from the journal.
+    let port = mock.next_port();
+    let again = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": port, "resume": first}));
+    assert_eq!(again.status, 201, "{}", again.text());
+    let end = follow(again.json()["id"].as_u64().unwrap());
+    assert_eq!(end["outcome"], "completed", "{end}");
+    assert_eq!(end["percent"], 100.0, "{end}");
+    let (_, burns) = mock.finish();
+    stream_support::assert_burns_match(&gcode, &burns, "serve over a pty, link lost then resumed");
+}
+
+#[test]
+fn connect_reads_the_machine_and_its_differences_from_the_profile_as_profile_read_does() {
+    let server = Server::start(&[]);
+    let r = server.send_json("POST", "/api/machine", &json!({"port": "mock", "profile": "grbl-1.1-co2-40w"}));
+    assert_eq!(r.status, 200, "{}", r.text());
+    let m = r.json();
+    // The same report as `edgelit profile read --port mock --json`.
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_edgelit"))
+        .args(["profile", "read", "--profile", "grbl-1.1-co2-40w", "--port", "mock", "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(cli.status.code(), Some(0), "{}", String::from_utf8_lossy(&cli.stderr));
+    let cli: serde_json::Value = serde_json::from_slice(&cli.stdout).unwrap();
+    for key in ["firmware", "version", "state", "settings", "compared", "differences"] {
+        assert_eq!(m[key], cli[key], "{key}: the page's {} vs the CLI's {}", m[key], cli[key]);
+    }
+    assert_eq!(m["firmware"], "grbl-1.1");
+    assert_eq!(m["state"], "Idle");
+    assert!(m["compared"].as_array().unwrap().len() > 5, "{m}");
+    // The technician edits the profile (the page's copy): the machine now differs from it, and
+    // Connect names that one difference.
+    let put = server.send_json("PUT", "/api/profiles/grbl-1.1-co2-40w", &json!({"s_max": 255}));
+    assert_eq!(put.status, 200, "{}", put.text());
+    let r = server.send_json("POST", "/api/machine", &json!({"port": "mock", "profile": "grbl-1.1-co2-40w"}));
+    assert_eq!(r.status, 200, "{}", r.text());
+    let differences = r.json()["differences"].as_array().unwrap().clone();
+    assert_eq!(differences.len(), 1, "{differences:?}");
+    assert_eq!(differences[0]["setting"], "$30");
+    assert_eq!(differences[0]["key"], "s_max");
+    // Bad requests: the library's messages.
+    let r = server.send_json("POST", "/api/machine", &json!({"port": "mock", "profile": "no-such-profile"}));
+    assert_eq!(r.status, 400, "{}", r.text());
+    assert!(r.json()["error"].as_str().unwrap().contains("no-such-profile"), "{}", r.text());
+    // A port that cannot be opened: the link's message, naming the port (exit 1, as the CLI).
+    let r = server.send_json("POST", "/api/machine", &json!({"port": "/dev/edgelit-no-such-port"}));
+    assert!(r.json()["error"].as_str().unwrap().contains("/dev/edgelit-no-such-port: cannot open"), "{}", r.text());
+    assert_eq!(r.json()["exit_code"], 1, "{}", r.text());
 }
 
 #[test]

@@ -88,6 +88,7 @@ pub fn router(app: Shared) -> Router {
         .route("/api/scans/{id}/pattern", post(repattern))
         .route("/api/scans/{id}/{file}", get(scan_file))
         .route("/api/ports", get(ports))
+        .route("/api/machine", post(read_machine))
         .route("/api/jobs", post(start_job))
         .route("/api/jobs/{id}", get(job_status))
         .route("/api/jobs/{id}/events", get(job_events))
@@ -343,6 +344,56 @@ async fn ports(State(app): State<Shared>) -> Json<Value> {
         .collect();
     list.push(json!({ "port": "mock", "kind": "simulated GRBL 1.1 engraver (in-process)" }));
     Json(json!({ "ports": list, "default": app.default_port }))
+}
+
+/// `POST /api/machine {"port", "profile"}` (the page's Connect) → what `edgelit profile read`
+/// reports, with its keys: `{"port", "profile", "firmware", "version", "banner", "state",
+/// "position", "settings", "compared", "differences"}`, each comparison `{"setting", "key",
+/// "profile", "machine", "differs"}` and `differences` those that differ; 409 when the port has a job running, the library's errors otherwise (a port that
+/// does not answer, a machine in Alarm).
+async fn read_machine(State(app): State<Shared>, Json(body): Json<Map<String, Value>>) -> ApiResult<Json<Value>> {
+    let port = body
+        .get("port")
+        .and_then(Value::as_str)
+        .map(str::to_string)
+        .or_else(|| app.default_port.clone())
+        .ok_or_else(|| Error::input("machine: \"port\": a serial device, tcp://HOST:PORT or mock is required"))?;
+    let name = match body.get("profile") {
+        None | Some(Value::Null) => app.default_profile.clone(),
+        Some(v) => v.as_str().ok_or_else(|| Error::input("machine: \"profile\": expected a name"))?.to_string(),
+    };
+    let profile = crate::profile::Profile::load(&name, Some(app.scans.profile_dir()))?;
+    let app2 = app.clone();
+    let (port2, profile2) = (port.clone(), profile.clone());
+    let read = tokio::task::spawn_blocking(move || app2.jobs.read_machine(&port2, &profile2))
+        .await
+        .map_err(|e| Error::other(format!("machine: {e}")))?;
+    let machine = match read {
+        Ok(m) => m,
+        Err(StartError::Busy { job }) => {
+            return Err(ApiError(
+                StatusCode::CONFLICT,
+                format!("a job (id {job}) is running on this machine: its settings are read when it has ended"),
+                3,
+            ))
+        }
+        Err(StartError::Failed(e)) => return Err(e.into()),
+    };
+    let comparisons = crate::device::settings::compare(&profile, &machine);
+    let differences: Vec<&crate::device::settings::Comparison> = comparisons.iter().filter(|c| c.differs).collect();
+    let settings: Map<String, Value> = machine.settings.iter().map(|(n, v)| (format!("${n}"), json!(v))).collect();
+    Ok(Json(json!({
+        "port": port,
+        "profile": profile.name,
+        "firmware": machine.firmware,
+        "version": machine.version,
+        "banner": machine.banner,
+        "state": machine.state,
+        "position": machine.position,
+        "settings": settings,
+        "compared": comparisons,
+        "differences": differences,
+    })))
 }
 
 /// `POST /api/jobs {"scan", "port", "profile", "material", "resume"}` → `{"id"}` (201); 409 when

@@ -14,10 +14,12 @@
 //! (feed hold, soft reset, laser off, journal: run_job's controlled stop) and waits for them.
 
 use crate::device::grbl::streamer::prepare_lines;
+use crate::device::job::welcome_timeout;
 use crate::device::job::{
     resume_plan, run_job, Control, JobEvent as DeviceEvent, JobOutcome, Journal, ProgressStyle, RunOptions, RunReport,
 };
 use crate::device::link::{Link, LinkSpec, SerialParams};
+use crate::device::settings::{read_settings, MachineSettings};
 use crate::profile::Profile;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -238,6 +240,28 @@ impl Jobs {
         *entry.thread.lock().expect("job lock") = Some(handle);
         entries.insert(id, entry);
         Ok(id)
+    }
+
+    /// Reads a machine for the page's Connect (`edgelit profile read`): its firmware, state and
+    /// `$$`/`$I`, through [`read_settings`], which sends nothing that moves the machine or fires
+    /// the laser. `Busy` when the port has a job running (the port is the job's); `mock` reads
+    /// the simulated machine with its head where the last job left it.
+    pub fn read_machine(&self, port: &str, profile: &Profile) -> Result<MachineSettings, StartError> {
+        let port = port.trim();
+        let spec = LinkSpec::parse(port).map_err(StartError::Failed)?;
+        if let Some((id, _)) = self.entries.lock().expect("jobs lock").iter().find(|(_, e)| {
+            let s = e.shared.lock().expect("job lock");
+            s.status.running && s.status.port == port
+        }) {
+            return Err(StartError::Busy { job: *id });
+        }
+        let mock = matches!(spec, LinkSpec::Mock).then(|| mock_device::SessionConfig {
+            start_position: *self.mock_head.lock().expect("mock lock"),
+            ..Default::default()
+        });
+        let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, mock)
+            .map_err(StartError::Failed)?;
+        read_settings(link, profile, welcome_timeout(profile)).map_err(StartError::Failed)
     }
 
     fn entry(&self, id: u64) -> Option<Arc<Entry>> {

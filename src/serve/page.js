@@ -194,6 +194,9 @@ async function repattern(changes) {
   try {
     const report = await api("POST", "/api/scans/" + state.scan + "/pattern", changes);
     if (changes.view) state.view = changes.view;
+    // The server re-draws the sheet after a style, spacing, plate or outline change; its
+    // address carries a fresh query, so the browser fetches it again.
+    showViews(report.views || []);
     showReport(report);
     say("");
   } catch (e) {
@@ -473,6 +476,23 @@ async function loadPorts() {
   if (r.default) sel.value = r.default;
 }
 $("refresh-ports").onclick = loadPorts;
+
+// Connect: the machine's firmware and state, and every setting that differs from the profile
+// (POST /api/machine, what `edgelit profile read` reports; nothing moves, the laser stays off).
+$("connect").onclick = async () => {
+  const info = $("machine-info");
+  info.textContent = "reading " + $("port").value + "…";
+  try {
+    const m = await api("POST", "/api/machine", { port: $("port").value, profile: $("profile").value });
+    const diffs = m.differences.map((c) => c.setting + " " + c.key + ": profile " + c.profile + ", machine " + (c.machine === null ? "not reported" : c.machine));
+    info.textContent =
+      (m.firmware || "firmware not recognised") + " " + (m.version || m.banner || "") + " · " + m.state + " · " +
+      (diffs.length ? diffs.length + " difference" + (diffs.length === 1 ? "" : "s") + " from " + m.profile + ": " + diffs.join("; ")
+        : "matches the profile " + m.profile);
+  } catch (e) {
+    info.textContent = e.message;
+  }
+};
 
 $("start").onclick = () => {
   const g = state.report && state.report.gcode;

@@ -207,8 +207,11 @@ impl ScanStore {
     }
 
     /// Re-makes the pattern, preview and job of a ready scan with `changes` (pattern flags,
-    /// `profile`, `material`) over its current settings. Returns the new report; nothing changes
-    /// when a value is bad (the CLI's message, exit-2 kind).
+    /// `profile`, `material`) over its current settings, and the candidate views' sheet
+    /// (`views.png`, the report's `views`) when a change reaches it: every pattern flag but `view`
+    /// (the sheet shows every named view with the style, spacing, accents, plate, outline and
+    /// roll in force; which one is `auto` does not depend on the view picked). Returns the new
+    /// report; nothing changes when a value is bad (the CLI's message, exit-2 kind).
     pub fn repattern(&self, scan: &Scan, changes: &Map<String, Value>) -> Result<Value> {
         let (stages, mut settings, mut report) = {
             let s = scan.state.lock().expect("scan lock");
@@ -244,6 +247,7 @@ impl ScanStore {
                 }
             }
         }
+        let sheet_changes = changes.keys().any(|k| k != "view" && PATTERN_KEYS.contains(&k.as_str()));
         let mut options = pattern_options(&settings.flags)?;
         // The subject's frame found when the scan was processed decides `auto` and the named
         // views, as in `edgelit run` (and it is not searched for again on every change).
@@ -279,9 +283,30 @@ impl ScanStore {
             write_atomic(&files.job, |w| w.write_all(job.text().as_bytes())).context("job.gcode")?;
             Ok((job, secs))
         };
-        let (preview_ready, planned) = rayon::join(preview, plan);
+        // The sheet beside the plan, from the same meshes and options; the plate just made is
+        // the candidate of its own view, as in `edgelit run`.
+        let sheet = || -> Result<Option<(Value, f64)>> {
+            if !sheet_changes {
+                return Ok(None);
+            }
+            let t = Instant::now();
+            let views = crate::view::candidates::candidate_views_reusing(
+                &stages.quads,
+                &stages.triangles,
+                &options,
+                Some((&pattern, &pattern_report)),
+            )
+            .context("views")?;
+            crate::view::candidates::save_views_sheet(&files.views, &views, options.plate_mm).context("views.png")?;
+            Ok(Some((serde_json::to_value(&views).expect("views serialise"), t.elapsed().as_secs_f64())))
+        };
+        let (preview_ready, (planned, sheet)) = rayon::join(preview, || rayon::join(plan, sheet));
         let preview_ready = preview_ready?;
         let (job, plan_secs) = planned?;
+        if let Some((views, views_secs)) = sheet? {
+            report["views"] = views;
+            report["timings"]["views"] = views_secs.into();
+        }
 
         let quality =
             plate_quality(&pattern, pattern_report.tab_mm, options.outline.offset_mm, options.outline.kerf_mm);

@@ -1,7 +1,8 @@
 //! `edgelit serve` figures, through the real listening server (run with `cargo bench --bench
 //! serve`; release build):
 //! - a view change on the 20,000-face demo mesh: `timings.preview_ready` (pattern + preview PNG on
-//!   disk, server-side) and the whole request as the client sees it, over 12 changes;
+//!   disk, server-side) and the whole request as the client sees it, over 12 changes; the same
+//!   over 9 style changes, which also re-draw the views sheet (limit 0.3 s for the preview);
 //! - how long job events take from the link to the page: each SSE event's `at_unix_ms` (when the
 //!   tap saw the change) against the time it was read, over a realtime mock job;
 //! - peak memory (VmHWM) of the server with the 1.9M-triangle Buddha scan loaded, when
@@ -20,12 +21,12 @@ mod serve;
 use serde_json::json;
 use std::time::{Duration, Instant};
 
-/// Prints the count, median, p90 and max of `v`; returns the median.
-fn stats(name: &str, unit: &str, mut v: Vec<f64>) -> f64 {
+/// Prints the count, median, p90 and max of `v`; returns the median and the max.
+fn stats(name: &str, unit: &str, mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
     println!("{name}: n={} median {:.3} {unit}, p90 {:.3}, max {:.3}", v.len(), q(0.5), q(0.9), q(1.0));
-    q(0.5)
+    (q(0.5), q(1.0))
 }
 
 fn peak_rss_mib(pid: u32) -> f64 {
@@ -49,10 +50,26 @@ fn main() {
         assert_eq!(r.status, 200, "{}", r.text());
         ready.push(r.json()["timings"]["preview_ready"].as_f64().unwrap());
     }
-    let m = stats("view change, preview on disk (server-side)", "s", ready);
-    rec.add("demo/view change preview ready seconds (median)", m, "s");
-    let m = stats("view change, whole request with the new plan", "s", wall);
+    let (m, max) = stats("view change, preview on disk (server-side)", "s", ready);
+    rec.add_with_limit("demo/view change preview ready seconds (median)", m, "s", 0.3);
+    rec.add_with_limit("demo/view change preview ready seconds (max)", max, "s", 0.3);
+    let (m, _) = stats("view change, whole request with the new plan", "s", wall);
     rec.add("demo/view change whole request seconds (median)", m, "s");
+    // A style change also re-draws the views sheet (beside the plan, after the preview).
+    let (mut ready, mut wall) = (Vec::new(), Vec::new());
+    let styles = ["depth", "grid", "slices"];
+    for i in 0..9 {
+        let t = Instant::now();
+        let r = server.send_json("POST", &format!("/api/scans/{id}/pattern"), &json!({"style": styles[i % 3]}));
+        wall.push(t.elapsed().as_secs_f64());
+        assert_eq!(r.status, 200, "{}", r.text());
+        ready.push(r.json()["timings"]["preview_ready"].as_f64().unwrap());
+    }
+    let (m, max) = stats("style change, preview on disk (server-side)", "s", ready);
+    rec.add_with_limit("demo/style change preview ready seconds (median)", m, "s", 0.3);
+    rec.add_with_limit("demo/style change preview ready seconds (max)", max, "s", 0.3);
+    let (m, _) = stats("style change, whole request with the new plan and views sheet", "s", wall);
+    rec.add("demo/style change whole request seconds (median)", m, "s");
 
     let start = server.send_json("POST", "/api/jobs", &json!({"scan": id, "port": "mock"}));
     assert_eq!(start.status, 201, "{}", start.text());
@@ -68,8 +85,9 @@ fn main() {
         }
     }
     let _ = server.send_json("POST", &format!("/api/jobs/{job}/stop"), &json!({}));
-    let m = stats("job event, link to client", "ms", latency);
-    rec.add("demo/job event link to client ms (median)", m, "ms");
+    let (m, max) = stats("job event, link to client", "ms", latency);
+    rec.add_with_limit("demo/job event link to client ms (median)", m, "ms", 100.0);
+    rec.add_with_limit("demo/job event link to client ms (max)", max, "ms", 100.0);
     drop(server);
 
     if let Some(buddha) = scans::scan_or_skip("bench serve", "happy-buddha-rawscans-1949k.stl") {
@@ -82,7 +100,7 @@ fn main() {
             s["report"]["simplify"]["faces_out"],
         );
         rec.add("happy-buddha/upload to ready seconds", ready_s, "s");
-        rec.add("happy-buddha/serve peak RSS MiB", peak, "MiB");
+        rec.add_with_limit("happy-buddha/serve peak RSS MiB", peak, "MiB", 1.2 * 1024.0);
     }
     rec.finish();
 }

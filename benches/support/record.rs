@@ -1,7 +1,7 @@
 //! What every benchmark records, in a form the next engineer can compare: each bench collects
 //! its figures in a [`Record`] and [`Record::finish`] writes them as JSON to
-//! `target/bench-results/<bench>.json` (machine, date, git commit, each figure with its unit and
-//! limit), then compares them with the committed baseline `benches/baselines/<bench>.json` when
+//! `target/bench-results/<bench>.json` (machine, date, git commit, the load average when the
+//! bench ended, each figure with its unit and limit), then compares them with the committed baseline `benches/baselines/<bench>.json` when
 //! there is one, printing each figure's change. `EDGELIT_BENCH_SAVE=1` also writes the results as
 //! the new baseline (commit it with the change that moved the figures, and say why in the commit).
 //!
@@ -52,6 +52,7 @@ impl Record {
                 .map(|d| d.as_secs())
                 .unwrap_or(0),
             "commit": commit(root),
+            "load_average": load_average(),
             "figures": self.figures,
         });
         let text = serde_json::to_string_pretty(&doc).expect("a JSON value serialises") + "\n";
@@ -92,7 +93,10 @@ fn higher_is_better(unit: &str) -> bool {
 /// beyond 5% in the wrong direction. The baseline's machine is printed, since figures from
 /// another machine do not compare.
 fn print_changes(old: &Value, new: &Value) {
-    println!("against the baseline from {} (commit {}):", old["machine"]["cpu"], old["commit"]);
+    println!(
+        "against the baseline from {} (commit {}, load average {}):",
+        old["machine"]["cpu"], old["commit"], old["load_average"]
+    );
     let figures = |v: &Value| v["figures"].as_array().cloned().unwrap_or_default();
     let before = figures(old);
     for f in figures(new) {
@@ -120,6 +124,15 @@ fn machine() -> Value {
         .unwrap_or_else(|| "unknown".into());
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     json!({ "cpu": cpu, "cores": cores, "os": std::env::consts::OS })
+}
+
+/// The 1, 5 and 15 minute load averages when the bench ended (from /proc/loadavg on Linux;
+/// `null` elsewhere): on a shared machine, other builds slow a bench as much as a change does.
+fn load_average() -> Value {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|t| t.split_whitespace().take(3).map(|x| x.parse::<f64>().ok()).collect::<Option<Vec<f64>>>())
+        .map_or(Value::Null, |v| json!(v))
 }
 
 /// The checked-out commit (`git rev-parse HEAD`), or `unknown`.

@@ -410,18 +410,10 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     // The candidate views for the operator, drawn beside the plan; the plate just made is the
     // candidate of its own view. The sheet's views (name, directions, score, chosen) go into the
     // report in the sheet's order.
-    let views_stage = || -> Result<(f64, Value)> {
+    let views_stage = || {
         let t = Instant::now();
-        let views = crate::view::candidates::candidate_views_reusing(
-            &stages.quads,
-            &stages.triangles,
-            &pattern_options,
-            Some((&pattern, &pattern_report)),
-        )
-        .context("views")?;
-        crate::view::candidates::save_views_sheet(&files.views, &views, options.pattern.plate_mm)
-            .context("views.png")?;
-        Ok((t.elapsed().as_secs_f64(), serde_json::to_value(&views).expect("views serialise")))
+        save_views(&files.views, &stages, &pattern_options, (&pattern, &pattern_report))
+            .map(|views| (t.elapsed().as_secs_f64(), views))
     };
     let ((pattern_written, planned), views_written) =
         rayon::join(|| rayon::join(write_pattern, plan_stage), views_stage);
@@ -470,6 +462,22 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     });
     write_report(&files.report, &report)?;
     Ok(Prepared { stages, pattern: (pattern, pattern_report), job, quality, report })
+}
+
+/// Draws the sheet of candidate views of `stages` under `options` into `path` (views.png), the
+/// plate `made` (pattern and report, from the same meshes and options) standing for its own view,
+/// and returns the sheet's views (name, directions, score, chosen) as the report's `views`, in
+/// the sheet's order. `prepare` and the operator's page (after a style or plate change) use it.
+pub fn save_views(
+    path: &Path,
+    stages: &MeshStages,
+    options: &PatternOptions,
+    made: (&Pattern, &PatternReport),
+) -> Result<Value> {
+    let views = crate::view::candidates::candidate_views_reusing(&stages.quads, &stages.triangles, options, Some(made))
+        .context("views")?;
+    crate::view::candidates::save_views_sheet(path, &views, options.plate_mm).context("views.png")?;
+    Ok(serde_json::to_value(&views).expect("views serialise"))
 }
 
 /// Writes `report.json` (pretty, atomically).

@@ -14,7 +14,7 @@ use crate::mesh::Mesh;
 use crate::output::write_atomic;
 use crate::pattern::save_svg;
 use crate::pipeline::flags::PatternFlags;
-use crate::pipeline::{prepare, write_report, MeshStageOptions, MeshStages, PipelineOptions, RunFiles};
+use crate::pipeline::{prepare, save_views, write_report, MeshStageOptions, MeshStages, PipelineOptions, RunFiles};
 use crate::plate_quality::plate_quality;
 use crate::profile::Profile;
 use crate::view::{make_pattern, PatternOptions};
@@ -290,15 +290,8 @@ impl ScanStore {
                 return Ok(None);
             }
             let t = Instant::now();
-            let views = crate::view::candidates::candidate_views_reusing(
-                &stages.quads,
-                &stages.triangles,
-                &options,
-                Some((&pattern, &pattern_report)),
-            )
-            .context("views")?;
-            crate::view::candidates::save_views_sheet(&files.views, &views, options.plate_mm).context("views.png")?;
-            Ok(Some((serde_json::to_value(&views).expect("views serialise"), t.elapsed().as_secs_f64())))
+            let views = save_views(&files.views, &stages, &options, (&pattern, &pattern_report))?;
+            Ok(Some((views, t.elapsed().as_secs_f64())))
         };
         let (preview_ready, (planned, sheet)) = rayon::join(preview, || rayon::join(plan, sheet));
         let preview_ready = preview_ready?;

@@ -106,9 +106,11 @@ fn the_fused_buddha_stands_on_its_pedestal() {
     assert!(f.cues.support_fraction >= 0.03, "{f:?}");
 }
 
-/// The face range map against the table.
+/// The face range map against the table: seen from where its scanner stood (the direction its
+/// whole sheet faces with a margin, not its mean normal, which the brow and nose tip 7° down),
+/// upright by its mirror plane fitted about that direction (4.5° from the table's +Y on the run
+/// mesh: the head is slightly rolled in the scan).
 #[test]
-#[ignore = "not met: the up is 10.0° off the table's +Y, the same on all 20 turns (view_invariance): the face is rolled about 7° in its file, as its mirror plane (normal 0.993, -0.118, 0.003 in the run mesh) and its principal axis (6.8°) both say, and the up, taken across the mean normal (7° below +Z: the chin and neck pieces face down), tips 7° back; the table's +Y was judged by eye on axis renders, the subject's own cues give no up within 5° of it"]
 fn the_face_range_map_faces_the_viewer_upright() {
     scans_face_the_viewer_upright("the_face_range_map_faces_the_viewer_upright", &["face-rangemap-raw-166k.stl"]);
 }

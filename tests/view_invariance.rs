@@ -97,12 +97,6 @@ fn the_demo_bust_keeps_its_face_and_up_under_any_turn() {
 /// frame (within 5°) on twenty turned and moved copies. The 1.95 M-triangle Buddha only in
 /// release builds (its stages are slow unoptimised).
 fn real_scan_keeps_its_face_and_up(test: &str, file: &str) {
-    real_scan_frame_under_turns(test, file, true);
-}
-
-/// [`real_scan_keeps_its_face_and_up`], the unturned frame checked against the table only when
-/// `against_table`.
-fn real_scan_frame_under_turns(test: &str, file: &str, against_table: bool) {
     let (_, front, up, tolerance) = *scans::SUBJECTS.iter().find(|row| row.0 == file).expect("a scan of the table");
     if file.starts_with("happy-buddha") && cfg!(debug_assertions) {
         eprintln!("{test}: {file} only in release builds");
@@ -114,7 +108,7 @@ fn real_scan_frame_under_turns(test: &str, file: &str, against_table: bool) {
     let reference = &stages.frame;
     let mut failures = Vec::new();
     let (du, df) = (degrees(reference.up, up), degrees(reference.front, front));
-    if against_table && (du >= 5.0 || df >= tolerance) {
+    if du >= 5.0 || df >= tolerance {
         failures.push(format!(
             "{file} unturned: up {du:.1}° off the table ({}), front {df:.1}° off ({})",
             reference.up_source, reference.front_source
@@ -139,16 +133,10 @@ fn the_armadillo_keeps_its_face_and_up_under_any_turn() {
     real_scan_keeps_its_face_and_up("the_armadillo_keeps_its_face_and_up_under_any_turn", "armadillo-346k.stl");
 }
 
-/// The face range map: its twenty turned copies give its unturned frame; that frame's up is 10°
-/// off the table's (see `the_face_range_map_faces_the_viewer_upright` in tests/view_frame.rs,
-/// ignored with the reason), so the table is not checked here.
+/// The face range map: against the table, and its twenty turned copies give its unturned frame.
 #[test]
 fn the_face_range_map_keeps_its_frame_under_any_turn() {
-    real_scan_frame_under_turns(
-        "the_face_range_map_keeps_its_frame_under_any_turn",
-        "face-rangemap-raw-166k.stl",
-        false,
-    );
+    real_scan_keeps_its_face_and_up("the_face_range_map_keeps_its_frame_under_any_turn", "face-rangemap-raw-166k.stl");
 }
 
 #[test]

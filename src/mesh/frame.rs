@@ -16,7 +16,12 @@
 //! 2. **Up**, from the subject only (a turned copy gives the same up relative to the subject; the
 //!    file's axes never move the line). Its line first:
 //!    - a one-sided scan (a range map): across the direction it was scanned from, in the mirror
-//!      plane (`normals`);
+//!      plane (`normals`). That direction is the scanner's line of sight, found as the direction
+//!      the whole sheet faces with a margin (`scanner_direction`), not the mean normal, which a
+//!      face's brow and nose tip 7° down; the mirror plane is then fitted again about it (a face
+//!      is scanned frontally: its plane contains the line of sight), which leaves one angle to
+//!      fit finely on a denser sample (`plane_about`). On the face range map this takes the up
+//!      from 10° to 4.5° off the table's, the rest being the head's own roll in the scan;
 //!    - a mirror-symmetric subject: the **face's own vertical** — the long direction, in the
 //!      mirror plane, of the surface facing the front (normals within `FACE_COS`; of the two
 //!      sides, the more elongated region: a face or a chest is taller than wide, the back of a
@@ -58,7 +63,7 @@
 //!    is within `SIGN_MIN_MARGIN` does the file's convention (the positive world axis is up)
 //!    pick the sign — never the line — (`+file` in `up_source`).
 //! 3. **Front.** A one-sided scan (a range map: the mean surface normal is far from zero) is seen
-//!    from the side its normals face (`front_source` `normals`). Otherwise the front is one of the
+//!    from its scanner's line of sight, level (`front_source` `normals`). Otherwise the front is one of the
 //!    two directions in the mirror plane perpendicular to up (or, without a plane, one of the
 //!    horizontal directions), chosen by **surface detail**: the area-weighted local curvature of
 //!    the surface that faces the viewer, per unit of that surface (`detail`). A face (nose, brow,
@@ -109,6 +114,14 @@ const END_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 /// The flatter end decides the sign of up only when it holds this much more flat area, relative
 /// (`|lo − hi| / max`); below, the file's convention breaks the tie.
 const SIGN_MIN_MARGIN: f64 = 0.3;
+
+/// The scanner's direction of a one-sided scan is sought within this many degrees of the mean
+/// normal...
+const SCANNER_CONE_DEGREES: f64 = 40.0;
+/// ...as the direction every face turns toward by at least this angle, as nearly as it can.
+const SCANNER_MARGIN_DEGREES: f64 = 20.0;
+/// Samples for the fine fit of a one-sided scan's mirror plane about the scanner's direction.
+const ONE_SIDED_SAMPLES: usize = 8_000;
 
 /// What [`find_frame`] may use.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -175,6 +188,9 @@ pub struct FrameCues {
     /// Width of the top third minus the bottom third of the face's vertical, across the
     /// mirror plane, over the extent (0 without a plane).
     pub width_margin: f64,
+    /// A one-sided scan: the fraction of its surface facing away from the scanner's direction
+    /// (0 for a true range map; 0 for closed surfaces, which have none).
+    pub scanner_hidden: f64,
 }
 
 /// The frame of `mesh` (see the module docs). Never fails: a mesh without volume gets the
@@ -195,20 +211,31 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
     let tree = s.tree();
 
     // 1. The mirror plane.
-    let (_plane_o, plane_n, symmetry_error) = mirror_plane(&s, &tree, &pf.axes, diag);
+    let (plane_o, mut plane_n, symmetry_error) = mirror_plane(&s, &tree, &pf.axes, diag);
     let mut symmetric = symmetry_error <= options.symmetry_max_error;
 
     // 2. Up: its line, then its sign.
     let mean_normal = s.normals.iter().sum::<DVec3>() / s.len() as f64;
     let one_sided = mean_normal.length() >= options.one_sided_min;
     let mut cues = FrameCues { mean_normal: mean_normal.length(), ..FrameCues::default() };
+    // A one-sided scan is seen from where its scanner stood; its mirror plane contains that
+    // direction (a face is scanned frontally), which leaves one angle to fit, finely.
+    let scanner = one_sided.then(|| {
+        let (toward, hidden) = s.scanner_direction(mean_normal.normalize());
+        cues.scanner_hidden = hidden;
+        toward
+    });
+    if let (Some(toward), true) = (scanner, symmetric) {
+        let dense = Samples::of(mesh, ONE_SIDED_SAMPLES);
+        plane_n = dense.plane_about(&dense.tree(), plane_o, plane_n, toward, 0.05 * diag);
+    }
     let cos_flat = 25f64.to_radians().cos();
     // Surface detail per sample: the front's measure.
     let detail = s.detail(mesh);
     // `known_down`: the up line came with its sign (a base or feet, whose outward normal is down).
     let (line, up_source, line_margin, known_down) = if one_sided {
         // A range map: up lies across the direction it was scanned from.
-        let toward = mean_normal.normalize();
+        let toward = scanner.unwrap_or(mean_normal.normalize());
         let line = if symmetric { plane_n.cross(toward) } else { pf.axes[0] - toward * pf.axes[0].dot(toward) };
         let line = line.normalize_or(pf.axes[0]);
         // Its bottom: the narrower end across the mirror plane (a chin under a brow).
@@ -315,7 +342,8 @@ pub fn find_frame(mesh: &Mesh, options: &FrameOptions) -> SubjectFrame {
 
     // 3. Front.
     let horizontal = |v: DVec3| (v - up * up.dot(v)).normalize_or_zero();
-    let m_h = mean_normal - up * up.dot(mean_normal);
+    let seen_from = scanner.unwrap_or(mean_normal);
+    let m_h = seen_from - up * up.dot(seen_from);
     let (front, front_source, front_margin) = if one_sided && m_h.length() > 1e-9 {
         (m_h.normalize(), "normals", (m_h.length()).min(1.0))
     } else if symmetric {
@@ -454,6 +482,76 @@ impl Samples {
         }
         let c = count.max(1) as f64;
         (trimmed / c, mean / c)
+    }
+
+    /// The direction a one-sided scan was taken from, and the fraction of the surface facing
+    /// away from it. A range map is a height field seen from its scanner: every face of it faces
+    /// the scanner, and its rim (the sides of a head, the ears) turns away to either side of the
+    /// scanner's line of sight. That line is the direction `d` that every sample faces best with
+    /// a margin: the least `Σ max(0, sin 20° − n·d)²` (the faces short of 20° toward the
+    /// viewer, squared, balance across the rim). The mean normal is no such line: a face's brow
+    /// and nose lean the normals (7° down on the face range map, whose scanner's axis this finds
+    /// within 1°). A search over directions within [`SCANNER_CONE_DEGREES`] of the mean normal
+    /// `mean`, then a finer one around the best.
+    fn scanner_direction(&self, mean: DVec3) -> (DVec3, f64) {
+        let margin = SCANNER_MARGIN_DEGREES.to_radians().sin();
+        let shortfall = |d: DVec3| -> f64 { self.normals.iter().map(|n| (margin - n.dot(d)).max(0.0).powi(2)).sum() };
+        let cos_cone = SCANNER_CONE_DEGREES.to_radians().cos();
+        let dirs: Vec<DVec3> = fibonacci_sphere(6_000).into_iter().filter(|d| d.dot(mean) >= cos_cone).collect();
+        let costs: Vec<f64> = dirs.par_iter().map(|&d| shortfall(d)).collect();
+        let Some(k) = (0..dirs.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b])) else { return (mean, 0.0) };
+        // The coarse directions are about 2.6° apart: a grid of 0.25° steps within ±2° of the best.
+        let (centre, a) = (dirs[k], perpendicular_to(dirs[k]));
+        let b = centre.cross(a);
+        let step = 0.25f64.to_radians();
+        let fine: Vec<DVec3> = (-8..=8)
+            .flat_map(|i| (-8..=8).map(move |j| (centre + a * (i as f64 * step) + b * (j as f64 * step)).normalize()))
+            .collect();
+        let costs: Vec<f64> = fine.par_iter().map(|&d| shortfall(d)).collect();
+        let k = (0..fine.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b])).expect("fine directions");
+        let toward = fine[k];
+        let hidden = self.normals.iter().filter(|n| n.dot(toward) < 0.0).count();
+        (toward, hidden as f64 / self.len().max(1) as f64)
+    }
+
+    /// The mirror plane's normal turned about `axis` (a direction the plane contains) to the
+    /// least trimmed mirror cost: `n` made perpendicular to `axis`, then a search over the angle
+    /// (2° steps within ±10°, then 0.5° steps within ±2°, each with a parabola through the best
+    /// three) and of the plane's offset along the normal from `o` after each.
+    fn plane_about(&self, tree: &RTree<Indexed>, o: DVec3, n: DVec3, axis: DVec3, cap: f64) -> DVec3 {
+        let n0 = (n - axis * axis.dot(n)).normalize_or_zero();
+        if n0 == DVec3::ZERO {
+            return n;
+        }
+        let side = axis.cross(n0);
+        let at = |deg: f64| n0 * deg.to_radians().cos() + side * deg.to_radians().sin();
+        let step = (self.len() / 600).max(1);
+        let cost = |deg: f64, t: f64| {
+            let m = at(deg);
+            self.mirror_cost(tree, o + m * t, m, step, cap).0
+        };
+        let best = |xs: &[f64], costs: &[f64]| {
+            let k = (0..costs.len()).min_by(|&a, &b| costs[a].total_cmp(&costs[b])).expect("candidates");
+            let mut x = xs[k];
+            if k > 0 && k + 1 < costs.len() {
+                // The parabola through the best three.
+                let (a, b, c) = (costs[k - 1], costs[k], costs[k + 1]);
+                if a - 2.0 * b + c > 0.0 {
+                    x += (0.5 * (a - c) / (a - 2.0 * b + c)).clamp(-0.5, 0.5) * (xs[k + 1] - xs[k]);
+                }
+            }
+            x
+        };
+        let (mut angle, mut shift) = (0.0f64, 0.0f64);
+        for (reach, pitch) in [(5, 2.0), (4, 0.5)] {
+            let degs: Vec<f64> = (-reach..=reach).map(|k| angle + k as f64 * pitch).collect();
+            let costs: Vec<f64> = degs.par_iter().map(|&d| cost(d, shift)).collect();
+            angle = best(&degs, &costs);
+            let shifts: Vec<f64> = (-reach..=reach).map(|k| shift + k as f64 * pitch * 0.01 * cap).collect();
+            let costs: Vec<f64> = shifts.par_iter().map(|&t| cost(angle, t)).collect();
+            shift = best(&shifts, &costs);
+        }
+        at(angle)
     }
 
     /// One ICP step of the mirror plane: pairs each sample with the nearest sample to its mirror

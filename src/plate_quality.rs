@@ -246,6 +246,13 @@ struct JoinedLines {
     ends: Vec<DVec2>,
     /// `(a, b, length)` with `a < b`, sorted, no duplicates.
     edges: Vec<(u32, u32, f64)>,
+    /// Every drawn segment (duplicates and those inside one node included) with the node of its
+    /// first end. The crossing test runs on these and not on the edges between the nodes'
+    /// representative points: a node joins a run of end points each within [`JOIN_MM`] of the
+    /// next, so its representative may lie well over [`JOIN_MM`] from a segment's end (a 0.2 mm
+    /// stub sampled every 0.03 mm is one or two nodes), and a stub whose real end lay on a line
+    /// was counted as a piece apart.
+    shapes: Vec<(u32, [DVec2; 2])>,
 }
 
 impl JoinedLines {
@@ -282,7 +289,8 @@ impl JoinedLines {
             .collect();
         edges.sort_by_key(|x| (x.0, x.1));
         edges.dedup_by(|x, y| (x.0, x.1) == (y.0, y.1));
-        Self { ends, edges }
+        let shapes = segments.iter().enumerate().map(|(s, seg)| (uf.find(2 * s as u32), *seg)).collect();
+        Self { ends, edges, shapes }
     }
 
     /// Incident edges per node (CSR over the node ids, which index `ends`): `(start, incident)`.
@@ -377,15 +385,14 @@ impl JoinedLines {
         strokes
     }
 
-    /// Joins, in `uf`, the nodes of every two edges that cross or pass within [`JOIN_MM`] of
-    /// each other (the crossings of the drawing are nodes of its line graph too). Edges are
-    /// binned in a hash of [`CROSS_CELL_MM`] cells by their bounding boxes grown by [`JOIN_MM`];
+    /// Joins, in `uf`, the nodes of every two drawn segments that cross or pass within
+    /// [`JOIN_MM`] of each other (the crossings of the drawing are nodes of its line graph too).
+    /// Segments are binned in a hash of [`CROSS_CELL_MM`] cells by their bounding boxes grown by [`JOIN_MM`];
     /// each pair sharing a cell is tested once it is not already in one piece.
     fn join_crossings(&self, uf: &mut UnionFind) {
         let key = |v: f64| (v / CROSS_CELL_MM).floor() as i64;
         let mut cells: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
-        for (e, &(a, b, _)) in self.edges.iter().enumerate() {
-            let (p, q) = (self.ends[a as usize], self.ends[b as usize]);
+        for (e, &(_, [p, q])) in self.shapes.iter().enumerate() {
             let (lo, hi) = (p.min(q) - DVec2::splat(JOIN_MM), p.max(q) + DVec2::splat(JOIN_MM));
             for cx in key(lo.x)..=key(hi.x) {
                 for cy in key(lo.y)..=key(hi.y) {
@@ -395,13 +402,12 @@ impl JoinedLines {
         }
         for list in cells.values() {
             for (i, &e) in list.iter().enumerate() {
-                let (a, b, _) = self.edges[e as usize];
+                let (a, [p, q]) = self.shapes[e as usize];
                 for &f in &list[i + 1..] {
-                    let (c, d, _) = self.edges[f as usize];
+                    let (c, [r, s]) = self.shapes[f as usize];
                     if uf.find(a) == uf.find(c) {
                         continue;
                     }
-                    let [p, q, r, s] = [a, b, c, d].map(|n| self.ends[n as usize]);
                     if segments_within(p, q, r, s, JOIN_MM) {
                         uf.union(a, c);
                     }
@@ -882,6 +888,24 @@ mod tests {
         crossed.push(seg([-5.0, 5.0], [15.0, 5.5]));
         let g = JoinedLines::of(&crossed.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces();
         assert_eq!((g.pieces, g.lone_quads), (1, 0));
+    }
+
+    /// A stub sampled every 0.03 mm (with one 0.06 mm step) whose last point lies on a bar is
+    /// two nodes of the graph, their representatives (the first point of each run) 0.18 mm and
+    /// more from the bar: it still touches the bar.
+    #[test]
+    fn a_densely_sampled_stub_ending_on_a_line_touches_it() {
+        let stub = |lift: f64| {
+            let ys = [0.30, 0.27, 0.24, 0.18, 0.15, 0.12, 0.09, 0.06, 0.03, 0.0];
+            Polyline::open(ys.iter().map(|y| DVec2::new(10.0, y + lift)).collect())
+        };
+        let bar = Polyline::open(vec![DVec2::new(0.0, 0.0), DVec2::new(30.0, 0.0)]);
+        let pieces = |engrave: &[Polyline]| {
+            JoinedLines::of(&engrave.iter().flat_map(Polyline::segments).collect::<Vec<_>>()).pieces().pieces
+        };
+        assert_eq!(pieces(&[bar.clone(), stub(0.0)]), 1);
+        // 0.1 mm short of the bar it is a piece apart.
+        assert_eq!(pieces(&[bar, stub(0.1)]), 2);
     }
 
     #[test]

@@ -84,6 +84,11 @@ impl CellGrid {
         (self.clamped(b.0), self.clamped(b.1))
     }
 
+    /// The ids of the boxes touching each cell, cell by cell (empty cells included).
+    pub fn cells(&self) -> impl Iterator<Item = &[u32]> + '_ {
+        self.start.windows(2).map(|w| &self.items[w[0] as usize..w[1] as usize])
+    }
+
     /// The ids of the boxes touching the cell of `p` (none outside the grid).
     pub fn at(&self, p: DVec2) -> &[u32] {
         let d = (p - self.origin) / self.cell;

@@ -220,9 +220,21 @@ pub struct LinesOptions {
     /// A style loop shorter than this many spacings is dropped as a crumb (2; a ring around a
     /// bump under 2 mm across).
     pub min_loop_spacings: f64,
-    /// An open chain ending within this distance of another line is carried across it (1.0 mm;
-    /// [`shape::attach_ends`]).
+    /// An open accent chain ending within this distance of another line is carried across it
+    /// (1.0 mm; [`shape::attach_ends`]).
     pub attach_mm: f64,
+    /// An open style chain (a slice, a depth line) ending within this many spacings of another
+    /// line is carried across it (0.5: 1.5 mm at the default pitch). It must reach past
+    /// [`Self::silhouette_merge_mm`]: where a section of a rounded body turns along the
+    /// silhouette to go round the back, its last millimetre gives way to the silhouette line and
+    /// the end is left about that far from it.
+    pub attach_spacings: f64,
+    /// With the `slices` and `depth` styles, a group of touching style and accent chains that
+    /// touches neither the silhouette nor the wireframe and is shorter than this in all is
+    /// dropped as a speck (20 mm, the plate quality's speck: [`crate::plate_quality::SPECK_MM`];
+    /// [`shape::lone_specks`]). Not with the grid, where the contour bits are all that is drawn
+    /// where the quads fail.
+    pub min_piece_mm: f64,
 }
 
 impl Default for LinesOptions {
@@ -246,6 +258,8 @@ impl Default for LinesOptions {
             rejoin_gap_mm: 0.5,
             min_loop_spacings: 2.0,
             attach_mm: 1.0,
+            attach_spacings: 0.5,
+            min_piece_mm: crate::plate_quality::SPECK_MM,
         }
     }
 }
@@ -435,11 +449,33 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mut targets: Vec<Vec<DVec2>> = closed_silhouette.clone();
     targets.extend(out.accents.iter().cloned());
     targets.extend(wire.iter().cloned());
-    shape::attach_ends(&mut out.style, &targets, options.attach_mm, JOIN_TOUCH_MM);
-    let mut targets = closed_silhouette;
+    let style_reach = options.attach_mm.max(options.attach_spacings * options.spacing_mm);
+    shape::attach_ends(&mut out.style, &targets, style_reach, JOIN_TOUCH_MM);
+    let mut targets = closed_silhouette.clone();
     targets.extend(out.style.iter().cloned());
-    targets.extend(wire);
+    targets.extend(wire.iter().cloned());
     shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
+
+    // What still floats apart and is shorter than a speck is a crumb, not a line to read. Not on
+    // the grid: there the contour bits are all that is drawn where the quads fail (the
+    // armadillo's arms), and dropping them cost fill.
+    if options.style == Style::Grid {
+        return Ok(out);
+    }
+    let mut fixed = closed_silhouette;
+    fixed.extend(wire);
+    let n_style = out.style.len();
+    let mut all = std::mem::take(&mut out.style);
+    all.append(&mut out.accents);
+    let specks = shape::lone_specks(&all, &fixed, JOIN_TOUCH_MM, options.min_piece_mm);
+    for (k, (line, speck)) in all.into_iter().zip(specks).enumerate() {
+        match (speck, k < n_style) {
+            (true, _) => {}
+            (false, true) => out.style.push(line),
+            (false, false) => out.accents.push(line),
+        }
+    }
+    out.style_mm = out.style.iter().map(|l| polyline_length(l)).sum();
     Ok(out)
 }
 

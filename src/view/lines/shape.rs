@@ -15,6 +15,7 @@
 //!   instead of a line ending a hair before the silhouette or a contour.
 
 use super::index::CellGrid;
+use crate::mesh::topology::UnionFind;
 use crate::view::outline::point_segment;
 use glam::DVec2;
 
@@ -185,9 +186,14 @@ impl Buckets {
 }
 
 /// Extends each open chain of `lines` whose end lies within `reach_mm` of a segment of another
-/// chain of `lines` or of `others` (and is not already within `touch_mm` of one) to the nearest
-/// point of that segment, and [`OVERSHOOT_MM`] beyond it, so the two cross. Returns the number
-/// of ends attached.
+/// chain of `lines` or of `others` (and is not already within `touch_mm` of one) to that line,
+/// and [`OVERSHOOT_MM`] beyond it, so the two cross. Returns the number of ends attached.
+///
+/// The point reached is the one the chain is heading for ([`attach_target`]): a slice that runs
+/// into the silhouette at a right angle goes straight on into it; one that turns along the
+/// silhouette, as a section of a rounded body does where it goes round the back (its last
+/// millimetre gave way to the silhouette line), bends into it at about 45° instead of a hook at
+/// right angles to its run. An end is never carried back over its own last segment.
 pub fn attach_ends(lines: &mut [Vec<DVec2>], others: &[Vec<DVec2>], reach_mm: f64, touch_mm: f64) -> usize {
     let chains: Vec<&[DVec2]> = lines.iter().map(Vec::as_slice).chain(others.iter().map(Vec::as_slice)).collect();
     let buckets = Buckets::new(&chains, reach_mm);
@@ -198,15 +204,10 @@ pub fn attach_ends(lines: &mut [Vec<DVec2>], others: &[Vec<DVec2>], reach_mm: f6
         }
         for at_start in [true, false] {
             let (p, inner) = if at_start { (line[0], line[1]) } else { (line[line.len() - 1], line[line.len() - 2]) };
-            let Some((q, d)) = buckets.nearest(p, c, reach_mm) else { continue };
-            if d < touch_mm {
+            let Some(q) = attach_target(&buckets, p, (p - inner).normalize_or_zero(), c, reach_mm, touch_mm) else {
                 continue;
-            }
-            // Only reach forward-ish: not back over the chain's own last segment.
-            let (out_dir, to) = ((p - inner).normalize_or_zero(), (q - p) / d);
-            if out_dir.dot(to) < -0.5 {
-                continue;
-            }
+            };
+            let to = (q - p).normalize_or_zero();
             extensions.push((c, at_start, q + to * OVERSHOOT_MM));
         }
     }
@@ -218,6 +219,87 @@ pub fn attach_ends(lines: &mut [Vec<DVec2>], others: &[Vec<DVec2>], reach_mm: f6
         }
     }
     extensions.len()
+}
+
+/// Where the end `p` of chain `own`, heading `out` (unit, or zero), is carried to: `None` when
+/// no other line lies within `reach` or one already lies within `touch`. The nearest point `q`
+/// at distance `d` is the candidate; the point nearest to `p + d · out` (a look `d` ahead) is
+/// taken instead when it lies within 60° of the heading and no farther than `2 d`, so the end
+/// goes on in its own direction where the line it meets allows. Neither is taken more than 120°
+/// back from the heading.
+fn attach_target(buckets: &Buckets, p: DVec2, out: DVec2, own: usize, reach: f64, touch: f64) -> Option<DVec2> {
+    let (q, d) = buckets.nearest(p, own, reach)?;
+    if d < touch {
+        return None;
+    }
+    if out != DVec2::ZERO {
+        if let Some((ahead, _)) = buckets.nearest(p + out * d, own, reach) {
+            let step = ahead - p;
+            let length = step.length();
+            if length >= touch && length <= 2.0 * d && step.dot(out) >= 0.5 * length {
+                return Some(ahead);
+            }
+        }
+    }
+    ((q - p).dot(out) >= -0.5 * d).then_some(q)
+}
+
+/// Which chains of `lines` are specks: the connected groups of chains (two chains touch where
+/// they cross or pass within `touch_mm`) that touch no chain of `fixed` (the silhouette, the
+/// wireframe) and are shorter than `min_piece_mm` in all. On the plate such a group is a crumb
+/// floating by itself (a scrap of a section between two occluders, a contour bit on a noisy
+/// robe); lines that reach the rest of the drawing stay however short they are.
+pub fn lone_specks(lines: &[Vec<DVec2>], fixed: &[Vec<DVec2>], touch_mm: f64, min_piece_mm: f64) -> Vec<bool> {
+    let n = lines.len();
+    let chains: Vec<&[DVec2]> = lines.iter().map(Vec::as_slice).chain(fixed.iter().map(Vec::as_slice)).collect();
+    let groups = touching_groups(&chains, touch_mm);
+    // Per group: its length and whether it holds a fixed chain.
+    let mut length = vec![0.0; chains.len()];
+    let mut anchored = vec![false; chains.len()];
+    for (c, chain) in chains.iter().enumerate() {
+        let g = groups[c] as usize;
+        length[g] += chain.windows(2).map(|w| w[0].distance(w[1])).sum::<f64>();
+        anchored[g] |= c >= n;
+    }
+    (0..n).map(|c| !anchored[groups[c] as usize] && length[groups[c] as usize] < min_piece_mm).collect()
+}
+
+/// For each chain, a group id (the smallest chain index of its group): chains are grouped when
+/// a segment of one crosses or passes within `touch` of a segment of the other, transitively
+/// (the plate-quality's pieces, at the level of whole chains).
+pub fn touching_groups(chains: &[&[DVec2]], touch: f64) -> Vec<u32> {
+    let segments: Vec<([DVec2; 2], u32)> = chains
+        .iter()
+        .enumerate()
+        .flat_map(|(c, line)| line.windows(2).map(move |w| ([w[0], w[1]], c as u32)))
+        .collect();
+    let r = DVec2::splat(touch);
+    let boxes: Vec<(DVec2, DVec2)> = segments.iter().map(|([a, b], _)| (a.min(*b) - r, a.max(*b) + r)).collect();
+    let grid = CellGrid::new(&boxes, 2.0);
+    let mut uf = UnionFind::new(chains.len());
+    for list in grid.cells() {
+        for (i, &s) in list.iter().enumerate() {
+            let ([a, b], cs) = segments[s as usize];
+            for &t in &list[i + 1..] {
+                let ([c, d], ct) = segments[t as usize];
+                if uf.find(cs) != uf.find(ct) && segments_touch(a, b, c, d, touch) {
+                    uf.union(cs, ct);
+                }
+            }
+        }
+    }
+    (0..chains.len() as u32).map(|c| uf.find(c)).collect()
+}
+
+/// Whether segments `ab` and `cd` cross or come within `touch` of each other.
+fn segments_touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2, touch: f64) -> bool {
+    let side = |o: DVec2, p: DVec2, q: DVec2| (p - o).perp_dot(q - o);
+    let (d1, d2, d3, d4) = (side(c, d, a), side(c, d, b), side(a, b, c), side(a, b, d));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return true;
+    }
+    let near = |p: DVec2, s: DVec2, e: DVec2| point_segment(p, s, e).0 <= touch;
+    near(a, c, d) || near(b, c, d) || near(c, a, b) || near(d, a, b)
 }
 
 #[cfg(test)]
@@ -321,9 +403,40 @@ mod tests {
         assert_eq!(attach_ends(&mut lines, &wall, 1.0, 0.05), 1);
         let end = *lines[0].last().unwrap();
         assert!((end.x - 10.0 - OVERSHOOT_MM).abs() < 1e-9 && (end.y - 5.0).abs() < 1e-9, "{end}");
+        // A line running along a wall 1 mm off it bends into it ahead (at about 45°), not at
+        // right angles to its run.
+        let mut along = vec![vec![DVec2::new(0.0, 9.0), DVec2::new(5.0, 9.0)]];
+        let wall = vec![vec![DVec2::new(-10.0, 10.0), DVec2::new(20.0, 10.0)]];
+        assert_eq!(attach_ends(&mut along, &wall, 1.5, 0.05), 2);
+        let end = *along[0].last().unwrap();
+        assert!((end.x - 6.0).abs() < 0.05 && end.y > 10.0 && end.y < 10.05, "{end}");
+        let start = along[0][0];
+        assert!((start.x + 1.0).abs() < 0.05 && start.y > 10.0, "{start}");
         // Too far: left alone.
         let mut far = vec![vec![DVec2::new(0.0, 5.0), DVec2::new(8.0, 5.0)]];
         assert_eq!(attach_ends(&mut far, &wall, 1.0, 0.05), 0);
         assert_eq!(far[0].len(), 2);
+    }
+
+    #[test]
+    fn only_lone_short_groups_are_specks() {
+        let seg = |a: [f64; 2], b: [f64; 2]| vec![DVec2::from(a), DVec2::from(b)];
+        let frame = vec![seg([0.0, 0.0], [100.0, 0.0])];
+        let lines = vec![
+            // Touches the frame: kept however short.
+            seg([10.0, 0.03], [10.0, 5.0]),
+            // Two 8.5 mm strokes crossing each other and nothing else: 17 mm, a speck.
+            seg([30.0, 10.0], [36.0, 16.0]),
+            seg([30.0, 16.0], [36.0, 10.0]),
+            // Three 8 mm strokes in a chain, end to end within the touch: 24 mm, kept.
+            seg([50.0, 10.0], [58.0, 10.0]),
+            seg([58.04, 10.0], [66.0, 10.0]),
+            seg([66.0, 10.0], [74.0, 10.0]),
+            // A lone 5 mm stroke 0.1 mm off the frame: a speck.
+            seg([80.0, 0.1], [85.0, 0.1]),
+        ];
+        let specks = lone_specks(&lines, &frame, 0.05, 20.0);
+        assert_eq!(specks, vec![false, true, true, false, false, false, true]);
+        assert_eq!(touching_groups(&[&lines[3], &lines[4], &lines[1]], 0.05), vec![0, 0, 2]);
     }
 }

@@ -113,14 +113,12 @@ fn buddha_raw_scans_fuse_into_one_piece_and_the_plate_is_filled_without_lone_qua
     assert!(human.contains("wireframe covers"), "{human}");
 }
 
-/// The plate figures for the Buddha, not all met yet. On 2026-12-17 (release, this
-/// 2-core box) the plate had fill 0.88 and largest_share 0.75 on main; with pinched holes split
-/// and capped and the quad stage's step rule it has fill 0.94 (the figure: 0.9, met) and
-/// largest_share 0.87 (0.95, not met): its engraving in 269 pieces of which 258 are specks
-/// under 20 mm, mostly contour chains that cross the grid without sharing an end point with
-/// it. Run with `--ignored` to see where it stands.
+/// The plate figures for the Buddha on the default style (slices). On 2026-12-17
+/// (release, this 2-core box) main had fill 0.973 and largest_share 0.939 in 19 pieces, 13 of
+/// them specks: slice ends stopping 1 mm short of the silhouette and crumbs between occluders.
+/// With the ends carried onto the lines they run into and the lone crumbs dropped: fill 0.968,
+/// largest_share 1.000, one piece, no lone quad.
 #[test]
-#[ignore = "the Buddha's largest_share >= 0.95 is not met yet (0.87; fill 0.94 is)"]
 fn buddha_plate_meets_the_fill_and_largest_share_figures() {
     let Some(scan) = scans::scan_or_skip("buddha_figures", "happy-buddha-rawscans-1949k.stl") else { return };
     let dir = tempfile::tempdir().unwrap();
@@ -129,4 +127,5 @@ fn buddha_plate_meets_the_fill_and_largest_share_figures() {
     let q = &json_of(&out.stdout)["plate_quality"];
     assert!(q["fill"].as_f64().unwrap() >= 0.9, "{q}");
     assert!(q["largest_share"].as_f64().unwrap() >= 0.95, "{q}");
+    assert!(q["lone_quads"].as_u64().unwrap() <= 3, "{q}");
 }

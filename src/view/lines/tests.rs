@@ -203,3 +203,74 @@ fn a_spheres_depth_lines_are_smooth_closed_rings() {
         assert!(hi - lo < 0.05 * hi + 0.5, "not round: radius {lo}..{hi}");
     }
 }
+
+/// The slices on a sphere seen from the front, with the silhouette engraved as in a run: each
+/// tilted section goes round the back where it meets the silhouette, running along it, so its
+/// last millimetre gives way to the silhouette line. Every open end is then carried onto the
+/// silhouette (within the plate-quality's join distance of it) or, near the top where the
+/// sections crowd, onto the next one, bending by well under a right angle; every open slice is
+/// one piece with the silhouette (only whole rings near the top, wholly in view, float apart).
+#[test]
+fn a_spheres_slices_meet_its_silhouette_and_make_one_piece_with_it() {
+    let mesh = icosphere(4, 10.0);
+    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, DVec3::Y);
+    let projector = Projector::new(Camera::new(&frame, front()), Projection::Orthographic, 5.0).unwrap();
+    let hidden = HiddenOptions::default();
+    let triangles_2d = project_triangles(&mesh, &projector);
+    let depth = DepthBuffer::build(&triangles_2d, &hidden).unwrap();
+    let sil = silhouette(&triangles_2d, 0.01).unwrap();
+    let input = LineInputs {
+        triangles: &mesh,
+        projector: &projector,
+        depth: &depth,
+        hidden: &hidden,
+        up: DVec3::Y,
+        silhouette: &sil.pieces,
+        wireframe: &[],
+    };
+    let options = LinesOptions::default();
+    assert_eq!(options.style, Style::Slices);
+    let drawn = draw(&input, &options).unwrap();
+    let closed_sil: Vec<Vec<DVec2>> = sil
+        .pieces
+        .iter()
+        .map(|c| {
+            let mut l = c.clone();
+            l.push(c[0]);
+            l
+        })
+        .collect();
+    let open: Vec<usize> = (0..drawn.style.len()).filter(|&k| !shape::is_closed(&drawn.style[k])).collect();
+    assert!(open.len() >= 20, "{} open slices", open.len());
+    let mut on_silhouette = 0;
+    for &k in &open {
+        let line = &drawn.style[k];
+        let others: Vec<Vec<DVec2>> =
+            drawn.style.iter().enumerate().filter(|(j, _)| *j != k).map(|(_, l)| l.clone()).collect();
+        let n = line.len();
+        for (end, inner, before) in [(line[0], line[1], line[2]), (line[n - 1], line[n - 2], line[n - 3])] {
+            let d = distance_to_lines(end, &closed_sil);
+            let to_others = distance_to_lines(end, &others);
+            assert!(
+                d.min(to_others) <= JOIN_TOUCH_MM,
+                "an end {d:.3} mm from the silhouette, {to_others:.3} from the next slice at {end}"
+            );
+            on_silhouette += usize::from(d <= JOIN_TOUCH_MM);
+            let turn = (inner - before).angle_to(end - inner).abs().to_degrees();
+            assert!(turn < 60.0, "the end bends by {turn:.0}° at {end}");
+        }
+    }
+    assert!(on_silhouette as f64 >= 0.9 * 2.0 * open.len() as f64, "{on_silhouette} of {} ends", 2 * open.len());
+    let mut all: Vec<&[DVec2]> = drawn.style.iter().chain(&drawn.accents).map(Vec::as_slice).collect();
+    all.extend(closed_sil.iter().map(Vec::as_slice));
+    let groups = shape::touching_groups(&all, JOIN_TOUCH_MM);
+    let silhouette_group = groups[all.len() - 1];
+    for &k in &open {
+        assert_eq!(groups[k], silhouette_group, "slice {k} is a piece apart: {groups:?}");
+    }
+    // What floats apart are whole rings seen from above: near the top the tilted sections are
+    // wholly in view (the crown's ring of a head).
+    for (k, line) in drawn.style.iter().enumerate() {
+        assert!(groups[k] == silhouette_group || shape::is_closed(line), "chain {k} is a piece apart");
+    }
+}

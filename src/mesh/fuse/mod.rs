@@ -24,6 +24,13 @@
 //! triangles plus work proportional to the surface (not the volume). Its limit: surface closer
 //! than about a voxel to another surface facing the other way (a wall under two voxels thick) is
 //! resolved from the side with more samples only.
+//!
+//! The face range map fuses into 2 pieces, the face and its ear, and that is left so: the ear is
+//! a piece of its own in the scan, its border 10.0 mm from the face's at the closest (9.5 mm
+//! after fusion) and within 13 mm of it over only 32 mm. Joining them is no hole of the
+//! `--close-holes` rule (a boundary loop at most 5% of the diagonal across, 13 mm here): there
+//! is no loop between them, and the gap a cap would have to span, the two borders along 32 mm
+//! and 10–13 mm apart, is about three times that size, a strip of surface the scan never saw.
 
 pub mod field;
 pub mod grid;

@@ -13,8 +13,15 @@
 //! the kinks a level set makes at every triangle edge are smoothed away (corner cutting, sharp
 //! corners kept), style rings shorter than [`LinesOptions::min_loop_spacings`] spacings and
 //! pieces under [`LinesOptions::min_chain_mm`] are dropped as crumbs, and at the end every open
-//! chain that stops within [`LinesOptions::attach_mm`] of another line is carried across it, so
-//! the style lines hold on to the silhouette and the contours instead of ending a hair short. The
+//! chain that stops within [`LinesOptions::attach_mm`] (a style line: within
+//! [`LinesOptions::attach_spacings`] of the pitch, 1.5 mm) of another line is carried across it,
+//! heading where it ran, so the style lines hold on to the silhouette and the contours instead of
+//! ending short (a section of a rounded body turns along the silhouette where it goes round the
+//! back, and that last millimetre gives way to the silhouette line: the ends were left 1.0–1.1 mm
+//! off it, and the plates fell into 4–19 pieces). With `slices` and `depth`, what still floats
+//! apart under 20 mm in all ([`LinesOptions::min_piece_mm`]) is dropped as a speck. On the six
+//! scans the slices plates are then one piece but for the igea's crown ring and the face's ear
+//! (a separate piece of the scan), largest_share 0.94–1.00 (was 0.85–0.985). The
 //! `slices` / `depth` field can be averaged over mesh neighbours first
 //! ([`LinesOptions::field_smoothing_rounds`], off by default: both fields are linear in the
 //! position, and neighbour averaging on a simplified scan's uneven triangles moves each vertex's

@@ -24,6 +24,7 @@
 
 pub mod axis;
 pub mod continuity;
+pub mod field;
 mod surface;
 
 use self::axis::{auto_axis, perpendicular, principal_frame, AxisSource};

@@ -1,0 +1,264 @@
+//! The 4-RoSy orientation field (Instant Meshes §4.1, extrinsic form): one tangent direction
+//! `q` per vertex standing for the four directions `±q`, `±n×q`. Neighbours are compared through
+//! the pair of their representatives that agree best, and each vertex is relaxed toward the
+//! weighted mean of its neighbours (Gauss–Seidel), coarse level to fine. A per-vertex target
+//! direction (principal curvature where the surface is clearly anisotropic, else the subject's
+//! up) pulls with a small weight, so the field follows the shape without losing smoothness.
+
+use super::hierarchy::Level;
+use glam::{DMat3, DVec3};
+
+/// Of the representatives `{q0, n0×q0}` and `{±q1, ±n1×q1}`, the two that agree best (the
+/// second signed to agree with the first).
+pub fn compat_4(q0: DVec3, n0: DVec3, q1: DVec3, n1: DVec3) -> (DVec3, DVec3) {
+    let a = [q0, n0.cross(q0)];
+    let b = [q1, n1.cross(q1)];
+    let mut best = (0usize, 0usize, f64::NEG_INFINITY, 1.0);
+    for (i, ai) in a.iter().enumerate() {
+        for (j, bj) in b.iter().enumerate() {
+            let d = ai.dot(*bj);
+            if d.abs() > best.2 {
+                best = (i, j, d.abs(), d.signum());
+            }
+        }
+    }
+    (a[best.0], b[best.1] * best.3)
+}
+
+/// The 4-RoSy rotation, 0..4 quarter turns about `n1`, that brings `q1` closest to `q0`
+/// (`q1` rotated k times: `q1`, `n1×q1`, `−q1`, `−n1×q1`).
+pub fn match_index(q0: DVec3, q1: DVec3, n1: DVec3) -> u8 {
+    let t1 = n1.cross(q1);
+    let dq = q0.dot(q1);
+    let dt = q0.dot(t1);
+    if dq.abs() >= dt.abs() {
+        if dq >= 0.0 {
+            0
+        } else {
+            2
+        }
+    } else if dt >= 0.0 {
+        1
+    } else {
+        3
+    }
+}
+
+/// `q` rotated `k` quarter turns about `n`.
+pub fn rotate(q: DVec3, n: DVec3, k: u8) -> DVec3 {
+    match k % 4 {
+        0 => q,
+        1 => n.cross(q),
+        2 => -q,
+        _ => -n.cross(q),
+    }
+}
+
+/// `v` made tangent to the unit normal `n` and unit length; `None` when it is (nearly) along `n`.
+pub fn tangent(v: DVec3, n: DVec3) -> Option<DVec3> {
+    let t = v - n * n.dot(v);
+    (t.length_squared() > 1e-18).then(|| t.normalize())
+}
+
+/// Any unit tangent of `n` (stable: from the world axis least aligned with it).
+pub fn any_tangent(n: DVec3) -> DVec3 {
+    let a = n.abs();
+    let axis = if a.x <= a.y && a.x <= a.z {
+        DVec3::X
+    } else if a.y <= a.z {
+        DVec3::Y
+    } else {
+        DVec3::Z
+    };
+    tangent(axis, n).unwrap_or(DVec3::X)
+}
+
+/// A per-vertex pull toward a direction.
+#[derive(Debug, Clone, Copy)]
+pub struct Target {
+    /// Unit tangent direction (a 4-RoSy representative).
+    pub dir: DVec3,
+    /// Weight, in units of one neighbour (0: free).
+    pub weight: f64,
+}
+
+/// Relaxes `q` on `level` for `sweeps` Gauss–Seidel sweeps (in vertex order: deterministic).
+pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) {
+    for _ in 0..sweeps {
+        for i in 0..level.len() {
+            let n = level.n[i];
+            let mut sum = q[i];
+            let mut weight = 0.0;
+            let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_n: DVec3, w: f64| {
+                let (a, b) = compat_4(*sum, n, other, other_n);
+                let s = a * *weight + b * w;
+                *weight += w;
+                if let Some(t) = tangent(s, n) {
+                    *sum = t;
+                }
+            };
+            for &j in level.neighbours(i) {
+                add(&mut sum, &mut weight, q[j as usize], level.n[j as usize], 1.0);
+            }
+            let t = targets[i];
+            if t.weight > 0.0 {
+                add(&mut sum, &mut weight, t.dir, n, t.weight);
+            }
+            q[i] = sum;
+        }
+    }
+}
+
+/// Triangles of `mesh` around which the field `q` (on `level`, level 0 of the mesh) does not
+/// come back to itself: carried from corner to corner by the best-matching representative, it
+/// returns turned by a quarter turn or more.
+pub fn singular_faces(mesh: &crate::mesh::Mesh, level: &Level, q: &[DVec3]) -> usize {
+    mesh.faces
+        .iter()
+        .filter(|f| {
+            let [a, b, c] = f.map(|v| v as usize);
+            let mut cur = q[a];
+            for v in [b, c, a] {
+                cur = rotate(q[v], level.n[v], match_index(cur, q[v], level.n[v]));
+            }
+            match_index(q[a], cur, level.n[a]) != 0 && q[a].dot(cur) < 0.5
+        })
+        .count()
+}
+
+/// Combines the 4-RoSy directions `(dir, normal, weight)` into one tangent of `n` (the
+/// restriction of a field or of targets to a coarser vertex).
+pub fn combine(items: impl IntoIterator<Item = (DVec3, DVec3, f64)>, n: DVec3) -> Option<(DVec3, f64)> {
+    let mut sum: Option<DVec3> = None;
+    let mut weight = 0.0;
+    for (d, dn, w) in items {
+        if w <= 0.0 {
+            continue;
+        }
+        let Some(d) = tangent(d, n).or_else(|| tangent(d, dn)) else { continue };
+        match sum {
+            None => {
+                sum = Some(d);
+                weight = w;
+            }
+            Some(s) => {
+                let (a, b) = compat_4(s, n, d, n);
+                let t = a * weight + b * w;
+                weight += w;
+                if let Some(t) = tangent(t, n) {
+                    sum = Some(t);
+                }
+            }
+        }
+    }
+    sum.map(|s| (s, weight))
+}
+
+/// The principal curvature direction per vertex and its anisotropy in `[0, 1]`
+/// (`(|k1| − |k2|) / (|k1| + |k2|)`, 0 where flat or umbilic), from a least-squares fit of the
+/// second fundamental form to the normal change along each edge, averaged over the one-ring.
+/// `scale` (mm) is the field's spacing: curvature under `0.02 / scale` counts as flat.
+pub fn principal_directions(level: &Level, scale: f64) -> Vec<(DVec3, f64)> {
+    // Per vertex: the fitted shape operator as a 3×3 tangent tensor.
+    let tensors: Vec<DMat3> = (0..level.len())
+        .map(|i| {
+            let n = level.n[i];
+            let b1 = any_tangent(n);
+            let b2 = n.cross(b1);
+            // Normal equations of a x² + 2b xy + c y² = κ over the edges.
+            let mut m = [[0.0f64; 3]; 3];
+            let mut r = [0.0f64; 3];
+            for &j in level.neighbours(i) {
+                let e = level.p[j as usize] - level.p[i];
+                let len2 = e.length_squared();
+                if len2 <= 0.0 {
+                    continue;
+                }
+                let k = (level.n[j as usize] - n).dot(e) / len2;
+                let (x, y) = (e.dot(b1), e.dot(b2));
+                let l = (x * x + y * y).sqrt();
+                if l <= 0.0 {
+                    continue;
+                }
+                let row = [(x / l) * (x / l), 2.0 * (x / l) * (y / l), (y / l) * (y / l)];
+                for a in 0..3 {
+                    for b in 0..3 {
+                        m[a][b] += row[a] * row[b];
+                    }
+                    r[a] += row[a] * k;
+                }
+            }
+            let Some([a, b, c]) = solve3(m, r) else { return DMat3::ZERO };
+            let outer = |u: DVec3, v: DVec3| DMat3::from_cols(u * v.x, u * v.y, u * v.z);
+            outer(b1, b1) * a + (outer(b1, b2) + outer(b2, b1)) * b + outer(b2, b2) * c
+        })
+        .collect();
+    (0..level.len())
+        .map(|i| {
+            let n = level.n[i];
+            let mut t = tensors[i] * level.area[i];
+            let mut w = level.area[i];
+            for &j in level.neighbours(i) {
+                t += tensors[j as usize] * level.area[j as usize];
+                w += level.area[j as usize];
+            }
+            if w <= 0.0 {
+                return (any_tangent(n), 0.0);
+            }
+            let t = t * (1.0 / w);
+            let b1 = any_tangent(n);
+            let b2 = n.cross(b1);
+            let (a, b, c) = ((t * b1).dot(b1), (t * b2).dot(b1), (t * b2).dot(b2));
+            // Eigen of [[a b] [b c]].
+            let mean = 0.5 * (a + c);
+            let rad = (0.25 * (a - c) * (a - c) + b * b).sqrt();
+            let (k1, k2) = (mean + rad, mean - rad);
+            let (big, small) = if k1.abs() >= k2.abs() { (k1, k2) } else { (k2, k1) };
+            let angle = 0.5 * (2.0 * b).atan2(a - c);
+            let dir = b1 * angle.cos() + b2 * angle.sin();
+            let total = big.abs() + small.abs();
+            let aniso = if big.abs() * scale < 0.02 || total <= 0.0 { 0.0 } else { (big.abs() - small.abs()) / total };
+            (dir, aniso)
+        })
+        .collect()
+}
+
+/// Solves the symmetric 3×3 system `m x = r` (Cramer); `None` when singular.
+fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
+    let mat = DMat3::from_cols_array_2d(&m).transpose();
+    let det = mat.determinant();
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    Some((mat.inverse() * DVec3::from_array(r)).to_array())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compat_picks_the_agreeing_pair() {
+        let n = DVec3::Z;
+        // q1 is q0 turned by 90° + 5°: the representative n×q1 … agrees with q0 up to sign.
+        let q0 = DVec3::X;
+        let a = 95f64.to_radians();
+        let q1 = DVec3::new(a.cos(), a.sin(), 0.0);
+        let (x, y) = compat_4(q0, n, q1, n);
+        assert!(x.dot(y) > 0.99, "{x} {y}");
+        assert_eq!(rotate(q1, n, match_index(q0, q1, n)).dot(q0).signum(), 1.0);
+        assert!(rotate(q1, n, match_index(q0, q1, n)).dot(q0) > 0.99);
+    }
+
+    #[test]
+    fn combine_averages_across_quarter_turns() {
+        let n = DVec3::Z;
+        let d1 = DVec3::new(10f64.to_radians().cos(), 10f64.to_radians().sin(), 0.0);
+        let d2 = DVec3::new(-(10f64.to_radians().sin()), 10f64.to_radians().cos(), 0.0); // 100°
+        let (s, w) = combine([(DVec3::X, n, 1.0), (d1, n, 1.0), (d2, n, 1.0)], n).unwrap();
+        assert_eq!(w, 3.0);
+        // All three are within 10° of X as 4-RoSy directions.
+        let best = s.dot(DVec3::X).abs().max(s.dot(DVec3::Y).abs());
+        assert!(best > 0.98, "{s}");
+    }
+}

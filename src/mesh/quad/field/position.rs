@@ -1,0 +1,119 @@
+//! The 4-PoSy position field (Instant Meshes §4.2, extrinsic form): one point `o` per vertex in
+//! its tangent plane, standing for the square lattice `o + s·(i·q + j·n×q)` of spacing `s` in
+//! the vertex's orientation frame. Neighbours are compared through the pair of their lattice
+//! points that come closest near the point the two tangent planes share, and each vertex's
+//! lattice is moved toward its neighbours' (Gauss–Seidel), coarse level to fine. At the end each
+//! `o` is the lattice point nearest its vertex, so vertices that round to one lattice point
+//! collapse into one output vertex (see `extract`).
+
+use super::hierarchy::Level;
+use glam::DVec3;
+
+/// The point nearest to both `p0` and `p1` that lies on both tangent planes (`n0`, `n1`):
+/// the minimiser of `|x−p0|² + |x−p1|²` under `n0·(x−p0) = 0` and `n1·(x−p1) = 0`, by
+/// Lagrange multipliers (regularised where the planes are parallel).
+pub fn middle_point(p0: DVec3, n0: DVec3, p1: DVec3, n1: DVec3) -> DVec3 {
+    let c = n0.dot(n1);
+    let r0 = 2.0 * n0.dot(p0 - p1);
+    let r1 = 2.0 * n1.dot(p1 - p0);
+    let d = 1.0 - c * c + 1e-4;
+    let l0 = (r0 - c * r1) / d;
+    let l1 = (r1 - c * r0) / d;
+    (p0 + p1) * 0.5 + (n0 * l0 + n1 * l1) * 0.25
+}
+
+/// The lattice point of `(o, q, n, s)` at or below `p` in both lattice directions.
+pub fn floor_4(o: DVec3, q: DVec3, n: DVec3, p: DVec3, s: f64) -> DVec3 {
+    let t = n.cross(q);
+    let d = p - o;
+    o + q * ((q.dot(d) / s).floor() * s) + t * ((t.dot(d) / s).floor() * s)
+}
+
+/// The lattice point of `(o, q, n, s)` nearest `p`.
+pub fn round_4(o: DVec3, q: DVec3, n: DVec3, p: DVec3, s: f64) -> DVec3 {
+    let t = n.cross(q);
+    let d = p - o;
+    o + q * ((q.dot(d) / s).round() * s) + t * ((t.dot(d) / s).round() * s)
+}
+
+/// One vertex's lattice (`p` its position, `n` normal, `q` orientation, `o` lattice origin).
+#[derive(Debug, Clone, Copy)]
+pub struct Frame {
+    /// Position.
+    pub p: DVec3,
+    /// Unit normal.
+    pub n: DVec3,
+    /// Unit orientation (tangent).
+    pub q: DVec3,
+    /// A lattice point.
+    pub o: DVec3,
+}
+
+/// Of the two lattices, the pair of points (one each) that come closest, searched among the
+/// four cell corners of each around the two planes' shared point.
+pub fn compat_position(a: &Frame, b: &Frame, s: f64) -> (DVec3, DVec3) {
+    let (ta, tb) = (a.n.cross(a.q), b.n.cross(b.q));
+    let middle = middle_point(a.p, a.n, b.p, b.n);
+    let (fa, fb) = (floor_4(a.o, a.q, a.n, middle, s), floor_4(b.o, b.q, b.n, middle, s));
+    let corner = |f: DVec3, q: DVec3, t: DVec3, k: usize| f + (q * (k & 1) as f64 + t * ((k >> 1) & 1) as f64) * s;
+    let mut best = (f64::INFINITY, fa, fb);
+    for i in 0..4 {
+        let x = corner(fa, a.q, ta, i);
+        for j in 0..4 {
+            let y = corner(fb, b.q, tb, j);
+            let cost = x.distance_squared(y);
+            if cost < best.0 {
+                best = (cost, x, y);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+/// Relaxes the lattice origins `o` on `level` with orientations `q` for `sweeps` sweeps (vertex
+/// order: deterministic), each vertex ending on its lattice point nearest itself.
+pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize) {
+    for _ in 0..sweeps {
+        for i in 0..level.len() {
+            let (p, n, qi) = (level.p[i], level.n[i], q[i]);
+            let mut sum = o[i];
+            let mut weight = 0.0;
+            for &j in level.neighbours(i) {
+                let j = j as usize;
+                let here = Frame { p, n, q: qi, o: sum };
+                let there = Frame { p: level.p[j], n: level.n[j], q: q[j], o: o[j] };
+                let (x, y) = compat_position(&here, &there, s);
+                sum = (x * weight + y) / (weight + 1.0);
+                weight += 1.0;
+                sum -= n * n.dot(sum - p);
+            }
+            o[i] = round_4(sum, qi, n, p, s);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn middle_point_lies_on_both_planes() {
+        let (p0, n0) = (DVec3::new(0.0, 0.0, 0.0), DVec3::Z);
+        let (p1, n1) = (DVec3::new(1.0, 0.0, 0.2), DVec3::new(-0.3, 0.0, 1.0).normalize());
+        let m = middle_point(p0, n0, p1, n1);
+        assert!(n0.dot(m - p0).abs() < 1e-3, "{m}");
+        assert!(n1.dot(m - p1).abs() < 1e-3, "{m}");
+    }
+
+    #[test]
+    fn lattices_offset_by_whole_cells_agree() {
+        let s = 2.0;
+        let a = Frame { p: DVec3::ZERO, n: DVec3::Z, q: DVec3::X, o: DVec3::new(0.3, 0.1, 0.0) };
+        // The same lattice, given by another of its points and a quarter-turned frame.
+        let b = Frame { p: DVec3::new(1.5, 0.5, 0.0), n: DVec3::Z, q: DVec3::Y, o: DVec3::new(4.3, -1.9, 0.0) };
+        let (x, y) = compat_position(&a, &b, s);
+        assert!(x.distance(y) < 1e-9, "{x} {y}");
+        let r = round_4(a.o, a.q, a.n, DVec3::new(2.9, 0.0, 0.0), s);
+        assert!(r.distance(DVec3::new(2.3, 0.1, 0.0)) < 1e-9, "{r}");
+    }
+}

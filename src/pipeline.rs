@@ -124,8 +124,14 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     };
 
     let t = Instant::now();
-    let stages = mesh_stages(scan, &options.mesh)?;
+    let mut stages = mesh_stages(scan, &options.mesh)?;
     timed(&mut timings, "mesh_stages", t);
+    // `--style field` draws the field method's quads (issue 23) instead of the U/V grid's.
+    if options.pattern.lines.style == crate::view::lines::Style::Field {
+        let t = Instant::now();
+        stages.quads = crate::view::field_wireframe(&stages.triangles, stages.frame.up, &options.mesh.quad)?;
+        timed(&mut timings, "quad_field", t);
+    }
     for (name, secs) in &stages.seconds {
         timings.insert(name.to_string(), json!(secs));
     }

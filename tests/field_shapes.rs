@@ -128,3 +128,27 @@ fn deterministic_for_a_seed() {
     let b = run(&mesh, Density::TargetQuads(300), Align::Curvature);
     assert_eq!(a.mesh, b.mesh);
 }
+
+#[test]
+fn a_fin_is_refused_or_left_out() {
+    // A flat grid with one extra triangle standing on an inner edge: three triangles there.
+    let mut mesh = grid(10, 10, 2.0);
+    let [a, b, _] = mesh.faces[40];
+    let mut points = mesh.points.clone();
+    points.push(Vec3::new(points[a as usize].x, points[a as usize].y, 3.0));
+    let mut faces = mesh.faces.clone();
+    faces.push([a, b, points.len() as u32 - 1]);
+    mesh = Mesh::new(points, faces);
+    let refused =
+        field_quads(&mesh, &FieldOptions { density: Density::Spacing(4.0), up: DVec3::Y, ..FieldOptions::default() });
+    assert!(refused.unwrap_err().message.contains("non-manifold"));
+    let options = FieldOptions {
+        density: Density::Spacing(4.0),
+        up: DVec3::Y,
+        drop_nonmanifold: true,
+        ..FieldOptions::default()
+    };
+    let r = field_quads(&mesh, &options).expect("repaired");
+    assert_eq!(r.report.nonmanifold_faces_dropped, 1, "{:?}", r.report);
+    assert!(r.report.quads > 0);
+}

@@ -65,8 +65,8 @@ pub struct PatternArgs {
     /// Accent lines: any of contours, creases, suggestive (comma-separated), or none.
     #[arg(long, value_name = "KINDS", default_value = "contours")]
     pub lines: String,
-    /// Line style: slices (sections across the up axis, the default), grid (the paper's U/V quads)
-    /// or depth (lines of constant depth).
+    /// Line style: slices (sections across the up axis, the default), grid (the paper's U/V quads),
+    /// depth (lines of constant depth) or field (curvature-aligned quads, `quad --method field`).
     #[arg(long, value_name = "STYLE", default_value = "slices")]
     pub style: String,
     /// Line pitch of the slices and depth styles on the plate (mm); the grid's is set by --quads.

@@ -84,6 +84,15 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
         stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }
     let input = load_pattern_input(&args.input, &args.mesh.load_options()?, &stages)?;
+    // `field` draws the field method's quads: made once, only when asked for.
+    let field_input = match styles.contains(&Style::Field) && input.kind == "scan" {
+        true => {
+            let mut with_field = input.clone();
+            crate::view::use_style_quads(&mut with_field, Style::Field, &stages.quad)?;
+            Some(with_field.quads)
+        }
+        false => None,
+    };
     let mut options = options;
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;
@@ -95,7 +104,11 @@ fn run_styles(args: &Args, styles: &[Style], options: PatternOptions, start: Ins
     for &style in styles {
         let mut o = options.clone();
         o.lines.style = style;
-        let (pattern, report) = make_pattern(&input.quads, &input.triangles, &o).context(format!(
+        let quads = match (&field_input, style) {
+            (Some(q), Style::Field) => q,
+            _ => &input.quads,
+        };
+        let (pattern, report) = make_pattern(quads, &input.triangles, &o).context(format!(
             "{}: style {}",
             args.input.display(),
             style.name()

@@ -184,7 +184,8 @@ pub fn views_from_file(
     if let Some(up) = options.up {
         stages.quad.axis = crate::mesh::quad::AxisChoice::Given(up);
     }
-    let input = super::load_pattern_input(path, load, &stages)?;
+    let mut input = super::load_pattern_input(path, load, &stages)?;
+    super::use_style_quads(&mut input, options.lines.style, &stages.quad)?;
     let mut options = options.clone();
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;

@@ -334,7 +334,7 @@ pub(crate) fn make_pattern_measured(
     };
     drop(triangles_2d);
     let edges = match options.lines.style {
-        Style::Grid => visible_edges(quads, &projector, &depth, &options.hidden),
+        Style::Grid | Style::Field => visible_edges(quads, &projector, &depth, &options.hidden),
         Style::Slices | Style::Depth => ProjectedEdges::default(),
     };
     let t_lines = Instant::now();
@@ -571,6 +571,36 @@ pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages>
     })
 }
 
+/// The wireframe `--style field` draws (issue 23): the field method's quads of the scan's
+/// surface ([`crate::mesh::quad::field`]) at the quad stage's count, aligned with principal
+/// curvature where the surface is clearly anisotropic and with the subject's `up` elsewhere.
+pub fn field_wireframe(triangles: &Mesh, up: DVec3, quad: &QuadOptions) -> Result<QuadMesh> {
+    use crate::mesh::quad::field::{field_quads, Density, FieldOptions, MIN_TARGET_QUADS};
+    let target = match quad.grid {
+        GridChoice::TargetQuads(n) => n,
+        GridChoice::Cells { u, v } => u.saturating_mul(v),
+        GridChoice::Auto => DEFAULT_QUADS,
+    };
+    // The mesh stages' simplification can leave a few fins (edges of three triangles) on raw
+    // scans: the field leaves those triangles out rather than refusing the scan.
+    let options = FieldOptions {
+        density: Density::TargetQuads(target.max(MIN_TARGET_QUADS)),
+        up,
+        drop_nonmanifold: true,
+        ..FieldOptions::default()
+    };
+    Ok(field_quads(triangles, &options).context("quad (field)")?.mesh)
+}
+
+/// For `--style field` on a scan, swaps the grid's quads of `input` for [`field_wireframe`]'s.
+pub fn use_style_quads(input: &mut PatternInput, style: Style, quad: &QuadOptions) -> Result<()> {
+    if style == Style::Field && input.kind == "scan" {
+        let up = input.frame.as_ref().map_or(DVec3::Z, |f| f.up);
+        input.quads = field_wireframe(&input.triangles, up, quad)?;
+    }
+    Ok(())
+}
+
 /// Whether `opts` would reduce `mesh` at all (a target at or above its size is a no-op).
 fn needs_simplify(mesh: &Mesh, opts: &SimplifyOptions) -> bool {
     match opts.goal {
@@ -657,7 +687,8 @@ pub fn pattern_from_file_fused(
     if let Some(up) = options.up {
         stages.quad.axis = AxisChoice::Given(up);
     }
-    let input = load_pattern_input(path, load, &stages)?;
+    let mut input = load_pattern_input(path, load, &stages)?;
+    use_style_quads(&mut input, options.lines.style, &stages.quad)?;
     let mut options = options.clone();
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;

@@ -140,7 +140,7 @@ pub fn thumbnail(
     // The lines, by the plate's own code against the thumbnail's depth buffer.
     let mut lines: Vec<Vec<DVec2>> = Vec::new();
     let lo = &options.lines;
-    if lo.style == Style::Grid {
+    if matches!(lo.style, Style::Grid | Style::Field) {
         lines.extend(visible_edges(quads, &projector, &depth, &hidden).segments.iter().map(|s| s.to_vec()));
     } else {
         let style_3d = match lo.style {

@@ -76,6 +76,10 @@ pub enum Style {
     Slices,
     /// Lines of constant depth from the view.
     Depth,
+    /// The edges of curvature-aligned quads (issue 23, `quad --method field`): the wireframe is
+    /// drawn as for `grid`, from the field method's quads of the scan instead of the U/V grid's.
+    /// Chosen by name; not in [`Style::ALL`] (the styles sheet and the house's list).
+    Field,
 }
 
 impl Style {
@@ -88,16 +92,16 @@ impl Style {
             Style::Grid => "grid",
             Style::Slices => "slices",
             Style::Depth => "depth",
+            Style::Field => "field",
         }
     }
 
     /// Parses a style name. Errors (input) name the option and list the styles.
     pub fn parse(text: &str) -> Result<Style> {
         let t = text.trim();
-        Style::ALL
-            .into_iter()
-            .find(|s| s.name().eq_ignore_ascii_case(t))
-            .ok_or_else(|| Error::input(format!("--style {text:?}: unknown style; the styles are grid, slices, depth")))
+        Style::ALL.into_iter().chain([Style::Field]).find(|s| s.name().eq_ignore_ascii_case(t)).ok_or_else(|| {
+            Error::input(format!("--style {text:?}: unknown style; the styles are grid, slices, depth, field"))
+        })
     }
 
     /// Parses a comma-separated list of styles (`--styles grid,slices,depth`), each once.
@@ -106,7 +110,7 @@ impl Style {
         for name in text.split(',').filter(|n| !n.trim().is_empty()) {
             let s = Style::parse(name).map_err(|_| {
                 Error::input(format!(
-                    "--styles {text:?}: unknown style {:?}; the styles are grid, slices, depth",
+                    "--styles {text:?}: unknown style {:?}; the styles are grid, slices, depth, field",
                     name.trim()
                 ))
             })?;
@@ -358,7 +362,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mut out = DrawnLines::default();
     let rounds = options.field_smoothing_rounds;
     let style_3d = match options.style {
-        Style::Grid => Vec::new(),
+        Style::Grid | Style::Field => Vec::new(),
         Style::Slices => {
             styles::slices(mesh, input.projector, input.up, options.slice_tilt_deg, options.spacing_mm, rounds)?
         }

@@ -87,6 +87,9 @@ pub struct FieldOptions {
     pub curvature_weight: f64,
     /// A vertex whose curvature anisotropy (`(|k1|−|k2|)/(|k1|+|k2|)`) reaches this follows curvature.
     pub anisotropy_threshold: f64,
+    /// Repair instead of refusing a non-manifold mesh: leave out each triangle that would be the
+    /// third on an edge (false: refuse, as `quad` does; the pipeline repairs).
+    pub drop_nonmanifold: bool,
 }
 
 impl Default for FieldOptions {
@@ -101,6 +104,7 @@ impl Default for FieldOptions {
             up_weight: 0.1,
             curvature_weight: 0.5,
             anisotropy_threshold: 0.5,
+            drop_nonmanifold: false,
         }
     }
 }
@@ -136,7 +140,7 @@ pub struct FieldReport {
     pub coverage: f64,
     /// Hierarchy levels.
     pub levels: usize,
-    /// Polygons traced before the split: triangles, quads, pentagons, hexagons.
+    /// Polygons traced before the split, by side count from 3 to [`extract::MAX_FACE`].
     pub polygons: [usize; extract::MAX_FACE - 2],
     /// Traced loops left out (holes of the extraction).
     pub loops_dropped: usize,
@@ -144,6 +148,8 @@ pub struct FieldReport {
     pub triangle_pairs: usize,
     /// Vertices that followed curvature (the rest followed up).
     pub curvature_vertices: usize,
+    /// Triangles left out because they were the third on an edge (with `drop_nonmanifold`).
+    pub nonmanifold_faces_dropped: usize,
     /// Input triangles around which the orientation field turns by a quarter turn or more
     /// (the field's own singularities; 8 quarter turns in all on a sphere).
     pub field_singularities: usize,
@@ -168,7 +174,18 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
     if mesh.faces.is_empty() {
         return Err(Error::input("quad: the mesh has no triangles"));
     }
-    check_manifold(mesh)?;
+    let repaired;
+    let mut nonmanifold_faces_dropped = 0;
+    let mesh = match check_manifold(mesh) {
+        Ok(()) => mesh,
+        Err(_) if options.drop_nonmanifold => {
+            let (m, dropped) = without_nonmanifold_faces(mesh);
+            nonmanifold_faces_dropped = dropped;
+            repaired = m;
+            &repaired
+        }
+        Err(e) => return Err(e),
+    };
     let area = mesh.surface_area();
     if area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(Error::input("quad: the mesh's triangles have zero area in total"));
@@ -330,6 +347,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         loops_dropped: extracted.loops_dropped,
         triangle_pairs: extracted.triangle_pairs,
         curvature_vertices,
+        nonmanifold_faces_dropped,
         field_singularities: orientation::singular_faces(mesh, &levels[0], &q[0]),
     };
     Ok(FieldResult { mesh: extracted.mesh, report })
@@ -360,16 +378,35 @@ fn check_manifold(mesh: &Mesh) -> Result<()> {
     if nonmanifold > 0 {
         return Err(Error::input(format!(
             "quad: the mesh is non-manifold: {nonmanifold} edges are shared by three or more triangles; \
-             run `edgelit repair` first"
+             repair or re-export the mesh"
         )));
     }
     if against > 0 {
         return Err(Error::input(format!(
             "quad: the mesh is not consistently oriented: along {against} edges both triangles run the same \
-             way (non-orientable or wound inconsistently); run `edgelit repair` first"
+             way (non-orientable or wound inconsistently); repair or re-export the mesh"
         )));
     }
     Ok(())
+}
+
+/// `mesh` without the triangles that would be the third (or later, in face order) on an edge,
+/// and how many were left out.
+fn without_nonmanifold_faces(mesh: &Mesh) -> (Mesh, usize) {
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 3);
+    let mut kept = Vec::with_capacity(mesh.faces.len());
+    for f in &mesh.faces {
+        let keys: Vec<(u32, u32)> = (0..3).map(|k| (f[k].min(f[(k + 1) % 3]), f[k].max(f[(k + 1) % 3]))).collect();
+        if keys.iter().any(|e| uses.get(e).copied().unwrap_or(0) >= 2) {
+            continue;
+        }
+        for e in keys {
+            *uses.entry(e).or_insert(0) += 1;
+        }
+        kept.push(*f);
+    }
+    let dropped = mesh.faces.len() - kept.len();
+    (Mesh::new(mesh.points.clone(), kept), dropped)
 }
 
 /// Level 0 of the hierarchy: the mesh's vertices with area-weighted normals and a third of
@@ -469,4 +506,3 @@ impl SplitMix {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
-

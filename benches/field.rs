@@ -1,0 +1,76 @@
+//! Field-aligned quads benchmark (release): `cargo bench --bench field`.
+//!
+//! Prints, for each real scan (when present) after the pipeline's mesh stages (fusion when the
+//! scan needs it, repair, simplification to ~20,000 faces, the subject's frame): the time of
+//! `field_quads` to ~5,000 quads (median of 3), and its singularities, quad_fraction,
+//! regular_fraction and coverage; `EDGELIT_FIELD_OBJ_DIR=dir` also writes each scan's quads
+//! there as `<scan>-field.obj` for looking at.
+//!
+//! Figures to meet (issue 23): 20,000 faces → ~5,000 quads ≤ 0.3 s; quad_fraction and
+//! regular_fraction ≥ 0.95; coverage ≥ 0.98 on the fused scans.
+
+#[path = "support/record.rs"]
+mod record;
+#[path = "../tests/support/scans.rs"]
+mod scans;
+#[path = "support/timing.rs"]
+mod timing;
+use timing::median;
+
+use edgelit::mesh::load::{load_mesh, LoadOptions};
+use edgelit::mesh::obj::write_obj;
+use edgelit::mesh::quad::field::{field_quads, Density, FieldOptions};
+use edgelit::view::{mesh_stages, MeshStageOptions};
+
+fn main() {
+    let mut record = record::Record::new("field");
+    let Some(dir) = scans::scans_or_skip("bench field") else {
+        record.finish();
+        return;
+    };
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .expect("scans folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "stl"))
+        .collect();
+    names.sort();
+    let obj_dir = std::env::var_os("EDGELIT_FIELD_OBJ_DIR").map(std::path::PathBuf::from);
+    for path in names {
+        let name = path.file_stem().unwrap().to_string_lossy().split('-').next().unwrap().to_string();
+        let loaded = load_mesh(&path, &LoadOptions::default()).expect("scan loads");
+        let stages = mesh_stages(loaded.mesh, &MeshStageOptions::default()).expect("mesh stages");
+        let mesh = &stages.triangles;
+        let options =
+            FieldOptions { density: Density::TargetQuads(5_000), up: stages.frame.up, ..FieldOptions::default() };
+        let (seconds, result) = median(3, || field_quads(mesh, &options).expect("field quads"));
+        let r = &result.report;
+        println!(
+            "{name:10} {:6} faces -> {:5} quads in {seconds:.3} s: singularities {:4}, quad_fraction {:.3}, \
+             regular {:.3}, coverage {:.3}, max aspect {:.2}, polygons {:?}, triangle pairs {}, dropped {}, \
+             curvature-aligned vertices {}",
+            mesh.faces.len(),
+            r.quads,
+            r.singularities,
+            r.quad_fraction,
+            r.regular_fraction,
+            r.coverage,
+            r.max_aspect,
+            r.polygons,
+            r.triangle_pairs,
+            r.loops_dropped,
+            r.curvature_vertices,
+        );
+        record.add_with_limit(&format!("{name}/field seconds"), seconds, "s", 0.3);
+        record.add(&format!("{name}/quads"), r.quads as f64, "quads");
+        record.add(&format!("{name}/singularities"), r.singularities as f64, "x");
+        record.add_with_limit(&format!("{name}/quad_fraction"), r.quad_fraction, "share", 0.95);
+        record.add_with_limit(&format!("{name}/regular_fraction"), r.regular_fraction, "share", 0.95);
+        record.add_with_limit(&format!("{name}/coverage"), r.coverage, "share", 0.98);
+        if let Some(out) = &obj_dir {
+            let file = out.join(format!("{name}-field.obj"));
+            let mut w = std::io::BufWriter::new(std::fs::File::create(&file).expect("obj file"));
+            write_obj(&mut w, &result.mesh.points, &result.mesh.quads).expect("obj written");
+        }
+    }
+    record.finish();
+}

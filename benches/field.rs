@@ -40,8 +40,13 @@ fn main() {
         let loaded = load_mesh(&path, &LoadOptions::default()).expect("scan loads");
         let stages = mesh_stages(loaded.mesh, &MeshStageOptions::default()).expect("mesh stages");
         let mesh = &stages.triangles;
-        let options =
-            FieldOptions { density: Density::TargetQuads(5_000), up: stages.frame.up, ..FieldOptions::default() };
+        // As the pipeline's `--style field` does: fins left by the simplification are left out.
+        let options = FieldOptions {
+            density: Density::TargetQuads(5_000),
+            up: stages.frame.up,
+            drop_nonmanifold: true,
+            ..FieldOptions::default()
+        };
         let (seconds, result) = median(3, || field_quads(mesh, &options).expect("field quads"));
         let r = &result.report;
         println!(

@@ -25,6 +25,7 @@ use crate::mesh::{Mesh, QuadMesh};
 use crate::output::write_atomic;
 use crate::pattern::{save_svg, Pattern};
 use crate::plate_quality::{plate_quality, PlateQuality};
+use crate::view::lines::Style;
 use crate::view::{make_pattern, PatternOptions, PatternReport};
 use glam::DVec3;
 use serde_json::{json, Value};
@@ -154,6 +155,36 @@ pub fn mesh_stages(scan: Mesh, options: &MeshStageOptions) -> Result<MeshStages>
     })
 }
 
+/// The wireframe `--style field` draws (issue 23): the field method's quads of the scan's
+/// surface ([`crate::mesh::quad::field`]) at the quad stage's count, aligned with principal
+/// curvature where the surface is clearly anisotropic and with the subject's `up` elsewhere.
+pub fn field_wireframe(triangles: &Mesh, up: DVec3, quad: &QuadOptions) -> Result<QuadMesh> {
+    use crate::mesh::quad::field::{field_quads, Density, FieldOptions, MIN_TARGET_QUADS};
+    let target = match quad.grid {
+        GridChoice::TargetQuads(n) => n,
+        GridChoice::Cells { u, v } => u.saturating_mul(v),
+        GridChoice::Auto => DEFAULT_QUADS,
+    };
+    // The mesh stages' simplification can leave a few fins (edges of three triangles) on raw
+    // scans: the field leaves those triangles out rather than refusing the scan.
+    let options = FieldOptions {
+        density: Density::TargetQuads(target.max(MIN_TARGET_QUADS)),
+        up,
+        drop_nonmanifold: true,
+        ..FieldOptions::default()
+    };
+    Ok(field_quads(triangles, &options).context("quad (field)")?.mesh)
+}
+
+/// For `--style field` on a scan, swaps the grid's quads of `input` for [`field_wireframe`]'s.
+pub fn use_style_quads(input: &mut PatternInput, style: Style, quad: &QuadOptions) -> Result<()> {
+    if style == Style::Field && input.kind == "scan" {
+        let up = input.frame.as_ref().map_or(DVec3::Z, |f| f.up);
+        input.quads = field_wireframe(&input.triangles, up, quad)?;
+    }
+    Ok(())
+}
+
 /// Whether `opts` would reduce `mesh` at all (a target at or above its size is a no-op).
 fn needs_simplify(mesh: &Mesh, opts: &SimplifyOptions) -> bool {
     match opts.goal {
@@ -240,7 +271,8 @@ pub fn pattern_from_file_fused(
     if let Some(up) = options.up {
         stages.quad.axis = AxisChoice::Given(up);
     }
-    let input = load_pattern_input(path, load, &stages)?;
+    let mut input = load_pattern_input(path, load, &stages)?;
+    use_style_quads(&mut input, options.lines.style, &stages.quad)?;
     let mut options = options.clone();
     if input.kind == "quad-obj" {
         options.hidden.chord_factor = 0.0;
@@ -356,8 +388,14 @@ pub fn prepare(scan: Mesh, source: &str, files: &RunFiles, options: &PipelineOpt
     };
 
     let t = Instant::now();
-    let stages = mesh_stages(scan, &options.mesh)?;
+    let mut stages = mesh_stages(scan, &options.mesh)?;
     timed(&mut timings, "mesh_stages", t);
+    // `--style field` draws the field method's quads (issue 23) instead of the U/V grid's.
+    if options.pattern.lines.style == crate::view::lines::Style::Field {
+        let t = Instant::now();
+        stages.quads = field_wireframe(&stages.triangles, stages.frame.up, &options.mesh.quad)?;
+        timed(&mut timings, "quad_field", t);
+    }
     for (name, secs) in &stages.seconds {
         timings.insert(name.to_string(), json!(secs));
     }

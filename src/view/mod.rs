@@ -308,7 +308,7 @@ pub(crate) fn make_pattern_measured(
     };
     drop(triangles_2d);
     let edges = match options.lines.style {
-        Style::Grid => visible_edges(quads, &projector, &depth, &options.hidden),
+        Style::Grid | Style::Field => visible_edges(quads, &projector, &depth, &options.hidden),
         Style::Slices | Style::Depth => ProjectedEdges::default(),
     };
     let t_lines = Instant::now();

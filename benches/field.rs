@@ -20,7 +20,7 @@ use timing::median;
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::obj::write_obj;
 use edgelit::mesh::quad::field::{field_quads, Density, FieldOptions};
-use edgelit::view::{mesh_stages, MeshStageOptions};
+use edgelit::pipeline::{mesh_stages, MeshStageOptions};
 
 fn main() {
     let mut record = record::Record::new("field");

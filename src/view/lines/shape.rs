@@ -189,7 +189,7 @@ impl Buckets {
 /// chain of `lines` or of `others` (and is not already within `touch_mm` of one) to that line,
 /// and [`OVERSHOOT_MM`] beyond it, so the two cross. Returns the number of ends attached.
 ///
-/// The point reached is the one the chain is heading for ([`attach_target`]): a slice that runs
+/// The point reached is the one the chain is heading for (`attach_target`): a slice that runs
 /// into the silhouette at a right angle goes straight on into it; one that turns along the
 /// silhouette, as a section of a rounded body does where it goes round the back (its last
 /// millimetre gave way to the silhouette line), bends into it at about 45° instead of a hook at

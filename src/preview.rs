@@ -123,26 +123,41 @@ pub fn render_lamp(
     }
     // The engraving: the brightness follows each segment's distance from the base, in
     // [`BRIGHTNESS_LEVELS`] steps, one path per step (a few dozen strokes instead of three per
-    // segment: the preview of a 3,000-segment lamp renders in a few milliseconds).
-    let mut levels: Vec<PathBuilder> = (0..BRIGHTNESS_LEVELS).map(|_| PathBuilder::new()).collect();
+    // segment: the preview of a 3,000-segment lamp renders in a few milliseconds). The wide glow
+    // layers stroke each run of segments on one level as one sub-path, joined, with caps only at
+    // its ends: a round cap per segment was most of the stroking on a plate of long slices
+    // (0.3-0.5 s of the page's re-render). The hairline core keeps a sub-path per segment, as
+    // its look was tuned: a hairline is drawn segment by segment, and the overlaps at the
+    // vertices whiten it.
+    let mut joined: Vec<PathBuilder> = (0..BRIGHTNESS_LEVELS).map(|_| PathBuilder::new()).collect();
+    let mut split: Vec<PathBuilder> = (0..BRIGHTNESS_LEVELS).map(|_| PathBuilder::new()).collect();
     for line in &pattern.engrave {
         let n = line.points.len();
         let count = if line.closed && n >= 3 { n } else { n.saturating_sub(1) };
+        let mut run_level = None;
         for i in 0..count {
             let (a, b) = (line.points[i], line.points[(i + 1) % n]);
             let distance = (slot_y - (a.y + b.y) / 2.0).max(0.0);
             let fade = (-distance / options.falloff_mm).exp();
             let level = ((fade * (BRIGHTNESS_LEVELS - 1) as f64).round() as usize).min(BRIGHTNESS_LEVELS - 1);
             let (pa, pb) = (to_px(a), to_px(b));
-            levels[level].move_to(pa.x, pa.y);
-            levels[level].line_to(pb.x, pb.y);
+            if run_level != Some(level) {
+                joined[level].move_to(pa.x, pa.y);
+                run_level = Some(level);
+            }
+            joined[level].line_to(pb.x, pb.y);
+            split[level].move_to(pa.x, pa.y);
+            split[level].line_to(pb.x, pb.y);
         }
     }
-    for (level, pb) in levels.into_iter().enumerate() {
+    for (level, (wide, core)) in joined.into_iter().zip(split).enumerate() {
         let fade = level as f32 / (BRIGHTNESS_LEVELS - 1) as f32;
         let brightness = options.min_brightness + (1.0 - options.min_brightness) * fade;
-        if let Some(path) = pb.finish() {
-            glow_stroke(&mut pixmap, &path, options.light, brightness, k, &[(1.6, 0.035), (0.7, 0.09), (0.22, 0.75)]);
+        if let Some(path) = wide.finish() {
+            glow_stroke(&mut pixmap, &path, options.light, brightness, k, &[(1.6, 0.035), (0.7, 0.09)]);
+        }
+        if let Some(path) = core.finish() {
+            glow_stroke(&mut pixmap, &path, options.light, brightness, k, &[(0.22, 0.75)]);
         }
     }
     draw_base(&mut pixmap, slot_px, options);

@@ -5,8 +5,9 @@
 //!   over 9 style changes, which also re-draw the views sheet (limit 0.3 s for the preview);
 //! - how long job events take from the link to the page: each SSE event's `at_unix_ms` (when the
 //!   tap saw the change) against the time it was read, over a realtime mock job;
-//! - peak memory (VmHWM) of the server with the 1.9M-triangle Buddha scan loaded, when
-//!   scans folder is there (found by `tests/support/scans.rs`).
+//! - peak memory (VmHWM) of the server with the 1.9M-triangle Buddha scan loaded, when the
+//!   scans folder is there (found by `tests/support/scans.rs`), and how long the page and the
+//!   scan's state take to answer while its stages run (limit `RESPONSIVE_S`).
 //!
 //! The figures are recorded through `benches/support/record.rs` (target/bench-results/serve.json,
 //! compared with benches/baselines/serve.json when there is one).
@@ -20,6 +21,10 @@ mod serve;
 
 use serde_json::json;
 use std::time::{Duration, Instant};
+
+/// The page stays responsive while a scan is processed: the page and the scan's state, together,
+/// within this (s), the time after which an operator notices a click go unanswered.
+const RESPONSIVE_S: f64 = 0.25;
 
 /// Prints the count, median, p90 and max of `v`; returns the median and the max.
 fn stats(name: &str, unit: &str, mut v: Vec<f64>) -> (f64, f64) {
@@ -92,9 +97,35 @@ fn main() {
 
     if let Some(buddha) = scans::scan_or_skip("bench serve", "happy-buddha-rawscans-1949k.stl") {
         let server = serve::Server::start(&[]);
+        let bytes = std::fs::read(&buddha).unwrap();
+        let origin = server.origin();
         let t = Instant::now();
-        let (_, s) = serve::upload_ready(&server, &buddha, "happy-buddha-rawscans-1949k.stl");
+        let r = server.request(
+            "POST",
+            "/api/scans?name=happy-buddha-rawscans-1949k.stl",
+            &[("Origin", origin.as_str())],
+            &bytes,
+        );
+        assert_eq!(r.status, 201, "upload: {}", r.text());
+        let id = r.json()["id"].as_str().unwrap().to_string();
+        // While the stages run, the page and the scan's state answer: each request's time.
+        let mut answers = Vec::new();
+        let s = loop {
+            let q = Instant::now();
+            let page = server.request("GET", "/", &[], &[]);
+            assert_eq!(page.status, 200, "the page while a scan is processed");
+            let s = server.get_json(&format!("/api/scans/{id}"));
+            answers.push(q.elapsed().as_secs_f64());
+            match s["stage"].as_str().unwrap() {
+                "ready" => break s,
+                "failed" => panic!("scan failed: {}", s["error"]),
+                _ => std::thread::sleep(Duration::from_millis(20)),
+            }
+        };
         let (ready_s, peak) = (t.elapsed().as_secs_f64(), peak_rss_mib(server.pid()));
+        let (m, max) = stats("page + scan state while the Buddha is processed", "s", answers);
+        rec.add("happy-buddha/page answers while processing seconds (median)", m, "s");
+        rec.add_with_limit("happy-buddha/page answers while processing seconds (max)", max, "s", RESPONSIVE_S);
         println!(
             "Buddha (1.9M triangles): upload to ready {ready_s:.1} s, {} faces after simplification; serve peak RSS {peak:.0} MiB",
             s["report"]["simplify"]["faces_out"],

@@ -128,15 +128,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         (None, Some(n)) => GridChoice::TargetQuads(n),
         (None, None) => GridChoice::Auto,
     };
-    if !args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
-        return Err(Error::input(format!(
-            "{}: quad writes OBJ (STL cannot hold quads); give an output name ending in .obj",
-            args.output.display()
-        )));
-    }
-    let load_options = args.mesh.load_options()?;
-    let loaded = load_mesh(&args.input, &load_options)?;
-    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
+    let loaded = load_input(&args)?;
     let options = QuadOptions { wrap, axis, grid, ..QuadOptions::default() };
     let result = quadrangulate(&loaded.mesh, &options).map_err(|e| e.context(args.input.display()))?;
     write_atomic(&args.output, |w| write_obj(w, &result.mesh.points, &result.mesh.quads))?;
@@ -196,15 +188,7 @@ fn run_field(args: Args) -> Result<Outcome> {
             return Err(Error::input(format!("--spacing {s}: must be a positive number of mm")));
         }
     }
-    if !args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
-        return Err(Error::input(format!(
-            "{}: quad writes OBJ (STL cannot hold quads); give an output name ending in .obj",
-            args.output.display()
-        )));
-    }
-    let load_options = args.mesh.load_options()?;
-    let loaded = load_mesh(&args.input, &load_options)?;
-    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
+    let loaded = load_input(&args)?;
     let up = match parse_axis(&args.axis)? {
         AxisChoice::Given(a) => a.normalize(),
         AxisChoice::Auto => find_frame(&loaded.mesh, &FrameOptions::default()).up,
@@ -244,6 +228,19 @@ fn run_field(args: Args) -> Result<Outcome> {
         r.max_aspect,
     );
     Ok(Outcome::ok(json, human))
+}
+
+/// The input mesh of either method, after checking that the output can hold quads (OBJ).
+fn load_input(args: &Args) -> Result<edgelit::mesh::load::LoadedMesh> {
+    if !args.output.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+        return Err(Error::input(format!(
+            "{}: quad writes OBJ (STL cannot hold quads); give an output name ending in .obj",
+            args.output.display()
+        )));
+    }
+    let loaded = load_mesh(&args.input, &args.mesh.load_options()?)?;
+    edgelit::mesh::load::require_triangles(&args.input, &loaded)?;
+    Ok(loaded)
 }
 
 #[cfg(test)]

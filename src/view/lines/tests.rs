@@ -157,15 +157,9 @@ fn a_torus_seen_from_its_side_shows_its_inner_contour_arcs() {
     assert!(outer_drawn / outer_total > 0.9, "outer contour drawn {outer_drawn} of {outer_total} mm");
 }
 
-/// The depth style on a sphere seen from the front, with the outer silhouette engraved as in a
-/// run: concentric rings, each closed, round to within the facets' sag, none shorter than the
-/// crumb limit, and the rings over 60 mm long smooth (the raw level set turns by 10–20° at each
-/// facet edge it crosses; after corner cutting no turn is over 8°). The level at the sphere's
-/// equator (depth 0 with this spacing) lies on the silhouette, where the hidden-line test
-/// flickers edge-on and left it in eight open arcs: it gives way to the silhouette line, as does
-/// the ring 0.4 mm inside it; the next ring (1.5 mm in) is kept whole.
-#[test]
-fn a_spheres_depth_lines_are_smooth_closed_rings() {
+/// The lines `options` draw on a radius-10 sphere seen from the front (up +Y, 5 plate mm per
+/// model unit), with its outer silhouette engraved as in a run; and that silhouette.
+fn sphere_from_the_front(options: &LinesOptions) -> (DrawnLines, Vec<Vec<DVec2>>) {
     let mesh = icosphere(4, 10.0);
     let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, DVec3::Y);
     let projector = Projector::new(Camera::new(&frame, front()), Projection::Orthographic, 5.0).unwrap();
@@ -182,8 +176,20 @@ fn a_spheres_depth_lines_are_smooth_closed_rings() {
         silhouette: &sil.pieces,
         wireframe: &[],
     };
+    (draw(&input, options).unwrap(), sil.pieces)
+}
+
+/// The depth style on a sphere seen from the front, with the outer silhouette engraved as in a
+/// run: concentric rings, each closed, round to within the facets' sag, none shorter than the
+/// crumb limit, and the rings over 60 mm long smooth (the raw level set turns by 10–20° at each
+/// facet edge it crosses; after corner cutting no turn is over 8°). The level at the sphere's
+/// equator (depth 0 with this spacing) lies on the silhouette, where the hidden-line test
+/// flickers edge-on and left it in eight open arcs: it gives way to the silhouette line, as does
+/// the ring 0.4 mm inside it; the next ring (1.5 mm in) is kept whole.
+#[test]
+fn a_spheres_depth_lines_are_smooth_closed_rings() {
     let options = LinesOptions { style: Style::Depth, spacing_mm: 6.0, ..LinesOptions::default() };
-    let drawn = draw(&input, &options).unwrap();
+    let (drawn, _) = sphere_from_the_front(&options);
     // Depth levels 6 mm apart from −48 to 48 on the front half: ring radii 49.96 (on the
     // silhouette), 49.64, 48.5, 46.6, 43.9, 40.0, 34.6, 27.0 and 13.9 mm.
     assert_eq!(drawn.style.len(), 7, "{} rings", drawn.style.len());
@@ -212,27 +218,10 @@ fn a_spheres_depth_lines_are_smooth_closed_rings() {
 /// one piece with the silhouette (only whole rings near the top, wholly in view, float apart).
 #[test]
 fn a_spheres_slices_meet_its_silhouette_and_make_one_piece_with_it() {
-    let mesh = icosphere(4, 10.0);
-    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, DVec3::Y);
-    let projector = Projector::new(Camera::new(&frame, front()), Projection::Orthographic, 5.0).unwrap();
-    let hidden = HiddenOptions::default();
-    let triangles_2d = project_triangles(&mesh, &projector);
-    let depth = DepthBuffer::build(&triangles_2d, &hidden).unwrap();
-    let sil = silhouette(&triangles_2d, 0.01).unwrap();
-    let input = LineInputs {
-        triangles: &mesh,
-        projector: &projector,
-        depth: &depth,
-        hidden: &hidden,
-        up: DVec3::Y,
-        silhouette: &sil.pieces,
-        wireframe: &[],
-    };
     let options = LinesOptions::default();
     assert_eq!(options.style, Style::Slices);
-    let drawn = draw(&input, &options).unwrap();
+    let (drawn, sil) = sphere_from_the_front(&options);
     let closed_sil: Vec<Vec<DVec2>> = sil
-        .pieces
         .iter()
         .map(|c| {
             let mut l = c.clone();

@@ -468,9 +468,10 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
 
     // What still floats apart and is shorter than a speck is a crumb, not a line to read. Not on
-    // the grid: there the contour bits are all that is drawn where the quads fail (the
-    // armadillo's arms), and dropping them cost fill.
-    if options.style == Style::Grid {
+    // a wireframe (grid or field): there the contour bits are all that is drawn where the quads
+    // fail (the armadillo's arms, a hole in the field's quads), and dropping them cost fill and
+    // contour recall (field on igea: 0.867 with them dropped, against the grid's 0.998).
+    if matches!(options.style, Style::Grid | Style::Field) {
         return Ok(out);
     }
     let mut fixed = closed_silhouette;

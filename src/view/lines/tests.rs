@@ -11,6 +11,17 @@ use glam::Vec3;
 /// The contours of `mesh` seen from `view` at `scale` (hidden lines removed, no silhouette
 /// merge), with the projector.
 fn contours_of(mesh: &Mesh, up: DVec3, view: ViewAngles, scale: f64) -> (Vec<Vec<DVec2>>, Projector) {
+    contours_with(mesh, up, view, scale, &LinesOptions { style: Style::Grid, ..LinesOptions::default() })
+}
+
+/// As [`contours_of`], drawn with `options`.
+fn contours_with(
+    mesh: &Mesh,
+    up: DVec3,
+    view: ViewAngles,
+    scale: f64,
+    options: &LinesOptions,
+) -> (Vec<Vec<DVec2>>, Projector) {
     let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, up);
     let projector = Projector::new(Camera::new(&frame, view), Projection::Orthographic, scale).unwrap();
     let hidden = HiddenOptions::default();
@@ -24,8 +35,7 @@ fn contours_of(mesh: &Mesh, up: DVec3, view: ViewAngles, scale: f64) -> (Vec<Vec
         silhouette: &[],
         wireframe: &[],
     };
-    let options = LinesOptions { style: Style::Grid, ..LinesOptions::default() };
-    (draw(&input, &options).unwrap().accents, projector)
+    (draw(&input, options).unwrap().accents, projector)
 }
 
 fn distance_to_lines(p: DVec2, lines: &[Vec<DVec2>]) -> f64 {
@@ -262,4 +272,21 @@ fn a_spheres_slices_meet_its_silhouette_and_make_one_piece_with_it() {
     for (k, line) in drawn.style.iter().enumerate() {
         assert!(groups[k] == silhouette_group || shape::is_closed(line), "chain {k} is a piece apart");
     }
+}
+
+/// On a wireframe (grid or field) the contour pieces that touch nothing are kept, however short:
+/// they are what is drawn where the quads leave a hole. The torus's inner arcs seen from 30°
+/// above float free of everything here (no silhouette, no wireframe); with every piece under the
+/// speck length they would all go as specks in a line style, and they all stay for the field.
+#[test]
+fn a_wireframe_style_keeps_the_contour_pieces_that_touch_nothing() {
+    let mesh = torus(160, 64, 20.0, 6.0);
+    let view = ViewAngles { az: 0.0, el: 30.0, roll: 0.0 };
+    let all_specks = |style| LinesOptions { style, min_piece_mm: 1.0e4, ..LinesOptions::default() };
+    let (grid, _) = contours_with(&mesh, DVec3::Z, view, 2.0, &all_specks(Style::Grid));
+    let (field, _) = contours_with(&mesh, DVec3::Z, view, 2.0, &all_specks(Style::Field));
+    assert!(grid.len() >= 2, "{} contour pieces", grid.len());
+    assert_eq!(field, grid);
+    let (depth, _) = contours_with(&mesh, DVec3::Z, view, 2.0, &all_specks(Style::Depth));
+    assert!(depth.is_empty(), "a line style drops them: {} left", depth.len());
 }

@@ -13,7 +13,9 @@
 //! buffer is nearer than its own depth plus a tolerance: [`HiddenOptions::depth_tolerance_mm`], plus
 //! [`HiddenOptions::chord_factor`] × the edge's plate length (a quad edge is a chord of the finer
 //! triangle surface and sags below it by up to L²/8R, i.e. L/8 where the surface bends with a
-//! radius as small as the quad) divided by the cosine between the view direction and the normal
+//! radius as small as the quad; where the normals at its two ends turn by more, as a
+//! curvature-aligned quad's do over a nose or a brow, the arc's own sag `L·tan(θ/4)/2`, at most
+//! 0.3 L) divided by the cosine between the view direction and the normal
 //! of the most front-facing quad at the edge (the sag is along the normal; along the line of
 //! sight it grows as the surface turns away; the cosine is clamped at
 //! [`HiddenOptions::min_facing_cos`]), plus a per-triangle slope offset
@@ -367,6 +369,24 @@ fn edges_with_quads(quads: &QuadMesh) -> Vec<([u32; 2], Vec<u32>)> {
 }
 
 /// Cosine between `eye` and the unit normal of each quad (from its diagonals and winding).
+/// The largest sag the bend of an edge's end normals allows for, as a share of its length (0.3:
+/// an arc turning by about 100°); sharper bends are creases, not curves to follow.
+const MAX_BEND_SAG: f64 = 0.3;
+
+/// Each quad vertex's normal: the sum of its quads' (diagonal cross products, so weighted by
+/// area), normalised; zero for a vertex of no quad or of degenerate ones only.
+fn quad_vertex_normals(quads: &QuadMesh) -> Vec<DVec3> {
+    let mut n = vec![DVec3::ZERO; quads.points.len()];
+    for q in &quads.quads {
+        let p = q.map(|v| quads.points[v as usize].as_dvec3());
+        let c = (p[2] - p[0]).cross(p[3] - p[1]);
+        for &v in q {
+            n[v as usize] += c;
+        }
+    }
+    n.into_iter().map(|v| v.normalize_or_zero()).collect()
+}
+
 fn quad_facing(quads: &QuadMesh, eye: DVec3) -> Vec<f64> {
     quads
         .quads
@@ -403,6 +423,7 @@ pub fn visible_edges(
     use rayon::prelude::*;
     let edges = edges_with_quads(quads);
     let facing = quad_facing(quads, projector.camera.eye);
+    let normals = quad_vertex_normals(quads);
     let pieces: Vec<(f64, Vec<[DVec2; 2]>)> = edges
         .par_iter()
         .map(|([a, b], users)| {
@@ -418,7 +439,17 @@ pub fn visible_edges(
             }
             // Back-facing edges (on a closed surface always behind something) get no cosine boost.
             let cos = users.iter().map(|&q| facing[q as usize]).fold(f64::NEG_INFINITY, f64::max);
-            let chord = options.chord_factor * length / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
+            // The chord's sag: L/8 of the plate length, or more where the surface bends further
+            // between the edge's ends than a quad's radius allows (an arc turning by θ sags by
+            // L·tan(θ/4)/2 below its chord: a field quad over a nose or a brow).
+            let sag = if options.chord_factor > 0.0 {
+                let bend = normals[a as usize].angle_between(normals[b as usize]);
+                let arc = (0.5 * (0.25 * bend).tan()).min(MAX_BEND_SAG) * pa.distance(pb) * projector.scale;
+                (options.chord_factor * length).max(if bend.is_finite() { arc } else { 0.0 })
+            } else {
+                0.0
+            };
+            let chord = sag / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
             let tolerance = options.depth_tolerance_mm + chord;
             (length, visible_pieces(pa, pb, length, Lookup::at(tolerance), projector, depth, options))
         })
@@ -656,5 +687,55 @@ mod tests {
                 assert!(p.x.abs() >= 10.0 - 0.05 - 1e-9, "a visible end inside the square: {p}");
             }
         }
+    }
+
+    /// Quads six to a ring round a cylinder (radius 10, along Y) over the cylinder's fine
+    /// triangles, seen from the front: the two front edges of the middle ring bend by 60° between
+    /// their ends, so their chords sag 1.34 mm below the surface (more than L/8 allows, less than
+    /// the arc's own sag does) and are drawn whole; the back ones stay hidden.
+    #[test]
+    fn a_chord_that_bends_with_the_surface_stays_visible() {
+        use std::f32::consts::TAU;
+        let at = |a: f32, y: f32, r: f32| Vec3::new(r * a.sin(), y, r * a.cos());
+        let fine = 96;
+        let mut points = Vec::new();
+        for j in 0..=4 {
+            for k in 0..fine {
+                points.push(at(TAU * k as f32 / fine as f32, -10.0 + 5.0 * j as f32, 10.0));
+            }
+        }
+        let id = |k: u32, j: u32| j * fine + k % fine;
+        let mut faces = Vec::new();
+        for j in 0..4 {
+            for k in 0..fine {
+                faces.push([id(k, j), id(k + 1, j), id(k + 1, j + 1)]);
+                faces.push([id(k, j), id(k + 1, j + 1), id(k, j + 1)]);
+            }
+        }
+        let tube = Mesh::new(points, faces);
+        let mut points = Vec::new();
+        for y in [-10.0, 0.0, 10.0] {
+            for k in 0..6 {
+                points.push(at(TAU * k as f32 / 6.0, y, 10.0));
+            }
+        }
+        let quads = QuadMesh {
+            points,
+            quads: (0..12).map(|i| [i, i / 6 * 6 + (i + 1) % 6, 6 + i / 6 * 6 + (i + 1) % 6, 6 + i]).collect(),
+        };
+        let projector = Projector::new(front_camera(), Projection::Orthographic, 1.0).unwrap();
+        let options = HiddenOptions::default();
+        let depth = DepthBuffer::build(&project_triangles(&tube, &projector), &options).unwrap();
+        let edges = visible_edges(&quads, &projector, &depth, &options);
+        // The middle ring lies at plate y = 0; its two front edges span x in [−8.66, 8.66], and
+        // the back two project onto the same line behind the surface.
+        let ring: f64 = edges
+            .segments
+            .iter()
+            .filter(|s| s[0].y.abs() < 1e-6 && s[1].y.abs() < 1e-6)
+            .map(|s| s[0].distance(s[1]))
+            .sum();
+        let front = 2.0 * 10.0 * (TAU as f64 / 6.0).sin();
+        assert!((ring - front).abs() < 0.3, "ring edges drawn {ring} mm of the front's {front} mm");
     }
 }

@@ -102,23 +102,29 @@ fn flat_square_gives_its_grid() {
     let r = run_up(&mesh, Density::Spacing(5.0), Align::Up, DVec3::Y);
     let stats = valence_stats(&r.mesh);
     assert_eq!(stats.singular, 0, "{:?}", r.report);
+    // Away from the rim (whose rows are stretched out to the square's border), the grid.
+    let inner = |p: Vec3| (15.0..=45.0).contains(&p.x) && (15.0..=45.0).contains(&p.y);
+    let p0 = *r.mesh.points.iter().find(|&&p| inner(p)).expect("inner points");
+    let mut inner_quads = 0;
     for q in &r.mesh.quads {
+        if !q.iter().all(|&v| inner(r.mesh.points[v as usize])) {
+            continue;
+        }
+        inner_quads += 1;
         for k in 0..4 {
             let a = r.mesh.points[q[k] as usize].as_dvec3();
             let b = r.mesh.points[q[(k + 1) % 4] as usize].as_dvec3();
             let d = b - a;
             assert!((d.length() - 5.0).abs() < 0.25, "side {} in quad {q:?}", d.length());
             assert!(d.x.abs().min(d.y.abs()) < 0.1, "edge {d} not along x or y");
+            // One lattice: every vertex's x and y are the same fraction of 5 mm.
+            let f = (a - p0.as_dvec3()) / 5.0;
+            assert!((f.x - f.x.round()).abs() < 0.05 && (f.y - f.y.round()).abs() < 0.05, "{a} off the lattice");
         }
     }
-    // One lattice: every vertex's x and y are the same fraction of 5 mm.
-    let p0 = r.mesh.points[0].as_dvec3();
-    for p in &r.mesh.points {
-        let d = (p.as_dvec3() - p0) / 5.0;
-        assert!((d.x - d.x.round()).abs() < 0.05 && (d.y - d.y.round()).abs() < 0.05, "{p} off the lattice");
-    }
-    // Covered but the rim strip (under one 10 mm lattice cell along each side).
-    assert!(r.report.coverage >= (40.0f64 / 60.0).powi(2), "{:?}", r.report);
+    assert!(inner_quads >= 25, "{inner_quads} quads inside");
+    // Covered out to the rim (snapped onto the square's border).
+    assert!(r.report.coverage >= 0.98, "{:?}", r.report);
 }
 
 #[test]

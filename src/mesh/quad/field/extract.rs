@@ -17,8 +17,10 @@
 
 use super::hierarchy::Level;
 use super::orientation::{any_tangent, match_index, rotate, tangent};
+use super::snap::Surface;
+use crate::mesh::quad::{REGULAR_MAX_ANGLE_DEG, REGULAR_MIN_ANGLE_DEG};
 use crate::mesh::topology::UnionFind;
-use crate::mesh::QuadMesh;
+use crate::mesh::{Mesh, QuadMesh};
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 
@@ -32,15 +34,21 @@ pub struct Extracted {
     pub mesh: QuadMesh,
     /// Polygons traced, by side count 3..=MAX_FACE (index 0 = triangles).
     pub polygons: [usize; MAX_FACE - 2],
-    /// Traced loops left out (too long, repeated vertices, or winding the wrong way).
+    /// Traced loops left out (after cutting walks at repeated vertices).
     pub loops_dropped: usize,
+    /// The loops left out by why ([`Dropped`]: degenerate, winding, rim, long).
+    pub dropped: [usize; 4],
+    /// Loops longer than [`MAX_FACE`] split by diagonals into faces.
+    pub long_loops_split: usize,
+    /// Quad vertices moved onto the input's border.
+    pub rim_vertices: usize,
     /// Pairs of traced triangles sharing an edge that were merged into one quad.
     pub triangle_pairs: usize,
 }
 
-/// Extracts the quads from the solved fields on level 0 (`q` orientations, `o` lattice points
-/// nearest each vertex, `s` the lattice spacing: twice the output's).
-pub fn extract(level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> Extracted {
+/// Extracts the quads from the solved fields on level 0 of `mesh` (`q` orientations, `o`
+/// lattice points nearest each vertex, `s` the lattice spacing: twice the output's).
+pub fn extract(mesh: &Mesh, level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> Extracted {
     let count = level.len();
     // 1. Classify the edges.
     let mut uf = UnionFind::new(count);
@@ -108,7 +116,8 @@ pub fn extract(level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> Extracted {
         };
         list.sort_by(|x, y| key(x).total_cmp(&key(y)).then(x.cmp(y)));
     }
-    // 3. Trace faces.
+    // 3. Trace faces: every orbit of the directed edges, cut into simple loops at repeated vertices.
+    let surface = Surface::new(mesh, 0.5 * s);
     let mut used: Vec<Vec<bool>> = adj.iter().map(|l| vec![false; l.len()]).collect();
     let mut out = Extracted::default();
     let mut faces: Vec<Vec<u32>> = Vec::new();
@@ -117,42 +126,193 @@ pub fn extract(level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> Extracted {
             if used[start][k] {
                 continue;
             }
-            let mut face = vec![start as u32];
+            let mut orbit = Vec::new();
             let (mut u, mut slot) = (start, k);
-            let mut closed = false;
-            for _ in 0..4 * MAX_FACE {
+            loop {
                 used[u][slot] = true;
+                orbit.push(u as u32);
                 let v = adj[u][slot] as usize;
                 let back = adj[v].iter().position(|&x| x as usize == u).expect("edges are symmetric");
                 let next = (back + adj[v].len() - 1) % adj[v].len();
-                if v == start && next == k {
-                    closed = true;
-                    break;
-                }
                 if used[v][next] {
                     break;
                 }
-                face.push(v as u32);
                 (u, slot) = (v, next);
             }
-            let distinct = {
-                let mut f = face.clone();
-                f.sort_unstable();
-                f.dedup();
-                f.len() == face.len()
-            };
-            if closed && distinct && (3..=MAX_FACE).contains(&face.len()) && winds_with_normals(&face, &pos, &nrm) {
-                out.polygons[face.len() - 3] += 1;
-                faces.push(face);
-            } else {
-                out.loops_dropped += 1;
+            for face in simple_loops(orbit) {
+                match keep_loop(face, &pos, &nrm, &surface, s) {
+                    Kept::Faces(pieces) => {
+                        if pieces.len() > 1 {
+                            out.long_loops_split += 1;
+                        }
+                        for face in pieces {
+                            out.polygons[face.len() - 3] += 1;
+                            faces.push(face);
+                        }
+                    }
+                    Kept::Dropped(why) => {
+                        out.loops_dropped += 1;
+                        out.dropped[why as usize] += 1;
+                    }
+                }
             }
         }
     }
     out.triangle_pairs = merge_triangle_pairs(&mut faces, &pos);
-    // 4. Split into quads.
-    out.mesh = split(&faces, &pos);
+    // 4. Split into quads, onto the input surface, the rim out to the input's rim.
+    let (mut mesh_out, normals) = split(&faces, &pos, &nrm);
+    out.rim_vertices = snap_rim(&mut mesh_out, &normals, &surface, s);
+    out.mesh = mesh_out;
+    if std::env::var_os("EDGELIT_FIELD_DEBUG").is_some() {
+        eprintln!(
+            "dropped {:?} (degenerate, winding, rim, long), long split {}, rim vertices {}",
+            out.dropped, out.long_loops_split, out.rim_vertices
+        );
+    }
     out
+}
+
+/// Why a traced loop was left out (index into [`Extracted::dropped`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dropped {
+    /// Fewer than 3 distinct vertices (a doubled edge).
+    Degenerate = 0,
+    /// It runs clockwise about the normals: the outer rim of an open surface, or a fold.
+    Winding = 1,
+    /// It runs along the input's border: the rim around a hole of the input.
+    Rim = 2,
+    /// Longer than [`MAX_FILL`] or no inner diagonal splits it.
+    Long = 3,
+}
+
+/// What becomes of a traced loop.
+enum Kept {
+    Faces(Vec<Vec<u32>>),
+    Dropped(Dropped),
+}
+
+/// Longest loop that is split into faces by diagonals (longer ones are holes of the input).
+pub const MAX_FILL: usize = 48;
+
+/// Cuts a closed walk into simple loops where it comes back to a vertex it has visited (a walk
+/// around a face with a bridge or a pinch: each piece is a face of its own; pieces of two
+/// vertices are the bridges).
+fn simple_loops(walk: Vec<u32>) -> Vec<Vec<u32>> {
+    let mut out = Vec::new();
+    let mut stack: Vec<u32> = Vec::with_capacity(walk.len());
+    let mut at: HashMap<u32, usize> = HashMap::new();
+    for v in walk {
+        if let Some(&i) = at.get(&v) {
+            let piece: Vec<u32> = stack.drain(i..).collect();
+            for x in &piece {
+                at.remove(x);
+            }
+            out.push(piece);
+        }
+        at.insert(v, stack.len());
+        stack.push(v);
+    }
+    out.push(stack);
+    out
+}
+
+/// Keeps a simple loop as faces of 3 to [`MAX_FACE`] sides (a longer one that is no rim of the
+/// input split by short inner diagonals), or says why it is left out.
+fn keep_loop(face: Vec<u32>, pos: &[DVec3], nrm: &[DVec3], surface: &Surface, s: f64) -> Kept {
+    if face.len() < 3 {
+        return Kept::Dropped(Dropped::Degenerate);
+    }
+    if !winds_with_normals(&face, pos, nrm) {
+        return Kept::Dropped(Dropped::Winding);
+    }
+    if face.len() <= MAX_FACE {
+        return Kept::Faces(vec![face]);
+    }
+    if face.len() > MAX_FILL {
+        return Kept::Dropped(Dropped::Long);
+    }
+    // Along the input's border (a lattice cell inside it at most): the rim of a hole of the input.
+    let near_rim = face.iter().filter(|&&v| surface.nearest_border(pos[v as usize], 1.5 * s).is_some()).count();
+    if 2 * near_rim >= face.len() {
+        return Kept::Dropped(Dropped::Rim);
+    }
+    let mut pieces = Vec::new();
+    if split_by_diagonals(&face, pos, nrm, s, &mut pieces) {
+        Kept::Faces(pieces)
+    } else {
+        Kept::Dropped(Dropped::Long)
+    }
+}
+
+/// Splits a simple polygon into pieces of at most [`MAX_FACE`] sides by inner diagonals, the
+/// shortest first with a preference for even pieces (an odd piece becomes a singular vertex
+/// after the midpoint split). False when some piece has no inner diagonal (the polygon, laid on
+/// its mean plane, overlaps itself).
+fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &mut Vec<Vec<u32>>) -> bool {
+    let k = face.len();
+    if k <= MAX_FACE {
+        out.push(face.to_vec());
+        return true;
+    }
+    let p: Vec<DVec3> = face.iter().map(|&v| pos[v as usize]).collect();
+    let c = p.iter().copied().sum::<DVec3>() / k as f64;
+    let mut n = DVec3::ZERO;
+    for i in 0..k {
+        n += (p[i] - c).cross(p[(i + 1) % k] - c);
+    }
+    let n = n.try_normalize().unwrap_or_else(|| face.iter().map(|&v| nrm[v as usize]).sum::<DVec3>().normalize_or_zero());
+    let b1 = any_tangent(n);
+    let b2 = n.cross(b1);
+    let flat: Vec<(f64, f64)> = p.iter().map(|&x| ((x - c).dot(b1), (x - c).dot(b2))).collect();
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..k {
+        for j in i + 2..k {
+            let (a, b) = (j - i + 1, k - (j - i) + 1);
+            if b < 3 {
+                continue;
+            }
+            if !inner_diagonal(&flat, i, j) {
+                continue;
+            }
+            let cost = p[i].distance(p[j]) / s + 0.5 * ((a % 2) + (b % 2)) as f64;
+            if best.is_none_or(|(c0, _, _)| cost < c0) {
+                best = Some((cost, i, j));
+            }
+        }
+    }
+    let Some((_, i, j)) = best else { return false };
+    let first: Vec<u32> = face[i..=j].to_vec();
+    let second: Vec<u32> = face[j..].iter().chain(&face[..=i]).copied().collect();
+    split_by_diagonals(&first, pos, nrm, s, out) && split_by_diagonals(&second, pos, nrm, s, out)
+}
+
+/// Whether the segment between corners `i` and `j` of the flat polygon runs inside it: it
+/// crosses no side that does not end at `i` or `j`, and its midpoint is inside.
+fn inner_diagonal(flat: &[(f64, f64)], i: usize, j: usize) -> bool {
+    let k = flat.len();
+    let (a, b) = (flat[i], flat[j]);
+    let cross = |o: (f64, f64), p: (f64, f64), q: (f64, f64)| (p.0 - o.0) * (q.1 - o.1) - (p.1 - o.1) * (q.0 - o.0);
+    for e in 0..k {
+        let f = (e + 1) % k;
+        if e == i || e == j || f == i || f == j {
+            continue;
+        }
+        let (c, d) = (flat[e], flat[f]);
+        let (d1, d2) = (cross(a, b, c), cross(a, b, d));
+        let (d3, d4) = (cross(c, d, a), cross(c, d, b));
+        if d1 * d2 <= 0.0 && d3 * d4 <= 0.0 {
+            return false;
+        }
+    }
+    let m = ((a.0 + b.0) * 0.5, (a.1 + b.1) * 0.5);
+    let mut inside = false;
+    for e in 0..k {
+        let (c, d) = (flat[e], flat[(e + 1) % k]);
+        if (c.1 > m.1) != (d.1 > m.1) && m.0 < c.0 + (m.1 - c.1) / (d.1 - c.1) * (d.0 - c.0) {
+            inside = !inside;
+        }
+    }
+    inside
 }
 
 /// Merges triangles two by two across a shared edge into quads (each triangle would become a
@@ -226,14 +386,17 @@ fn winds_with_normals(face: &[u32], pos: &[DVec3], nrm: &[DVec3]) -> bool {
     area.dot(n) > 0.0
 }
 
-/// Splits each polygon of `k` sides into `k` quads through its edge midpoints and centre.
-fn split(faces: &[Vec<u32>], pos: &[DVec3]) -> QuadMesh {
+/// Splits each polygon of `k` sides into `k` quads through its edge midpoints and centre; with
+/// each output point's normal (its polygon corners' mean).
+fn split(faces: &[Vec<u32>], pos: &[DVec3], nrm: &[DVec3]) -> (QuadMesh, Vec<DVec3>) {
     let mut index: Vec<u32> = vec![u32::MAX; pos.len()];
     let mut points: Vec<Vec3> = Vec::new();
-    let mut corner = |v: u32, points: &mut Vec<Vec3>| -> u32 {
+    let mut normals: Vec<DVec3> = Vec::new();
+    let mut corner = |v: u32, points: &mut Vec<Vec3>, normals: &mut Vec<DVec3>| -> u32 {
         if index[v as usize] == u32::MAX {
             index[v as usize] = points.len() as u32;
             points.push(pos[v as usize].as_vec3());
+            normals.push(nrm[v as usize]);
         }
         index[v as usize]
     };
@@ -241,21 +404,127 @@ fn split(faces: &[Vec<u32>], pos: &[DVec3]) -> QuadMesh {
     let mut quads = Vec::with_capacity(faces.len() * 4);
     for face in faces {
         let k = face.len();
-        let ids: Vec<u32> = face.iter().map(|&v| corner(v, &mut points)).collect();
-        let mut mid = |a: usize, b: usize, points: &mut Vec<Vec3>| -> u32 {
+        let ids: Vec<u32> = face.iter().map(|&v| corner(v, &mut points, &mut normals)).collect();
+        let mut mid = |a: usize, b: usize, points: &mut Vec<Vec3>, normals: &mut Vec<DVec3>| -> u32 {
             let (x, y) = (face[a].min(face[b]), face[a].max(face[b]));
             *mids.entry((x, y)).or_insert_with(|| {
                 points.push(((pos[x as usize] + pos[y as usize]) * 0.5).as_vec3());
+                normals.push((nrm[x as usize] + nrm[y as usize]).normalize_or_zero());
                 points.len() as u32 - 1
             })
         };
-        let m: Vec<u32> = (0..k).map(|i| mid(i, (i + 1) % k, &mut points)).collect();
+        let m: Vec<u32> = (0..k).map(|i| mid(i, (i + 1) % k, &mut points, &mut normals)).collect();
         let centre: DVec3 = face.iter().map(|&v| pos[v as usize]).sum::<DVec3>() / k as f64;
         points.push(centre.as_vec3());
+        normals.push(face.iter().map(|&v| nrm[v as usize]).sum::<DVec3>().normalize_or_zero());
         let c = points.len() as u32 - 1;
         for i in 0..k {
             quads.push([ids[i], m[i], c, m[(i + k - 1) % k]]);
         }
     }
-    QuadMesh { points, quads }
+    (QuadMesh { points, quads }, normals)
+}
+
+/// Brings the quads' rim out to the input's border: each border vertex of the quads (on an
+/// edge of one quad) within a lattice cell `s` of the input's border moves onto it, and the two
+/// rows of vertices inside are evened out between (three passes of moving each to its
+/// neighbours' mean in its tangent plane), then put back on the surface. Returns the vertices
+/// moved onto the input's border (0 on a closed input).
+fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -> usize {
+    if !surface.is_open() {
+        return 0;
+    }
+    let count = mesh.points.len();
+    let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.quads.len() * 4);
+    for q in &mesh.quads {
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    let mut nbrs: Vec<Vec<u32>> = vec![Vec::new(); count];
+    let mut border = vec![false; count];
+    let mut edges: Vec<(&(u32, u32), &u32)> = uses.iter().collect();
+    edges.sort_unstable();
+    for (&(a, b), &k) in edges {
+        nbrs[a as usize].push(b);
+        nbrs[b as usize].push(a);
+        if k == 1 {
+            border[a as usize] = true;
+            border[b as usize] = true;
+        }
+    }
+    // Onto the input's border.
+    let original = mesh.points.clone();
+    let mut ring = vec![u8::MAX; count];
+    for v in 0..count {
+        if !border[v] {
+            continue;
+        }
+        if let Some(x) = surface.nearest_border(mesh.points[v].as_dvec3(), s) {
+            mesh.points[v] = x.as_vec3();
+            ring[v] = 0;
+        }
+    }
+    // The two rows inside.
+    for r in 1..=2u8 {
+        for v in 0..count {
+            if ring[v] == r - 1 {
+                for &w in &nbrs[v] {
+                    let w = w as usize;
+                    if ring[w] == u8::MAX && !border[w] {
+                        ring[w] = r;
+                    }
+                }
+            }
+        }
+    }
+    let inner: Vec<usize> = (0..count).filter(|&v| ring[v] == 1 || ring[v] == 2).collect();
+    for _ in 0..3 {
+        for &v in &inner {
+            let m = nbrs[v].iter().map(|&w| mesh.points[w as usize].as_dvec3()).sum::<DVec3>() / nbrs[v].len() as f64;
+            let (p, n) = (mesh.points[v].as_dvec3(), normals[v]);
+            let d = m - p;
+            mesh.points[v] = (p + d - n * n.dot(d)).as_vec3();
+        }
+    }
+    for &v in &inner {
+        if let Some(x) = surface.nearest(mesh.points[v].as_dvec3(), normals[v], 0.5 * s) {
+            mesh.points[v] = x.as_vec3();
+        }
+    }
+    // Where a quad came out of shape (an angle beyond 45°–135°), its vertices go back.
+    let moved: Vec<bool> = ring.iter().map(|&r| r <= 2).collect();
+    let mut touched: Vec<usize> = (0..mesh.quads.len()).filter(|&f| mesh.quads[f].iter().any(|&v| moved[v as usize])).collect();
+    loop {
+        let mut reverted = false;
+        for &f in &touched {
+            let quad = mesh.quads[f];
+            if quad.iter().all(|&v| mesh.points[v as usize] == original[v as usize]) {
+                continue;
+            }
+            if !is_regular(quad.map(|v| mesh.points[v as usize].as_dvec3())) {
+                for v in quad {
+                    mesh.points[v as usize] = original[v as usize];
+                }
+                reverted = true;
+            }
+        }
+        if !reverted {
+            break;
+        }
+        touched.retain(|&f| mesh.quads[f].iter().any(|&v| mesh.points[v as usize] != original[v as usize]));
+    }
+    (0..count).filter(|&v| ring[v] == 0 && mesh.points[v] != original[v]).count()
+}
+
+/// Whether the quad's angles all lie within 45°–135° (as `quad_quality` counts regular quads).
+fn is_regular(p: [DVec3; 4]) -> bool {
+    let (lo, hi) = (REGULAR_MIN_ANGLE_DEG.to_radians().cos(), REGULAR_MAX_ANGLE_DEG.to_radians().cos());
+    (0..4).all(|k| {
+        let (a, b) = (p[(k + 3) % 4] - p[k], p[(k + 1) % 4] - p[k]);
+        let denom = a.length() * b.length();
+        let cos = if denom > 0.0 { a.dot(b) / denom } else { 1.0 };
+        cos <= lo && cos >= hi
+    })
 }

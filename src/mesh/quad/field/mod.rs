@@ -21,6 +21,7 @@ pub mod extract;
 pub mod hierarchy;
 pub mod orientation;
 pub mod position;
+pub mod snap;
 
 use self::hierarchy::Level;
 use self::orientation::{any_tangent, combine, tangent, Target};
@@ -318,7 +319,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         position::relax(level, &q[l], &mut o, lattice, sweeps);
     }
 
-    let extracted = extract::extract(&levels[0], &q[0], &o, lattice);
+    let extracted = extract::extract(mesh, &levels[0], &q[0], &o, lattice);
     if extracted.mesh.quads.is_empty() {
         return Err(Error::input(format!(
             "quad: the field gave no quads at a spacing of {spacing:.3} mm on a surface of {area:.1} mm²; \

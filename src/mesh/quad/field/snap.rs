@@ -1,0 +1,220 @@
+//! Nearest points on the input surface and on its border, for the extraction's last step: the
+//! quads' corners, edge midpoints and centres are computed on tangent planes and chords, so they
+//! sit below a curved surface (and the quads' area falls short of the input's); moved onto the
+//! nearest point of the input they lie on it. An open surface's border is found the same way,
+//! so the quads' rim can be brought out to the input's rim (as Instant Meshes' snapping does).
+//!
+//! Both searches use a hash of cubic cells of a given size (the output spacing): each triangle
+//! or border segment is listed in every cell its bounding box meets, and a query within `reach`
+//! of a point visits the cells that box meets.
+
+use crate::mesh::Mesh;
+use glam::DVec3;
+use std::collections::HashMap;
+
+/// Cells of a hash grid: cell key → ids of the items whose bounding box meets it.
+struct CellHash {
+    cell: f64,
+    cells: HashMap<[i64; 3], Vec<u32>>,
+}
+
+impl CellHash {
+    fn new(cell: f64) -> Self {
+        Self { cell, cells: HashMap::new() }
+    }
+
+    fn key(&self, p: DVec3) -> [i64; 3] {
+        let c = (p / self.cell).floor();
+        [c.x as i64, c.y as i64, c.z as i64]
+    }
+
+    fn insert(&mut self, id: u32, lo: DVec3, hi: DVec3) {
+        let (a, b) = (self.key(lo), self.key(hi));
+        for x in a[0]..=b[0] {
+            for y in a[1]..=b[1] {
+                for z in a[2]..=b[2] {
+                    self.cells.entry([x, y, z]).or_default().push(id);
+                }
+            }
+        }
+    }
+
+    /// Calls `f` on the ids listed in the cells that the box of half-side `reach` about `p`
+    /// meets (an id may come more than once).
+    fn around(&self, p: DVec3, reach: f64, mut f: impl FnMut(u32)) {
+        let (a, b) = (self.key(p - DVec3::splat(reach)), self.key(p + DVec3::splat(reach)));
+        for x in a[0]..=b[0] {
+            for y in a[1]..=b[1] {
+                for z in a[2]..=b[2] {
+                    if let Some(ids) = self.cells.get(&[x, y, z]) {
+                        ids.iter().for_each(|&i| f(i));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The input surface and its border edges (edges of one triangle), indexed for nearest-point
+/// queries.
+pub struct Surface<'m> {
+    mesh: &'m Mesh,
+    normals: Vec<DVec3>,
+    triangles: CellHash,
+    border: Vec<(DVec3, DVec3)>,
+    border_cells: CellHash,
+}
+
+impl<'m> Surface<'m> {
+    /// Indexes `mesh` in cells of `cell` mm (about the distance the queries reach).
+    pub fn new(mesh: &'m Mesh, cell: f64) -> Self {
+        let cell = cell.max(1e-9);
+        let mut triangles = CellHash::new(cell);
+        let mut normals = Vec::with_capacity(mesh.faces.len());
+        let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 3);
+        for (i, f) in mesh.faces.iter().enumerate() {
+            let [a, b, c] = mesh.corners(i).map(|p| p.as_dvec3());
+            normals.push((b - a).cross(c - a).try_normalize().unwrap_or(DVec3::ZERO));
+            triangles.insert(i as u32, a.min(b).min(c), a.max(b).max(c));
+            for k in 0..3 {
+                let (x, y) = (f[k], f[(k + 1) % 3]);
+                if x != y {
+                    *uses.entry((x.min(y), x.max(y))).or_insert(0) += 1;
+                }
+            }
+        }
+        let mut edges: Vec<(u32, u32)> = uses.into_iter().filter(|&(_, k)| k == 1).map(|(e, _)| e).collect();
+        edges.sort_unstable();
+        let mut border_cells = CellHash::new(cell);
+        let border: Vec<(DVec3, DVec3)> = edges
+            .iter()
+            .map(|&(x, y)| (mesh.points[x as usize].as_dvec3(), mesh.points[y as usize].as_dvec3()))
+            .collect();
+        for (i, &(a, b)) in border.iter().enumerate() {
+            border_cells.insert(i as u32, a.min(b), a.max(b));
+        }
+        Self { mesh, normals, triangles, border, border_cells }
+    }
+
+    /// Whether the input has border edges (an open surface).
+    pub fn is_open(&self) -> bool {
+        !self.border.is_empty()
+    }
+
+    /// The point of the input surface nearest `p` within `reach`, among the triangles facing
+    /// the same way as `n` (so a thin part's other side is not taken); `None` when there is none.
+    pub fn nearest(&self, p: DVec3, n: DVec3, reach: f64) -> Option<DVec3> {
+        let mut best = (reach * reach, None);
+        self.triangles.around(p, reach, |t| {
+            if self.normals[t as usize].dot(n) <= 0.0 {
+                return;
+            }
+            let [a, b, c] = self.mesh.corners(t as usize).map(|v| v.as_dvec3());
+            let x = closest_on_triangle(p, a, b, c);
+            let d = x.distance_squared(p);
+            if d < best.0 {
+                best = (d, Some(x));
+            }
+        });
+        best.1
+    }
+
+    /// The point of the input's border nearest `p` within `reach`, or `None`.
+    pub fn nearest_border(&self, p: DVec3, reach: f64) -> Option<DVec3> {
+        let mut best = (reach * reach, None);
+        self.border_cells.around(p, reach, |e| {
+            let (a, b) = self.border[e as usize];
+            let x = closest_on_segment(p, a, b);
+            let d = x.distance_squared(p);
+            if d < best.0 {
+                best = (d, Some(x));
+            }
+        });
+        best.1
+    }
+}
+
+/// The point of segment `ab` nearest `p`.
+pub fn closest_on_segment(p: DVec3, a: DVec3, b: DVec3) -> DVec3 {
+    let d = b - a;
+    let l2 = d.length_squared();
+    let t = if l2 > 0.0 { ((p - a).dot(d) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    a + d * t
+}
+
+/// The point of triangle `abc` nearest `p` (Ericson, Real-Time Collision Detection §5.1.5: by
+/// the Voronoi region of the triangle's features that `p` lies in).
+pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && d4 - d3 >= 0.0 && d5 - d6 >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let sum = va + vb + vc;
+    if !(sum > 0.0) {
+        // Degenerate: the nearest of its edges.
+        let best = [closest_on_segment(p, a, b), closest_on_segment(p, b, c), closest_on_segment(p, c, a)];
+        return best.into_iter().min_by(|x, y| x.distance_squared(p).total_cmp(&y.distance_squared(p))).unwrap_or(a);
+    }
+    a + ab * (vb / sum) + ac * (vc / sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::shapes::grid;
+
+    #[test]
+    fn closest_point_in_each_region() {
+        let (a, b, c) = (DVec3::ZERO, DVec3::X, DVec3::Y);
+        let cases = [
+            (DVec3::new(0.2, 0.2, 1.0), DVec3::new(0.2, 0.2, 0.0)),
+            (DVec3::new(-1.0, -1.0, 0.5), a),
+            (DVec3::new(2.0, -0.1, 0.0), b),
+            (DVec3::new(0.5, -1.0, 0.0), DVec3::new(0.5, 0.0, 0.0)),
+            (DVec3::new(1.0, 1.0, 0.0), DVec3::new(0.5, 0.5, 0.0)),
+            (DVec3::new(-0.5, 0.5, 0.0), DVec3::new(0.0, 0.5, 0.0)),
+        ];
+        for (p, want) in cases {
+            let got = closest_on_triangle(p, a, b, c);
+            assert!(got.distance(want) < 1e-12, "{p}: {got} != {want}");
+        }
+    }
+
+    #[test]
+    fn nearest_points_on_a_grid_and_its_border() {
+        // 10 × 10 mm in 1 mm squares.
+        let mesh = grid(10, 10, 1.0);
+        let s = Surface::new(&mesh, 1.0);
+        assert!(s.is_open());
+        let x = s.nearest(DVec3::new(3.3, 4.4, 0.5), DVec3::Z, 1.0).unwrap();
+        assert!(x.distance(DVec3::new(3.3, 4.4, 0.0)) < 1e-6, "{x}");
+        assert_eq!(s.nearest(DVec3::new(3.3, 4.4, 0.5), -DVec3::Z, 1.0), None, "faces the other way");
+        assert_eq!(s.nearest(DVec3::new(3.3, 4.4, 2.0), DVec3::Z, 1.0), None, "out of reach");
+        let y = s.nearest_border(DVec3::new(9.2, 5.5, 0.0), 1.0).unwrap();
+        assert!(y.distance(DVec3::new(10.0, 5.5, 0.0)) < 1e-6, "{y}");
+        assert_eq!(s.nearest_border(DVec3::new(5.0, 5.0, 0.0), 1.0), None);
+    }
+}

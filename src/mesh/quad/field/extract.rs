@@ -40,6 +40,11 @@ pub struct Extracted {
     pub dropped: [usize; 4],
     /// Loops longer than [`MAX_FACE`] split by diagonals into faces.
     pub long_loops_split: usize,
+    /// Vertices between only two faces (valence 2) taken out of both.
+    pub doublets: usize,
+    /// Hexagons (traced, or merged from a triangle with a pentagon or two triangles with the
+    /// quad between them) split into two quads where that leaves fewer singular vertices.
+    pub hexagon_splits: usize,
     /// Quad vertices moved onto the input's border.
     pub rim_vertices: usize,
     /// Pairs of traced triangles sharing an edge that were merged into one quad.
@@ -158,15 +163,17 @@ pub fn extract(mesh: &Mesh, level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> 
             }
         }
     }
+    out.doublets = remove_doublets(&mut faces);
     out.triangle_pairs = merge_triangle_pairs(&mut faces, &pos);
+    out.hexagon_splits = split_hexagons(&mut faces, &pos, s);
     // 4. Split into quads, onto the input surface, the rim out to the input's rim.
     let (mut mesh_out, normals) = split(&faces, &pos, &nrm);
     out.rim_vertices = snap_rim(&mut mesh_out, &normals, &surface, s);
     out.mesh = mesh_out;
     if std::env::var_os("EDGELIT_FIELD_DEBUG").is_some() {
         eprintln!(
-            "dropped {:?} (degenerate, winding, rim, long), long split {}, rim vertices {}",
-            out.dropped, out.long_loops_split, out.rim_vertices
+            "dropped {:?} (degenerate, winding, rim, long), long split {}, rim vertices {}, doublets {}, hexagon splits {}",
+            out.dropped, out.long_loops_split, out.rim_vertices, out.doublets, out.hexagon_splits
         );
     }
     out
@@ -356,6 +363,213 @@ fn merge_triangle_pairs(faces: &mut Vec<Vec<u32>>, pos: &[DVec3]) -> usize {
     kept.extend(merged);
     *faces = kept;
     pairs
+}
+
+/// The vertices of `faces` by how many distinct neighbours they have along the faces' sides
+/// (inside the surface, the faces around them: their valence after the split).
+fn degrees(faces: &[Vec<u32>], count: usize) -> Vec<i32> {
+    let mut edges: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|f| (0..f.len()).map(move |k| (f[k].min(f[(k + 1) % f.len()]), f[k].max(f[(k + 1) % f.len()]))))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    let mut deg = vec![0i32; count];
+    for (a, b) in edges {
+        deg[a as usize] += 1;
+        deg[b as usize] += 1;
+    }
+    deg
+}
+
+/// Takes each vertex that lies between exactly two faces and has only two neighbours (a doublet:
+/// valence 2 after the split, two faces bent around one corner) out of both faces, when both keep
+/// three sides or more. Returns how many.
+fn remove_doublets(faces: &mut [Vec<u32>]) -> usize {
+    let count = faces.iter().flatten().map(|&v| v as usize + 1).max().unwrap_or(0);
+    let deg = degrees(faces, count);
+    let mut around: Vec<Vec<usize>> = vec![Vec::new(); count];
+    for (f, face) in faces.iter().enumerate() {
+        for &v in face {
+            if deg[v as usize] == 2 {
+                around[v as usize].push(f);
+            }
+        }
+    }
+    let mut removed = 0;
+    for (v, list) in around.iter().enumerate() {
+        if list.len() != 2 || list.iter().any(|&f| faces[f].len() < 4) {
+            continue;
+        }
+        for &f in list {
+            faces[f].retain(|&x| x as usize != v);
+        }
+        removed += 1;
+    }
+    removed
+}
+
+/// Whether a side count leaves a singular centre after the split (all but quads).
+fn odd_centre(sides: usize) -> i32 {
+    i32::from(sides != 4)
+}
+
+/// Splits hexagons into two quads across a short inner diagonal where that lowers the count of
+/// singular vertices (the hexagon's centre goes, the diagonal's ends gain a neighbour); merges a
+/// triangle with a neighbouring pentagon, or two triangles with the quad between them, into such
+/// a hexagon first when the two quads leave fewer singular vertices than the faces did. Returns
+/// the hexagons split.
+fn split_hexagons(faces: &mut Vec<Vec<u32>>, pos: &[DVec3], s: f64) -> usize {
+    let count = pos.len();
+    let mut deg = degrees(faces, count);
+    let mut by_edge: HashMap<(u32, u32), usize> = HashMap::new();
+    for (f, face) in faces.iter().enumerate() {
+        for k in 0..face.len() {
+            by_edge.insert((face[k], face[(k + 1) % face.len()]), f);
+        }
+    }
+    let singular = |d: i32| i32::from(d != 4);
+    // The best diagonal of a hexagon, its ends' degrees given: (change in singular vertices, i).
+    let best_diagonal = |h: &[u32], deg: &dyn Fn(u32) -> i32| -> Option<(i32, usize)> {
+        let flat = flat_polygon(h, pos);
+        (0..3)
+            .filter(|&i| {
+                let at = |k: usize| pos[h[(i + k) % 6] as usize];
+                at(0).distance(at(3)) <= 1.6 * s
+                    && inner_diagonal(&flat, i, i + 3)
+                    && is_regular([at(0), at(1), at(2), at(3)])
+                    && is_regular([at(3), at(4), at(5), at(0)])
+            })
+            .map(|i| {
+                let (a, b) = (deg(h[i]), deg(h[i + 3]));
+                (singular(a + 1) - singular(a) + singular(b + 1) - singular(b), i)
+            })
+            .min()
+    };
+    let mut gone = vec![false; faces.len()];
+    let mut added: Vec<Vec<u32>> = Vec::new();
+    let mut splits = 0;
+    for f in 0..faces.len() {
+        if gone[f] {
+            continue;
+        }
+        let face = faces[f].clone();
+        // Candidates: (change, merged hexagon, faces it replaces, edges removed).
+        let mut candidates: Vec<(Vec<u32>, Vec<usize>, Vec<(u32, u32)>)> = Vec::new();
+        if face.len() == 6 {
+            candidates.push((face.clone(), vec![f], Vec::new()));
+        } else if face.len() == 3 {
+            for k in 0..3 {
+                let (a, b) = (face[k], face[(k + 1) % 3]);
+                let Some(&g) = by_edge.get(&(b, a)) else { continue };
+                // (Quads split off earlier are not merged again.)
+                if g >= faces.len() || gone[g] || g == f {
+                    continue;
+                }
+                match faces[g].len() {
+                    5 => {
+                        if let Some(h) = merge_across(&face, &faces[g], a, b) {
+                            candidates.push((h, vec![f, g], vec![(a, b)]));
+                        }
+                    }
+                    4 => {
+                        // The quad's side opposite (b, a), and the triangle beyond it.
+                        let qd = &faces[g];
+                        let i = qd.iter().position(|&x| x == b).expect("the shared side");
+                        let (c, d) = (qd[(i + 2) % 4], qd[(i + 3) % 4]);
+                        let Some(&t2) = by_edge.get(&(d, c)) else { continue };
+                        if t2 >= faces.len() || gone[t2] || t2 == f || t2 == g || faces[t2].len() != 3 {
+                            continue;
+                        }
+                        let Some(m) = merge_across(&face, qd, a, b) else { continue };
+                        if let Some(h) = merge_across(&m, &faces[t2], c, d) {
+                            candidates.push((h, vec![f, g, t2], vec![(a, b), (c, d)]));
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let mut best: Option<(i32, Vec<u32>, usize, Vec<usize>, Vec<(u32, u32)>)> = None;
+        for (h, replaced, removed) in candidates {
+            if h.len() != 6 {
+                continue;
+            }
+            // Degrees once the shared sides are gone.
+            let mut lost: HashMap<u32, i32> = HashMap::new();
+            for &(a, b) in &removed {
+                *lost.entry(a).or_insert(0) += 1;
+                *lost.entry(b).or_insert(0) += 1;
+            }
+            let d_after = |v: u32| deg[v as usize] - lost.get(&v).copied().unwrap_or(0);
+            let Some((diag, i)) = best_diagonal(&h, &d_after) else { continue };
+            let mut change = diag - replaced.iter().map(|&g| odd_centre(faces[g].len())).sum::<i32>();
+            for (&v, &l) in &lost {
+                change += singular(deg[v as usize] - l) - singular(deg[v as usize]);
+            }
+            if change < 0 && best.as_ref().is_none_or(|b| change < b.0) {
+                best = Some((change, h, i, replaced, removed));
+            }
+        }
+        let Some((_, h, i, replaced, removed)) = best else { continue };
+        for &g in &replaced {
+            gone[g] = true;
+        }
+        for (a, b) in removed {
+            deg[a as usize] -= 1;
+            deg[b as usize] -= 1;
+            by_edge.remove(&(a, b));
+            by_edge.remove(&(b, a));
+        }
+        deg[h[i] as usize] += 1;
+        deg[h[i + 3] as usize] += 1;
+        let id = faces.len() + added.len();
+        let q1: Vec<u32> = h[i..=i + 3].to_vec();
+        let q2: Vec<u32> = h[i + 3..].iter().chain(&h[..=i]).copied().collect();
+        for (n, q) in [q1, q2].into_iter().enumerate() {
+            for k in 0..4 {
+                by_edge.insert((q[k], q[(k + 1) % 4]), id + n);
+            }
+            added.push(q);
+        }
+        gone.extend([false, false]);
+        splits += 1;
+    }
+    let mut kept: Vec<Vec<u32>> = faces.drain(..).chain(added).zip(gone).filter(|(_, g)| !g).map(|(f, _)| f).collect();
+    std::mem::swap(faces, &mut kept);
+    splits
+}
+
+/// `f` and `g` joined across their shared side (`f` runs a→b, `g` b→a): `None` when they share
+/// another vertex too.
+fn merge_across(f: &[u32], g: &[u32], a: u32, b: u32) -> Option<Vec<u32>> {
+    let (i, j) = (f.iter().position(|&x| x == b)?, g.iter().position(|&x| x == a)?);
+    let (n, m) = (f.len(), g.len());
+    if f[(i + n - 1) % n] != a || g[(j + m - 1) % m] != b {
+        return None;
+    }
+    // f from b round to a, then g after a up to (not including) b.
+    let mut out: Vec<u32> = (0..n).map(|k| f[(i + k) % n]).collect();
+    out.extend((1..m - 1).map(|k| g[(j + k) % m]));
+    let mut sorted = out.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    (sorted.len() == out.len()).then_some(out)
+}
+
+/// The polygon laid flat on its mean plane (Newell's normal).
+fn flat_polygon(face: &[u32], pos: &[DVec3]) -> Vec<(f64, f64)> {
+    let k = face.len();
+    let p: Vec<DVec3> = face.iter().map(|&v| pos[v as usize]).collect();
+    let c = p.iter().copied().sum::<DVec3>() / k as f64;
+    let mut n = DVec3::ZERO;
+    for i in 0..k {
+        n += (p[i] - c).cross(p[(i + 1) % k] - c);
+    }
+    let n = n.try_normalize().unwrap_or(DVec3::Z);
+    let b1 = any_tangent(n);
+    let b2 = n.cross(b1);
+    p.iter().map(|&x| ((x - c).dot(b1), (x - c).dot(b2))).collect()
 }
 
 /// Removes vertices with fewer than two edges, repeatedly (they bound no face).

@@ -158,3 +158,104 @@ fn a_fin_is_refused_or_left_out() {
     assert_eq!(r.report.nonmanifold_faces_dropped, 1, "{:?}", r.report);
     assert!(r.report.quads > 0);
 }
+
+/// The upper half of `icosphere(4, r)`: the triangles whose centre lies above z = 0, points
+/// renumbered (an open surface with a jagged rim near the equator).
+fn hemisphere(r: f32) -> Mesh {
+    let sphere = icosphere(4, r);
+    let mut index = vec![u32::MAX; sphere.points.len()];
+    let mut points = Vec::new();
+    let mut faces = Vec::new();
+    for (i, f) in sphere.faces.iter().enumerate() {
+        let [a, b, c] = sphere.corners(i);
+        if (a.z + b.z + c.z) / 3.0 <= 0.0 {
+            continue;
+        }
+        faces.push(f.map(|v| {
+            if index[v as usize] == u32::MAX {
+                index[v as usize] = points.len() as u32;
+                points.push(sphere.points[v as usize]);
+            }
+            index[v as usize]
+        }));
+    }
+    Mesh::new(points, faces)
+}
+
+/// The input's border edges (used by one triangle) as segments.
+fn border_segments(mesh: &Mesh) -> Vec<(DVec3, DVec3)> {
+    let mut uses = std::collections::HashMap::new();
+    for f in &mesh.faces {
+        for k in 0..3 {
+            let (a, b) = (f[k], f[(k + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    uses.into_iter()
+        .filter(|&(_, k)| k == 1)
+        .map(|((a, b), _)| (mesh.points[a as usize].as_dvec3(), mesh.points[b as usize].as_dvec3()))
+        .collect()
+}
+
+fn segment_distance(p: DVec3, (a, b): (DVec3, DVec3)) -> f64 {
+    let d = b - a;
+    let t = ((p - a).dot(d) / d.length_squared()).clamp(0.0, 1.0);
+    p.distance(a + d * t)
+}
+
+/// Quad area (two triangles across the 0–2 diagonal) and the quads' border vertices.
+fn area_and_border(mesh: &edgelit::mesh::QuadMesh) -> (f64, Vec<DVec3>) {
+    let mut uses = std::collections::HashMap::new();
+    let mut area = 0.0;
+    for q in &mesh.quads {
+        let p = q.map(|v| mesh.points[v as usize].as_dvec3());
+        area += 0.5 * ((p[1] - p[0]).cross(p[2] - p[0]).length() + (p[2] - p[0]).cross(p[3] - p[0]).length());
+        for k in 0..4 {
+            let (a, b) = (q[k], q[(k + 1) % 4]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    let mut border: Vec<u32> = uses.iter().filter(|&(_, &k)| k == 1).flat_map(|(&(a, b), _)| [a, b]).collect();
+    border.sort_unstable();
+    border.dedup();
+    (area, border.into_iter().map(|v| mesh.points[v as usize].as_dvec3()).collect())
+}
+
+#[test]
+fn an_open_hemisphere_is_covered_out_to_its_rim() {
+    // Issue 23: the quads cover the whole surface, no holes beyond the input's: an open
+    // hemisphere's quads reach its rim (main stopped up to a lattice cell short: 0.95).
+    let mesh = hemisphere(50.0);
+    let r = run(&mesh, Density::TargetQuads(600), Align::Curvature);
+    let (area, border) = area_and_border(&r.mesh);
+    let coverage = area / mesh.surface_area();
+    assert!(coverage >= 0.98, "quad area over the input's {coverage:.4}: {:?}", r.report);
+    assert!((coverage - r.report.coverage).abs() < 1e-6, "{coverage} != {:?}", r.report);
+    assert!(r.report.regular_fraction >= 0.95, "{:?}", r.report);
+    // The quads' rim lies on the input's rim.
+    let rim = border_segments(&mesh);
+    let on_rim = border
+        .iter()
+        .filter(|&&p| {
+            rim.iter().map(|&s| segment_distance(p, s)).fold(f64::INFINITY, f64::min) < 0.02 * r.report.spacing_mm
+        })
+        .count();
+    // (Where the lattice meets the rim at a slant, a vertex whose quad would leave 45°–135° stays.)
+    assert!(on_rim as f64 >= 0.6 * border.len() as f64, "{on_rim} of {} border vertices on the rim", border.len());
+}
+
+#[test]
+fn a_bumpy_open_sheet_is_covered() {
+    // A 60 × 60 mm sheet in 1.5 mm triangles with two bumps 6 mm high, the field along its
+    // sides: coverage ≥ 0.98 with regular quads (main: the rim strip left out).
+    let mut mesh = grid(40, 40, 1.5);
+    for p in &mut mesh.points {
+        let bump = |cx: f32, cy: f32| (-((p.x - cx).powi(2) + (p.y - cy).powi(2)) / 120.0).exp();
+        p.z = 6.0 * (bump(20.0, 25.0) + bump(42.0, 38.0));
+    }
+    let r = run_up(&mesh, Density::TargetQuads(150), Align::Up, DVec3::Y);
+    let (area, _) = area_and_border(&r.mesh);
+    let coverage = area / mesh.surface_area();
+    assert!(coverage >= 0.98, "quad area over the input's {coverage:.4}: {:?}", r.report);
+    assert!(r.report.regular_fraction >= 0.95, "{:?}", r.report);
+}

@@ -170,12 +170,6 @@ pub fn extract(mesh: &Mesh, level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> 
     let (mut mesh_out, normals) = split(&faces, &pos, &nrm);
     out.rim_vertices = snap_rim(&mut mesh_out, &normals, &surface, s);
     out.mesh = mesh_out;
-    if std::env::var_os("EDGELIT_FIELD_DEBUG").is_some() {
-        eprintln!(
-            "dropped {:?} (degenerate, winding, rim, long), long split {}, rim vertices {}, doublets {}, hexagon splits {}",
-            out.dropped, out.long_loops_split, out.rim_vertices, out.doublets, out.hexagon_splits
-        );
-    }
     out
 }
 
@@ -197,6 +191,9 @@ enum Kept {
     Faces(Vec<Vec<u32>>),
     Dropped(Dropped),
 }
+
+/// How far, in lattice cells, a border vertex of the quads may move to reach the input's border.
+pub const RIM_REACH: f64 = 1.5;
 
 /// Longest loop that is split into faces by diagonals (longer ones are holes of the input).
 pub const MAX_FILL: usize = 48;
@@ -267,7 +264,8 @@ fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &
     for i in 0..k {
         n += (p[i] - c).cross(p[(i + 1) % k] - c);
     }
-    let n = n.try_normalize().unwrap_or_else(|| face.iter().map(|&v| nrm[v as usize]).sum::<DVec3>().normalize_or_zero());
+    let n =
+        n.try_normalize().unwrap_or_else(|| face.iter().map(|&v| nrm[v as usize]).sum::<DVec3>().normalize_or_zero());
     let b1 = any_tangent(n);
     let b2 = n.cross(b1);
     let flat: Vec<(f64, f64)> = p.iter().map(|&x| ((x - c).dot(b1), (x - c).dot(b2))).collect();
@@ -281,6 +279,15 @@ fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &
             if !inner_diagonal(&flat, i, j) {
                 continue;
             }
+            // Both pieces keep some area (no diagonal along a straight run of sides).
+            let piece_area = |idx: &mut dyn Iterator<Item = usize>| {
+                let pts: Vec<(f64, f64)> = idx.map(|m| flat[m]).collect();
+                signed_area(&pts)
+            };
+            let min_area = 0.05 * s * s;
+            if piece_area(&mut (i..=j)) < min_area || piece_area(&mut (j..k).chain(0..=i)) < min_area {
+                continue;
+            }
             let cost = p[i].distance(p[j]) / s + 0.5 * ((a % 2) + (b % 2)) as f64;
             if best.is_none_or(|(c0, _, _)| cost < c0) {
                 best = Some((cost, i, j));
@@ -291,6 +298,12 @@ fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &
     let first: Vec<u32> = face[i..=j].to_vec();
     let second: Vec<u32> = face[j..].iter().chain(&face[..=i]).copied().collect();
     split_by_diagonals(&first, pos, nrm, s, out) && split_by_diagonals(&second, pos, nrm, s, out)
+}
+
+/// The signed area of a flat polygon (positive counter-clockwise).
+fn signed_area(p: &[(f64, f64)]) -> f64 {
+    let k = p.len();
+    0.5 * (0..k).map(|i| p[i].0 * p[(i + 1) % k].1 - p[(i + 1) % k].0 * p[i].1).sum::<f64>()
 }
 
 /// Whether the segment between corners `i` and `j` of the flat polygon runs inside it: it
@@ -640,7 +653,7 @@ fn split(faces: &[Vec<u32>], pos: &[DVec3], nrm: &[DVec3]) -> (QuadMesh, Vec<DVe
 }
 
 /// Brings the quads' rim out to the input's border: each border vertex of the quads (on an
-/// edge of one quad) within a lattice cell `s` of the input's border moves onto it, and the two
+/// edge of one quad) within [`RIM_REACH`] lattice cells `s` of the input's border moves onto it, and the two
 /// rows of vertices inside are evened out between (three passes of moving each to its
 /// neighbours' mean in its tangent plane), then put back on the surface. Returns the vertices
 /// moved onto the input's border (0 on a closed input).
@@ -675,7 +688,7 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
         if !border[v] {
             continue;
         }
-        if let Some(x) = surface.nearest_border(mesh.points[v].as_dvec3(), s) {
+        if let Some(x) = surface.nearest_border(mesh.points[v].as_dvec3(), RIM_REACH * s) {
             mesh.points[v] = x.as_vec3();
             ring[v] = 0;
         }
@@ -709,7 +722,8 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
     }
     // Where a quad came out of shape (an angle beyond 45°–135°), its vertices go back.
     let moved: Vec<bool> = ring.iter().map(|&r| r <= 2).collect();
-    let mut touched: Vec<usize> = (0..mesh.quads.len()).filter(|&f| mesh.quads[f].iter().any(|&v| moved[v as usize])).collect();
+    let mut touched: Vec<usize> =
+        (0..mesh.quads.len()).filter(|&f| mesh.quads[f].iter().any(|&v| moved[v as usize])).collect();
     loop {
         let mut reverted = false;
         for &f in &touched {
@@ -741,4 +755,94 @@ fn is_regular(p: [DVec3; 4]) -> bool {
         let cos = if denom > 0.0 { a.dot(b) / denom } else { 1.0 };
         cos <= lo && cos >= hi
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::shapes::grid;
+
+    /// Level 0 of `mesh` as the field solver builds it, with the normal +Z.
+    fn flat_level(mesh: &Mesh) -> Level {
+        let mut edges = Vec::new();
+        for f in &mesh.faces {
+            for k in 0..3 {
+                let (x, y) = (f[k], f[(k + 1) % 3]);
+                edges.push((x.min(y), x.max(y)));
+            }
+        }
+        let count = mesh.points.len();
+        let (start, adj) = Level::rows(count, &edges);
+        Level {
+            p: mesh.points.iter().map(|p| p.as_dvec3()).collect(),
+            n: vec![DVec3::Z; count],
+            area: vec![1.0; count],
+            start,
+            adj,
+            parent: Vec::new(),
+        }
+    }
+
+    fn quad_area(mesh: &QuadMesh) -> f64 {
+        mesh.quads
+            .iter()
+            .map(|q| {
+                let p = q.map(|v| mesh.points[v as usize].as_dvec3());
+                0.5 * ((p[1] - p[0]).cross(p[2] - p[0]).length() + (p[2] - p[0]).cross(p[3] - p[0]).length())
+            })
+            .sum()
+    }
+
+    #[test]
+    fn a_long_loop_is_split_into_quads() {
+        // An 8 × 8 mm grid whose vertices sit on their own lattice points (spacing 1 mm), but for
+        // the one at (4, 4): its lattice point is far off, so it has no output edge and the
+        // corners of the four cells around it bound one loop of eight sides (away from the rim).
+        let mesh = grid(8, 8, 1.0);
+        let level = flat_level(&mesh);
+        let q = vec![DVec3::X; level.len()];
+        let mut o = level.p.clone();
+        let centre = 4 * 9 + 4;
+        o[centre] += DVec3::new(5.3, 5.3, 0.0);
+        let out = extract(&mesh, &level, &q, &o, 1.0);
+        assert_eq!(out.long_loops_split, 1, "{out:?}");
+        assert_eq!(out.dropped[Dropped::Long as usize], 0, "{out:?}");
+        // All of the 64 mm² is covered (dropping the loop left 60 mm²), each quad inside the grid
+        // with positive area.
+        let area = quad_area(&out.mesh);
+        assert!((area - 64.0).abs() < 1e-4, "quad area {area}");
+        for quad in &out.mesh.quads {
+            let p = quad.map(|v| out.mesh.points[v as usize].as_dvec3());
+            let normal = (p[2] - p[0]).cross(p[3] - p[1]);
+            assert!(normal.z > 1e-6, "quad {quad:?} flipped or flat: {p:?}");
+            assert!(p.iter().all(|x| x.x >= -1e-9 && x.x <= 8.0 + 1e-9 && x.y >= -1e-9 && x.y <= 8.0 + 1e-9));
+        }
+    }
+
+    #[test]
+    fn walks_are_cut_at_repeated_vertices() {
+        // Round a face with a bridge 2–5 to another face: 1 2 [5 6 7 5] 2 3 4.
+        let pieces = simple_loops(vec![1, 2, 5, 6, 7, 5, 2, 3, 4]);
+        assert_eq!(pieces, vec![vec![5, 6, 7], vec![2, 5], vec![1, 2, 3, 4]]);
+    }
+
+    #[test]
+    fn diagonals_split_a_ring_into_pieces_of_its_area() {
+        // The rim of a 3 × 3 block of unit cells with its middle taken out: a ring of eight corners.
+        let ring: [(f64, f64); 8] = [(0., 0.), (1., 0.), (2., 0.), (2., 1.), (2., 2.), (1., 2.), (0., 2.), (0., 1.)];
+        let pos: Vec<DVec3> = ring.iter().map(|&(x, y)| DVec3::new(x, y, 0.0)).collect();
+        let nrm = vec![DVec3::Z; 8];
+        let face: Vec<u32> = (0..8).collect();
+        let mut pieces = Vec::new();
+        assert!(split_by_diagonals(&face, &pos, &nrm, 1.0, &mut pieces));
+        assert!(pieces.len() >= 2 && pieces.iter().all(|p| (3..=MAX_FACE).contains(&p.len())), "{pieces:?}");
+        let mut total = 0.0;
+        for piece in &pieces {
+            let flat: Vec<(f64, f64)> = piece.iter().map(|&v| (pos[v as usize].x, pos[v as usize].y)).collect();
+            let a = signed_area(&flat);
+            assert!(a > 0.0, "{piece:?} has area {a}");
+            total += a;
+        }
+        assert!((total - 4.0).abs() < 1e-9, "{total}");
+    }
 }

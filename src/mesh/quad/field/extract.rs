@@ -8,12 +8,21 @@
 //! 2. Collapsed vertices (union-find) sit at the mean of their lattice points; dangling edges are
 //!    pruned; the edges around each output vertex are ordered by angle in its tangent plane.
 //! 3. Faces are traced on that graph (each directed edge once, turning to the next edge
-//!    clockwise of the one we came by, so faces run counter-clockwise about the normals); faces
-//!    of 3 to [`MAX_FACE`] distinct vertices that wind the right way are kept — the outer rim of
-//!    an open surface winds the other way and is not a face.
-//! 4. The polygons, extracted at twice the target spacing, are split into quads through their
+//!    clockwise of the one we came by, so faces run counter-clockwise about the normals). Each
+//!    walk is followed to its end and cut into simple loops where it comes back to a vertex (a
+//!    bridge or a pinch). Loops of 3 to [`MAX_FACE`] sides that wind the right way are faces;
+//!    longer ones up to [`MAX_FILL`] that do not run along the input's border are split into
+//!    faces by short inner diagonals; the outer rim of an open surface winds the other way and
+//!    the rim around a hole of the input runs along its border: neither is a face.
+//! 4. Fewer singular vertices: a vertex between only two faces is taken out of both, pairs of
+//!    triangles become quads, and hexagons (or a triangle with a pentagon, or two triangles with
+//!    the quad between them) become two quads where that lowers the count.
+//! 5. The polygons, extracted at twice the target spacing, are split into quads through their
 //!    edge midpoints and centre (as Instant Meshes' pure-quad mode does): every face of `k`
-//!    sides becomes `k` quads, so the result is all quads at the target spacing.
+//!    sides becomes `k` quads, so the result is all quads at the target spacing. On an open
+//!    surface the quads' rim is then brought out onto the input's border ([`snap`]).
+//!
+//! [`snap`]: super::snap
 
 use super::hierarchy::Level;
 use super::orientation::{any_tangent, match_index, rotate, tangent};
@@ -163,10 +172,11 @@ pub fn extract(mesh: &Mesh, level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> 
             }
         }
     }
+    // 4. Fewer singular vertices.
     out.doublets = remove_doublets(&mut faces);
     out.triangle_pairs = merge_triangle_pairs(&mut faces, &pos);
     out.hexagon_splits = split_hexagons(&mut faces, &pos, s);
-    // 4. Split into quads, onto the input surface, the rim out to the input's rim.
+    // 5. Split into quads, the rim out to the input's rim.
     let (mut mesh_out, normals) = split(&faces, &pos, &nrm);
     out.rim_vertices = snap_rim(&mut mesh_out, &normals, &surface, s);
     out.mesh = mesh_out;
@@ -467,8 +477,8 @@ fn split_hexagons(faces: &mut Vec<Vec<u32>>, pos: &[DVec3], s: f64) -> usize {
             continue;
         }
         let face = faces[f].clone();
-        // Candidates: (change, merged hexagon, faces it replaces, edges removed).
-        let mut candidates: Vec<(Vec<u32>, Vec<usize>, Vec<(u32, u32)>)> = Vec::new();
+        // Candidates: hexagons and what they replace.
+        let mut candidates: Vec<Merge> = Vec::new();
         if face.len() == 6 {
             candidates.push((face.clone(), vec![f], Vec::new()));
         } else if face.len() == 3 {
@@ -503,7 +513,7 @@ fn split_hexagons(faces: &mut Vec<Vec<u32>>, pos: &[DVec3], s: f64) -> usize {
                 }
             }
         }
-        let mut best: Option<(i32, Vec<u32>, usize, Vec<usize>, Vec<(u32, u32)>)> = None;
+        let mut best: Option<(i32, usize, Merge)> = None;
         for (h, replaced, removed) in candidates {
             if h.len() != 6 {
                 continue;
@@ -521,10 +531,10 @@ fn split_hexagons(faces: &mut Vec<Vec<u32>>, pos: &[DVec3], s: f64) -> usize {
                 change += singular(deg[v as usize] - l) - singular(deg[v as usize]);
             }
             if change < 0 && best.as_ref().is_none_or(|b| change < b.0) {
-                best = Some((change, h, i, replaced, removed));
+                best = Some((change, i, (h, replaced, removed)));
             }
         }
-        let Some((_, h, i, replaced, removed)) = best else { continue };
+        let Some((_, i, (h, replaced, removed))) = best else { continue };
         for &g in &replaced {
             gone[g] = true;
         }
@@ -552,6 +562,9 @@ fn split_hexagons(faces: &mut Vec<Vec<u32>>, pos: &[DVec3], s: f64) -> usize {
     std::mem::swap(faces, &mut kept);
     splits
 }
+
+/// A hexagon to split, the faces it replaces and the sides between them that go.
+type Merge = (Vec<u32>, Vec<usize>, Vec<(u32, u32)>);
 
 /// `f` and `g` joined across their shared side (`f` runs a→b, `g` b→a): `None` when they share
 /// another vertex too.
@@ -689,8 +702,11 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
             continue;
         }
         if let Some(x) = surface.nearest_border(mesh.points[v].as_dvec3(), RIM_REACH * s) {
+            // (One already on the border leaves its rows as they are.)
+            if x.distance(mesh.points[v].as_dvec3()) > 1e-3 * s {
+                ring[v] = 0;
+            }
             mesh.points[v] = x.as_vec3();
-            ring[v] = 0;
         }
     }
     // The two rows inside.
@@ -743,7 +759,7 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
         }
         touched.retain(|&f| mesh.quads[f].iter().any(|&v| mesh.points[v as usize] != original[v as usize]));
     }
-    (0..count).filter(|&v| ring[v] == 0 && mesh.points[v] != original[v]).count()
+    (0..count).filter(|&v| border[v] && mesh.points[v] != original[v]).count()
 }
 
 /// Whether the quad's angles all lie within 45°–135° (as `quad_quality` counts regular quads).

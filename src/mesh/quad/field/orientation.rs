@@ -83,14 +83,19 @@ pub struct Target {
 }
 
 /// Relaxes `q` on `level` for `sweeps` Gauss–Seidel sweeps (in vertex order: deterministic).
+///
+/// The same arithmetic as [`compat_4`] per neighbour, with each vertex's second representative
+/// `n×q` kept beside `q` (updated when `q` is) instead of recomputed for every pair.
 pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) {
+    let mut t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(q[i])).collect();
+    let target_t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(targets[i].dir)).collect();
     for _ in 0..sweeps {
         for i in 0..level.len() {
             let n = level.n[i];
             let mut sum = q[i];
             let mut weight = 0.0;
-            let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_n: DVec3, w: f64| {
-                let (a, b) = compat_4(*sum, n, other, other_n);
+            let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_t: DVec3, w: f64| {
+                let (a, b) = best_pair(*sum, n.cross(*sum), other, other_t);
                 let s = a * *weight + b * w;
                 *weight += w;
                 if let Some(t) = tangent(s, n) {
@@ -98,15 +103,32 @@ pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) 
                 }
             };
             for &j in level.neighbours(i) {
-                add(&mut sum, &mut weight, q[j as usize], level.n[j as usize], 1.0);
+                add(&mut sum, &mut weight, q[j as usize], t[j as usize], 1.0);
             }
-            let t = targets[i];
-            if t.weight > 0.0 {
-                add(&mut sum, &mut weight, t.dir, n, t.weight);
+            let target = targets[i];
+            if target.weight > 0.0 {
+                add(&mut sum, &mut weight, target.dir, target_t[i], target.weight);
             }
             q[i] = sum;
+            t[i] = n.cross(sum);
         }
     }
+}
+
+/// [`compat_4`] on representatives given with their quarter turns (`a0`, `b0 = n0×a0`, and
+/// `a1`, `b1 = n1×a1`): the pair that agrees best, the second signed to agree with the first.
+#[inline]
+fn best_pair(a0: DVec3, b0: DVec3, a1: DVec3, b1: DVec3) -> (DVec3, DVec3) {
+    let d = [a0.dot(a1), a0.dot(b1), b0.dot(a1), b0.dot(b1)];
+    let mut best = 0;
+    for k in 1..4 {
+        if d[k].abs() > d[best].abs() {
+            best = k;
+        }
+    }
+    let first = if best < 2 { a0 } else { b0 };
+    let second = if best % 2 == 0 { a1 } else { b1 };
+    (first, second * d[best].signum())
 }
 
 /// Triangles of `mesh` around which the field `q` (on `level`, level 0 of the mesh) does not

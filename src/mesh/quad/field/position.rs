@@ -72,23 +72,73 @@ pub fn compat_position(a: &Frame, b: &Frame, s: f64) -> (DVec3, DVec3) {
 
 /// Relaxes the lattice origins `o` on `level` with orientations `q` for `sweeps` sweeps (vertex
 /// order: deterministic), each vertex ending on its lattice point nearest itself.
+///
+/// The same arithmetic as [`compat_position`] per neighbour, with what does not change during
+/// the sweeps computed once: each vertex's second lattice direction `n×q`, and each edge's
+/// [`middle_point`] (the geometry is fixed; only the origins move).
 pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize) {
+    let t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(q[i])).collect();
+    let middle: Vec<DVec3> = (0..level.len())
+        .flat_map(|i| {
+            level.neighbours(i).iter().map(move |&j| {
+                let j = j as usize;
+                middle_point(level.p[i], level.n[i], level.p[j], level.n[j])
+            })
+        })
+        .collect();
     for _ in 0..sweeps {
         for i in 0..level.len() {
-            let (p, n, qi) = (level.p[i], level.n[i], q[i]);
+            let (p, n, qi, ti) = (level.p[i], level.n[i], q[i], t[i]);
             let mut sum = o[i];
             let mut weight = 0.0;
-            for &j in level.neighbours(i) {
+            let first = level.start[i] as usize;
+            for (k, &j) in level.neighbours(i).iter().enumerate() {
                 let j = j as usize;
-                let here = Frame { p, n, q: qi, o: sum };
-                let there = Frame { p: level.p[j], n: level.n[j], q: q[j], o: o[j] };
-                let (x, y) = compat_position(&here, &there, s);
+                let (x, y) = closest_corners(sum, qi, ti, o[j], q[j], t[j], middle[first + k], s);
                 sum = (x * weight + y) / (weight + 1.0);
                 weight += 1.0;
                 sum -= n * n.dot(sum - p);
             }
             o[i] = round_4(sum, qi, n, p, s);
         }
+    }
+}
+
+/// [`compat_position`] on frames given by origin, `q` and `t = n×q`, with their shared point
+/// `middle` already found: the closest pair among the four cell corners of each lattice.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn closest_corners(oa: DVec3, qa: DVec3, ta: DVec3, ob: DVec3, qb: DVec3, tb: DVec3, middle: DVec3, s: f64) -> (DVec3, DVec3) {
+    let cell_floor = |o: DVec3, q: DVec3, t: DVec3| {
+        let d = middle - o;
+        o + q * (floor(q.dot(d) / s) * s) + t * (floor(t.dot(d) / s) * s)
+    };
+    let (fa, fb) = (cell_floor(oa, qa, ta), cell_floor(ob, qb, tb));
+    let corners = |f: DVec3, q: DVec3, t: DVec3| {
+        [f + (q * 0.0 + t * 0.0) * s, f + (q * 1.0 + t * 0.0) * s, f + (q * 0.0 + t * 1.0) * s, f + (q * 1.0 + t * 1.0) * s]
+    };
+    let (xa, yb) = (corners(fa, qa, ta), corners(fb, qb, tb));
+    let mut best = (f64::INFINITY, fa, fb);
+    for x in xa {
+        for y in yb {
+            let cost = x.distance_squared(y);
+            if cost < best.0 {
+                best = (cost, x, y);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+/// `x.floor()` without the libm call (it dominated the sweeps): exact for `|x| < 2⁶³`, which
+/// lattice indices (distances over the spacing) always are.
+#[inline]
+fn floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
     }
 }
 

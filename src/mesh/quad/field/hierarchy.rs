@@ -1,6 +1,11 @@
 //! The multiresolution hierarchy the fields are relaxed on (Instant Meshes §5): level 0 is the
-//! triangle mesh's vertex graph; each coarser level pairs neighbouring vertices greedily (the
-//! pairs with the most similar normals and areas first) into one vertex, until few are left.
+//! triangle mesh's vertex graph; each coarser level pairs neighbouring vertices greedily into one
+//! vertex, until few are left. Pairs are taken by normal agreement times area *ratio* (larger /
+//! smaller), as Instant Meshes does: a vertex left single on one level has half its neighbours'
+//! area and is paired first on the next, so every level about halves. (Preferring equal areas
+//! instead left the singles single: the levels stalled at ~800 vertices as hubs with hundreds of
+//! one-neighbour leaves, and the coarse sweeps could not carry the field across the surface;
+//! the torus test's field then had 14 singular triangles where it has none.)
 //! Relaxing coarse to fine makes the Gauss–Seidel sweeps reach across the whole surface in a few
 //! sweeps per level instead of thousands on the fine graph.
 
@@ -84,14 +89,14 @@ pub fn build(base: Level) -> Vec<Level> {
 
 /// Pairs vertices of `fine` and returns the coarser level and each fine vertex's coarse vertex.
 fn coarsen(fine: &Level) -> (Level, Vec<u32>) {
-    // Candidate pairs scored by normal agreement times area balance (best first).
+    // Candidate pairs scored by normal agreement times area ratio (best first).
     let mut pairs: Vec<(f64, u32, u32)> = Vec::with_capacity(fine.adj.len() / 2);
     for i in 0..fine.len() {
         for &j in fine.neighbours(i) {
             if (j as usize) > i {
                 let (ai, aj) = (fine.area[i], fine.area[j as usize]);
-                let balance = if ai.max(aj) > 0.0 { ai.min(aj) / ai.max(aj) } else { 1.0 };
-                pairs.push((fine.n[i].dot(fine.n[j as usize]) * balance, i as u32, j));
+                let ratio = if ai.min(aj) > 0.0 { ai.max(aj) / ai.min(aj) } else { 1.0 };
+                pairs.push((fine.n[i].dot(fine.n[j as usize]) * ratio, i as u32, j));
             }
         }
     }

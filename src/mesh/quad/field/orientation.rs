@@ -57,7 +57,9 @@ pub fn rotate(q: DVec3, n: DVec3, k: u8) -> DVec3 {
 /// `v` made tangent to the unit normal `n` and unit length; `None` when it is (nearly) along `n`.
 pub fn tangent(v: DVec3, n: DVec3) -> Option<DVec3> {
     let t = v - n * n.dot(v);
-    (t.length_squared() > 1e-18).then(|| t.normalize())
+    let len2 = t.length_squared();
+    // `t / |t|` as `normalize` computes it, without taking the dot product again.
+    (len2 > 1e-18).then(|| t * (1.0 / len2.sqrt()))
 }
 
 /// Any unit tangent of `n` (stable: from the world axis least aligned with it).

@@ -114,9 +114,8 @@ fn closest_corners(oa: DVec3, qa: DVec3, ta: DVec3, ob: DVec3, qb: DVec3, tb: DV
         o + q * (floor(q.dot(d) / s) * s) + t * (floor(t.dot(d) / s) * s)
     };
     let (fa, fb) = (cell_floor(oa, qa, ta), cell_floor(ob, qb, tb));
-    let corners = |f: DVec3, q: DVec3, t: DVec3| {
-        [f + (q * 0.0 + t * 0.0) * s, f + (q * 1.0 + t * 0.0) * s, f + (q * 0.0 + t * 1.0) * s, f + (q * 1.0 + t * 1.0) * s]
-    };
+    // The cell's corners `f + (i·q + j·t)·s`, i, j in {0, 1}, with the products by 0 and 1 left out.
+    let corners = |f: DVec3, q: DVec3, t: DVec3| [f, f + q * s, f + t * s, f + (q + t) * s];
     let (xa, yb) = (corners(fa, qa, ta), corners(fb, qb, tb));
     let mut best = (f64::INFINITY, fa, fb);
     for x in xa {

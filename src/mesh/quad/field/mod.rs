@@ -77,10 +77,14 @@ pub struct FieldOptions {
     pub up: DVec3,
     /// Seed of the initial field where nothing pulls it (deterministic for a seed).
     pub seed: u64,
-    /// Gauss–Seidel sweeps of the orientation field per level (and twice that on the finest).
+    /// Gauss–Seidel sweeps of the orientation field on each coarse level.
     pub orientation_sweeps: usize,
-    /// Sweeps of the position field per level (and twice that on the finest).
+    /// Sweeps of the orientation field on the finest level (the mesh's own vertices).
+    pub finest_orientation_sweeps: usize,
+    /// Sweeps of the position field on each coarse level.
     pub position_sweeps: usize,
+    /// Sweeps of the position field on the finest level.
+    pub finest_position_sweeps: usize,
     /// Pull of the up target, in neighbours' weights, scaled by how far up lies in the tangent plane.
     pub up_weight: f64,
     /// Pull of the curvature target, in neighbours' weights, scaled by the anisotropy.
@@ -99,8 +103,18 @@ impl Default for FieldOptions {
             align: Align::Curvature,
             up: DVec3::Z,
             seed: 1,
+            // The coarse levels do the work: each halves the one below (see `hierarchy`), so the
+            // field prolonged to the finest level is already settled but for local detail, and
+            // a few sweeps there suffice (on the bunny the mean turn per sweep is ~0.7° by the
+            // 3rd; the lattice's mean shift ~0.5% of a cell by the 6th). The finest level
+            // holds half of all vertices, so its sweeps were two thirds of the time at 20 each.
+            // With 3 and 8 (seeds 1-3) the six scans have ~9% fewer singular vertices, mean
+            // coverage 0.003 lower (within the seeds' spread); the sphere and torus tests pass
+            // for seeds 1-5 (at 20 and 20 the torus lost a loop for seed 4; at 3 and 6 for two).
             orientation_sweeps: 10,
+            finest_orientation_sweeps: 3,
             position_sweeps: 10,
+            finest_position_sweeps: 8,
             up_weight: 0.1,
             curvature_weight: 0.5,
             anisotropy_threshold: 0.5,
@@ -274,7 +288,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
                 .collect();
             q[l] = prolonged;
         }
-        let sweeps = if l == 0 { 2 * options.orientation_sweeps } else { options.orientation_sweeps };
+        let sweeps = if l == 0 { options.finest_orientation_sweeps } else { options.orientation_sweeps };
         orientation::relax(&levels[l], &mut q[l], &targets[l], sweeps);
     }
     // Restrict the final field to the coarse levels, for the position solve there.
@@ -314,7 +328,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
                 })
                 .collect();
         }
-        let sweeps = if l == 0 { 2 * options.position_sweeps } else { options.position_sweeps };
+        let sweeps = if l == 0 { options.finest_position_sweeps } else { options.position_sweeps };
         position::relax(level, &q[l], &mut o, lattice, sweeps);
     }
 

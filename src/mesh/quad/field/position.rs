@@ -117,13 +117,18 @@ fn closest_corners(oa: DVec3, qa: DVec3, ta: DVec3, ob: DVec3, qb: DVec3, tb: DV
     // The cell's corners `f + (i·q + j·t)·s`, i, j in {0, 1}, with the products by 0 and 1 left out.
     let corners = |f: DVec3, q: DVec3, t: DVec3| [f, f + q * s, f + t * s, f + (q + t) * s];
     let (xa, yb) = (corners(fa, qa, ta), corners(fb, qb, tb));
+    // For each corner y of b's cell, the corner of a's cell nearest it is the one on y's side of
+    // the cell's middle lines (the corners lie in a's tangent plane, so the distance off the
+    // plane is the same for all four): 4 candidate pairs instead of all 16.
+    let half = 0.5 * s;
     let mut best = (f64::INFINITY, fa, fb);
-    for x in xa {
-        for y in yb {
-            let cost = x.distance_squared(y);
-            if cost < best.0 {
-                best = (cost, x, y);
-            }
+    for y in yb {
+        let e = y - fa;
+        let k = usize::from(e.dot(qa) > half) | (usize::from(e.dot(ta) > half) << 1);
+        let x = xa[k];
+        let cost = x.distance_squared(y);
+        if cost < best.0 {
+            best = (cost, x, y);
         }
     }
     (best.1, best.2)

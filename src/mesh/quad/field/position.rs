@@ -108,7 +108,16 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
 /// `middle` already found: the closest pair among the four cell corners of each lattice.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-fn closest_corners(oa: DVec3, qa: DVec3, ta: DVec3, ob: DVec3, qb: DVec3, tb: DVec3, middle: DVec3, s: f64) -> (DVec3, DVec3) {
+fn closest_corners(
+    oa: DVec3,
+    qa: DVec3,
+    ta: DVec3,
+    ob: DVec3,
+    qb: DVec3,
+    tb: DVec3,
+    middle: DVec3,
+    s: f64,
+) -> (DVec3, DVec3) {
     let cell_floor = |o: DVec3, q: DVec3, t: DVec3| {
         let d = middle - o;
         o + q * (floor(q.dot(d) / s) * s) + t * (floor(t.dot(d) / s) * s)

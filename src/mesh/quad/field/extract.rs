@@ -1,7 +1,8 @@
 //! Extraction (Instant Meshes §4.3, simplified): from the solved fields to polygons, then to
 //! quads only.
 //!
-//! 1. Each mesh edge compares its two vertices' lattice points in their shared frame: the same
+//! 1. Each mesh edge's whole lattice offset between its two vertices' lattice points, in their
+//!    shared frame ([`flow`](super::flow): rounded, and made consistent around the triangles): the same
 //!    lattice point (offset 0, 0) collapses the two vertices into one output vertex; a
 //!    neighbouring lattice point (offset ±1 along one direction) is an output edge; anything
 //!    else (a diagonal, a seam of the field) is dropped.
@@ -15,8 +16,9 @@
 //!    edge midpoints and centre (as Instant Meshes' pure-quad mode does): every face of `k`
 //!    sides becomes `k` quads, so the result is all quads at the target spacing.
 
+use super::flow::Offsets;
 use super::hierarchy::Level;
-use super::orientation::{any_tangent, match_index, rotate, tangent};
+use super::orientation::any_tangent;
 use crate::mesh::topology::UnionFind;
 use crate::mesh::QuadMesh;
 use glam::{DVec3, Vec3};
@@ -38,32 +40,21 @@ pub struct Extracted {
     pub triangle_pairs: usize,
 }
 
-/// Extracts the quads from the solved fields on level 0 (`q` orientations, `o` lattice points
-/// nearest each vertex, `s` the lattice spacing: twice the output's).
-pub fn extract(level: &Level, q: &[DVec3], o: &[DVec3], s: f64) -> Extracted {
+/// Extracts the quads from the solved fields on level 0 (`o` lattice points nearest each
+/// vertex) and the whole lattice offsets of its edges ([`lattice_offsets`](super::flow::lattice_offsets): the lattice
+/// spacing is twice the output's).
+pub fn extract(level: &Level, o: &[DVec3], offsets: &Offsets) -> Extracted {
     let count = level.len();
-    // 1. Classify the edges.
+    // 1. Classify the edges by their whole lattice offsets (from `flow`).
     let mut uf = UnionFind::new(count);
     let mut unit: Vec<(u32, u32)> = Vec::new();
-    for i in 0..count {
-        for &j in level.neighbours(i) {
-            let j = j as usize;
-            if j <= i {
-                continue;
+    for (&[i, j], &[a, b]) in offsets.edges.iter().zip(&offsets.offset) {
+        match (a.abs(), b.abs()) {
+            (0, 0) => {
+                uf.union(i, j);
             }
-            let qj = rotate(q[j], level.n[j], match_index(q[i], q[j], level.n[j]));
-            let n = (level.n[i] + level.n[j]).try_normalize().unwrap_or(level.n[i]);
-            let Some(qm) = tangent(q[i] + qj, n) else { continue };
-            let tm = n.cross(qm);
-            let d = o[j] - o[i];
-            let (a, b) = ((d.dot(qm) / s).round() as i64, (d.dot(tm) / s).round() as i64);
-            match (a.abs(), b.abs()) {
-                (0, 0) => {
-                    uf.union(i as u32, j as u32);
-                }
-                (1, 0) | (0, 1) => unit.push((i as u32, j as u32)),
-                _ => {}
-            }
+            (1, 0) | (0, 1) => unit.push((i, j)),
+            _ => {}
         }
     }
     // 2. Output vertices.

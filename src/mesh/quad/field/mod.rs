@@ -18,6 +18,7 @@
 //! singularities; an open surface's rim keeps a strip up to one lattice cell wide uncovered.
 
 pub mod extract;
+pub mod flow;
 pub mod hierarchy;
 pub mod orientation;
 pub mod position;
@@ -90,6 +91,9 @@ pub struct FieldOptions {
     /// Repair instead of refusing a non-manifold mesh: leave out each triangle that would be the
     /// third on an edge (false: refuse, as `quad` does; the pipeline repairs).
     pub drop_nonmanifold: bool,
+    /// Make the edges' whole lattice offsets consistent around the triangles before extraction
+    /// ([`flow`]: fewer singular vertices; false: rounded as Instant Meshes does).
+    pub consistent_offsets: bool,
 }
 
 impl Default for FieldOptions {
@@ -105,6 +109,7 @@ impl Default for FieldOptions {
             curvature_weight: 0.5,
             anisotropy_threshold: 0.5,
             drop_nonmanifold: false,
+            consistent_offsets: true,
         }
     }
 }
@@ -153,6 +158,10 @@ pub struct FieldReport {
     /// Input triangles around which the orientation field turns by a quarter turn or more
     /// (the field's own singularities; 8 quarter turns in all on a sphere).
     pub field_singularities: usize,
+    /// Triangles whose rounded lattice offsets do not sum to zero (lattice defects; see [`flow`]).
+    pub position_defects: usize,
+    /// Lattice defects left after [`flow::cancel`] (as many as before without `consistent_offsets`).
+    pub position_defects_left: usize,
 }
 
 /// The result of [`field_quads`].
@@ -318,7 +327,9 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         position::relax(level, &q[l], &mut o, lattice, sweeps);
     }
 
-    let extracted = extract::extract(&levels[0], &q[0], &o, lattice);
+    let (offsets, flow_stats) =
+        flow::lattice_offsets(&mesh.faces, &levels[0], &q[0], &mut o, lattice, options.consistent_offsets);
+    let extracted = extract::extract(&levels[0], &o, &offsets);
     if extracted.mesh.quads.is_empty() {
         return Err(Error::input(format!(
             "quad: the field gave no quads at a spacing of {spacing:.3} mm on a surface of {area:.1} mm²; \
@@ -349,6 +360,8 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         curvature_vertices,
         nonmanifold_faces_dropped,
         field_singularities: orientation::singular_faces(mesh, &levels[0], &q[0]),
+        position_defects: flow_stats.defects_before,
+        position_defects_left: flow_stats.defects_after,
     };
     Ok(FieldResult { mesh: extracted.mesh, report })
 }

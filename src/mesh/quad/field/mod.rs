@@ -22,6 +22,7 @@ pub mod flow;
 pub mod hierarchy;
 pub mod orientation;
 pub mod position;
+pub mod snap;
 
 use self::hierarchy::Level;
 use self::orientation::{any_tangent, combine, tangent, Target};
@@ -329,7 +330,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
 
     let (offsets, flow_stats) =
         flow::lattice_offsets(&mesh.faces, &levels[0], &q[0], &mut o, lattice, options.consistent_offsets);
-    let extracted = extract::extract(&levels[0], &o, &offsets);
+    let extracted = extract::extract(mesh, &levels[0], &o, &offsets, lattice);
     if extracted.mesh.quads.is_empty() {
         return Err(Error::input(format!(
             "quad: the field gave no quads at a spacing of {spacing:.3} mm on a surface of {area:.1} mm²; \

@@ -79,7 +79,8 @@ fn sphere_deficits_sum_to_eight() {
     // The orientation field has the sphere's eight quarter-turn singularities and no more.
     assert_eq!(r.report.field_singularities, 8, "{:?}", r.report);
     // The lattice defects of the position field (25 triangles here; 45 singular vertices when
-    // rounded, as Instant Meshes' 39–57) are cancelled by the flow step: 12 singular vertices.
+    // rounded, as Instant Meshes' 39–57) are cancelled by the flow step: 12 singular vertices
+    // (8 of them the field's).
     assert_eq!(r.report.position_defects_left, 0, "{:?}", r.report);
     assert!(r.report.singularities <= 12, "{:?}", r.report);
 }
@@ -88,21 +89,21 @@ fn sphere_deficits_sum_to_eight() {
 fn torus_deficits_sum_to_zero() {
     // Up across the ring's axis, so that it lies in the tangent plane all round the tube.
     let mesh = torus(160, 48, 40.0, 12.0);
-    // Rounded offsets (no flow step): the flow step opens holes on this torus (its orientation
-    // field has 14 singular triangles of its own; see flow.rs), so the closed count is checked
-    // on the rounded lattice; the flow step's torus figures are in torus_with_consistent_offsets.
+    // Default options: consistent lattice offsets (flow.rs) on a field without singular
+    // triangles (the hierarchy's pairing) leave a torus with no singular vertex at all.
     let options = FieldOptions {
         density: Density::TargetQuads(1200),
         align: Align::Curvature,
         up: DVec3::Y,
-        consistent_offsets: false,
         ..FieldOptions::default()
     };
     let r = field_quads(&mesh, &options).expect("field quads");
+    eprintln!("{:?}", r.report);
     assert_eq!(r.report.border_edges, 0, "closed: {:?}", r.report);
-    // Euler: 4V − 2E = 0 for a closed all-quad torus. (A fixed-spacing lattice cannot run
-    // round the inner and the outer equator with one count of lines, so singular pairs remain.)
+    // Euler: 4V − 2E = 0 for a closed all-quad torus, and here every vertex has valence 4.
     assert_eq!(r.report.valence_deficit_sum, 0, "{:?}", r.report);
+    assert_eq!(r.report.field_singularities, 0, "{:?}", r.report);
+    assert_eq!(r.report.singularities, 0, "{:?}", r.report);
 }
 
 #[test]
@@ -172,8 +173,7 @@ fn a_fin_is_refused_or_left_out() {
 #[test]
 fn torus_with_consistent_offsets() {
     // The flow step on the torus of torus_deficits_sum_to_zero: every lattice defect cancelled
-    // and far fewer singular vertices than rounding leaves (87 here); not yet the 0 (the
-    // orientation field's own 14 singular triangles remain) and not closed (holes by them).
+    // and at most half the singular vertices rounding leaves (0 against ~55-65 here).
     let mesh = torus(160, 48, 40.0, 12.0);
     let r = run_up(&mesh, Density::TargetQuads(1200), Align::Curvature, DVec3::Y);
     let rounded = field_quads(
@@ -194,7 +194,7 @@ fn torus_with_consistent_offsets() {
 #[test]
 fn consistent_offsets_on_a_sphere_for_several_seeds() {
     // The flow step's figure is not one seed's luck: the sphere stays closed with its deficit
-    // sum of 8 and at most 12 singular vertices for seeds 1 to 4 (12, 8, 8 and 12 here).
+    // sum of 8 and at most 12 singular vertices for seeds 1 to 4 (12, 9, 8 and 11 here).
     let mesh = icosphere(4, 50.0);
     for seed in 1..=4 {
         let options = FieldOptions { density: Density::TargetQuads(1200), seed, ..FieldOptions::default() };
@@ -203,3 +203,4 @@ fn consistent_offsets_on_a_sphere_for_several_seeds() {
         assert!(r.singularities <= 12, "seed {seed}: {r:?}");
     }
 }
+

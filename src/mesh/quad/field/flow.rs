@@ -15,8 +15,9 @@
 //! 3. [`cancel`]: removes the curls one unit at a time, moving each unit along the cheapest path
 //!    of triangles (Dijkstra on the dual graph, the unit's direction carried along) to a
 //!    triangle holding the opposite unit, to an orientation singularity whose own sum stays
-//!    within one step (a quarter-turn singularity takes a small whole translation: it moves the
-//!    rotation's centre by half a cell; this costs [`SINK_COST`] more, so pairs go first) or out
+//!    within [`SINK_GAP`] of its real (unrounded) sum (a quarter-turn singularity takes a small
+//!    whole translation: it moves the rotation's centre by a lattice point or half a cell; this
+//!    costs [`SINK_COST`] more, so pairs go first) or out
 //!    through the border. Each crossed edge's offset changes by the unit, costing the squared
 //!    distance it adds to the real offset; no edge may exceed one step along either direction
 //!    (QuadriFlow's capacities) and no triangle passed through may turn over;
@@ -24,11 +25,10 @@
 //!    differences match their (now fixed) whole offsets, so vertices with offset 0 meet and
 //!    quads may stretch, before extraction classifies the edges from the fixed offsets.
 //!
-//! Measured (tests/field_shapes.rs): the test sphere's 25 defect triangles all cancel and it
-//! keeps 12 singular vertices (45 rounded; 8–12 over seeds 1–4), closed. The test torus's
-//! orientation field has 14 singular triangles of its own, so singular vertices remain there
-//! (22 against 87 rounded), and the extraction leaves holes there (88 border edges, 6 loops
-//! dropped; a sink limit of 0 at the singularities gives 40 but opens holes on the sphere).
+//! Measured (tests/field_shapes.rs, with the hierarchy's pairing and the extraction of the
+//! combined tree): the test sphere's 21–27 defect triangles cancel and it keeps 8–12 singular
+//! vertices over seeds 1–6 (45 rounded), closed; the test torus (whose orientation field has no
+//! singular triangle now) keeps none at all, closed (55–65 rounded).
 //! Without a partner or a sink within reach a unit stays, and the extraction opens a hole there.
 
 use super::hierarchy::Level;
@@ -189,6 +189,23 @@ pub fn curl(face: &FaceEdges, offset: &[[i32; 2]]) -> [i32; 2] {
     sum
 }
 
+/// A triangle's sum of real offsets in its first corner's frame (as [`curl`], unrounded).
+pub fn curl_real(face: &FaceEdges, real: &[[f64; 2]]) -> [f64; 2] {
+    let mut sum = [0.0f64; 2];
+    for c in 0..3 {
+        let [x, y] = real[face.edge[c] as usize];
+        let v = match face.turn[c] % 4 {
+            0 => [x, y],
+            1 => [-y, x],
+            2 => [-x, -y],
+            _ => [y, -x],
+        };
+        sum[0] += face.sign[c] as f64 * v[0];
+        sum[1] += face.sign[c] as f64 * v[1];
+    }
+    sum
+}
+
 /// Whether a triangle counts as a lattice defect: consistent orientation, non-zero sum.
 fn is_defect(face: &Option<FaceEdges>, offset: &[[i32; 2]]) -> bool {
     face.as_ref().is_some_and(|f| !f.singular && curl(f, offset) != [0, 0])
@@ -235,6 +252,14 @@ const STEP_COST: f64 = 0.05;
 /// Cost of ending at an orientation singularity instead of at an opposite unit: pairs first
 /// (on the test sphere, 0 here leaves 14 singular vertices, 5 leaves 12 and fewer).
 const SINK_COST: f64 = 5.0;
+/// How far (lattice steps, along each direction) an orientation singularity's whole offset sum
+/// may end from its real one when it takes a unit. The sum places the rotation's centre (a
+/// lattice point or a cell's middle); pushed further than the real field puts it, the centre
+/// leaves the triangle and extraction pays with a valence 3–5 pair beside the singularity. The
+/// test sphere, seeds 1–6: 12, 9, 8, 11, 9, 8 singular vertices at 0.6 (18, 20, 16, 12, 20, 14
+/// with the former limit of one step from zero, 12–15 at 1.0; 0.5 leaves defects, 13 on seed 4;
+/// 0.65 opens a hole on seed 2).
+const SINK_GAP: f64 = 0.6;
 /// A search gives up after settling this many (triangle, direction) states.
 const MAX_SETTLED: usize = 40_000;
 
@@ -378,12 +403,15 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                         match &faces[other.0 as usize] {
                             Some(g) if g.singular => {
                                 // An orientation singularity takes the unit if its own sum stays
-                                // within one step: the rotation's centre then stays in the cell.
+                                // within SINK_GAP of its real sum: the rotation's centre then
+                                // stays where the field has it.
                                 let slot = other.1 as usize;
                                 let v = turn(delta, g.turn[slot]);
                                 let sg = curl(g, &offsets.offset);
                                 let sg = [sg[0] + g.sign[slot] as i32 * v[0], sg[1] + g.sign[slot] as i32 * v[1]];
-                                if sg[0].abs() > 1 || sg[1].abs() > 1 {
+                                let sr = curl_real(g, &offsets.real);
+                                let gap = [sg[0] as f64 - sr[0], sg[1] as f64 - sr[1]];
+                                if gap[0].abs() >= SINK_GAP || gap[1].abs() >= SINK_GAP {
                                     continue;
                                 }
                                 next_cost += SINK_COST;
@@ -577,6 +605,22 @@ mod tests {
         offsets.offset[1] = [0, 1];
         assert_eq!(curl(&f, &offsets.offset), [1, 0]);
         assert_eq!(count_defects(&faces, &offsets.offset), 1);
+    }
+
+    #[test]
+    fn real_sums_follow_the_whole_ones() {
+        // The real offsets of a flat triangle close to zero; moved off the lattice by 0.3 along
+        // x at vertex 2, the real sum around 0 → 1 → 2 → 0 is still zero while the rounded
+        // diagonal may not be, and a changed real offset shows in the sum by its own amount.
+        let (level, q, o) = flat(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], &[[0, 1, 2]], 1.0);
+        let mut offsets = measure(&level, &q, &o, 1.0);
+        let faces = face_edges(&[[0, 1, 2]], &offsets);
+        let f = faces[0].unwrap();
+        let r = curl_real(&f, &offsets.real);
+        assert!(r[0].abs() < 1e-12 && r[1].abs() < 1e-12, "{r:?}");
+        offsets.real[1][0] -= 0.3;
+        let r = curl_real(&f, &offsets.real);
+        assert!((r[0] - 0.3).abs() < 1e-12 && r[1].abs() < 1e-12, "{r:?}");
     }
 
     #[test]

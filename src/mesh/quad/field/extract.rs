@@ -811,7 +811,9 @@ mod tests {
         let mut o = level.p.clone();
         let centre = 4 * 9 + 4;
         o[centre] += DVec3::new(5.3, 5.3, 0.0);
-        let out = extract(&mesh, &level, &q, &o, 1.0);
+        // The offsets as rounded from the lattice (the flow step would only move the far one).
+        let (offsets, _) = super::super::flow::lattice_offsets(&mesh.faces, &level, &q, &mut o, 1.0, false);
+        let out = extract(&mesh, &level, &o, &offsets, 1.0);
         assert_eq!(out.long_loops_split, 1, "{out:?}");
         assert_eq!(out.dropped[Dropped::Long as usize], 0, "{out:?}");
         // All of the 64 mm² is covered (dropping the loop left 60 mm²), each quad inside the grid

@@ -15,9 +15,9 @@
 //! 3. [`cancel`]: removes the curls one unit at a time, moving each unit along the cheapest path
 //!    of triangles (Dijkstra on the dual graph, the unit's direction carried along) to a
 //!    triangle holding the opposite unit, to an orientation singularity whose own sum stays
-//!    within [`SINK_GAP`] of its real (unrounded) sum (a quarter-turn singularity takes a small
+//!    within `SINK_GAP` of its real (unrounded) sum (a quarter-turn singularity takes a small
 //!    whole translation: it moves the rotation's centre by a lattice point or half a cell; this
-//!    costs [`SINK_COST`] more, so pairs go first) or out
+//!    costs `SINK_COST` more, so pairs go first) or out
 //!    through the border. Each crossed edge's offset changes by the unit, costing the squared
 //!    distance it adds to the real offset; no edge may exceed one step along either direction
 //!    (QuadriFlow's capacities) and no triangle passed through may turn over;
@@ -211,7 +211,7 @@ fn is_defect(face: &Option<FaceEdges>, offset: &[[i32; 2]]) -> bool {
     face.as_ref().is_some_and(|f| !f.singular && curl(f, offset) != [0, 0])
 }
 
-/// Triangles that are lattice defects (see [`is_defect`]).
+/// Triangles that are lattice defects (see `is_defect`).
 pub fn count_defects(faces: &[Option<FaceEdges>], offset: &[[i32; 2]]) -> usize {
     faces.iter().filter(|f| is_defect(f, offset)).count()
 }

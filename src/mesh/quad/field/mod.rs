@@ -113,13 +113,13 @@ impl Default for FieldOptions {
             // a few sweeps there suffice (on the bunny the mean turn per sweep is ~0.7° by the
             // 3rd; the lattice's mean shift ~0.5% of a cell by the 6th). The finest level
             // holds half of all vertices, so its sweeps were two thirds of the time at 20 each.
-            // With 3 and 8 (seeds 1-3) the six scans have ~9% fewer singular vertices, mean
-            // coverage 0.003 lower (within the seeds' spread); the sphere and torus tests pass
-            // for seeds 1-5 (at 20 and 20 the torus lost a loop for seed 4; at 3 and 6 for two).
+            // With the flow step (`flow`), 5 and 10: the test sphere has 8-11 singular vertices
+            // for seeds 1-4 (3 and 8: 10-16, one defect left on every seed; 20 and 20: 8-12 at
+            // 0.1 s more on each scan), the torus none.
             orientation_sweeps: 10,
-            finest_orientation_sweeps: 3,
+            finest_orientation_sweeps: 5,
             position_sweeps: 10,
-            finest_position_sweeps: 8,
+            finest_position_sweeps: 10,
             up_weight: 0.1,
             curvature_weight: 0.5,
             anisotropy_threshold: 0.5,

@@ -1,6 +1,7 @@
 //! Where the field quads lose area (issue 23 diagnostic): `cargo run --release --example field_diag [scan...]`.
 //!
-//! For each bench input (/tmp/s6/obj/<scan>-in.obj, or EDGELIT_FIELD_OBJ_DIR): the field's figures, the
+//! For each bench input (`<scan>-in.obj` in EDGELIT_FIELD_OBJ_DIR, written by `EDGELIT_FIELD_OBJ_DIR=dir
+//! cargo bench --bench field`): the field's figures, the
 //! input triangles whose centroid lies farther than half a spacing from every quad, grouped into
 //! connected patches (area share, triangles, on the input's border or not), and the rest of the
 //! area deficit (covered but flattened).
@@ -14,7 +15,12 @@ use glam::DVec3;
 use std::collections::HashMap;
 
 fn main() {
-    let dir = std::env::var("EDGELIT_FIELD_OBJ_DIR").unwrap_or_else(|_| "/tmp/s6/obj".into());
+    let Ok(dir) = std::env::var("EDGELIT_FIELD_OBJ_DIR") else {
+        eprintln!(
+            "field_diag: set EDGELIT_FIELD_OBJ_DIR to the folder `cargo bench --bench field` wrote the inputs to"
+        );
+        std::process::exit(2);
+    };
     let mut scans: Vec<String> = std::env::args().skip(1).collect();
     if scans.is_empty() {
         scans = ["armadillo", "bunny", "face", "happy", "igea", "nefertiti"].map(String::from).to_vec();

@@ -216,25 +216,6 @@ pub fn count_defects(faces: &[Option<FaceEdges>], offset: &[[i32; 2]]) -> usize 
     faces.iter().filter(|f| is_defect(f, offset)).count()
 }
 
-/// Whether triangle `face`, its offsets changed by `changes` (edge, added step), maps to a
-/// triangle of the lattice wound the other way (negative signed area in its frame).
-fn turns_over(face: &FaceEdges, offset: &[[i32; 2]], changes: &[(u32, [i32; 2])]) -> bool {
-    let side = |c: usize| {
-        let e = face.edge[c];
-        let mut u = offset[e as usize];
-        for &(ce, d) in changes {
-            if ce == e {
-                u = [u[0] + d[0], u[1] + d[1]];
-            }
-        }
-        let v = turn(u, face.turn[c]);
-        [face.sign[c] as i32 * v[0], face.sign[c] as i32 * v[1]]
-    };
-    let (a, b) = (side(0), side(1));
-    let p2 = [a[0] + b[0], a[1] + b[1]];
-    a[0] * p2[1] - a[1] * p2[0] < 0
-}
-
 /// What changing an edge's offset by `delta` adds to its squared distance from the real offset
 /// (negative when it brings the offset back toward the real one).
 fn change_cost(offset: [i32; 2], delta: [i32; 2], real: [f64; 2]) -> f64 {
@@ -281,6 +262,80 @@ impl PartialOrd for Entry {
     }
 }
 
+/// A triangle as [`cancel`]'s search reads it: its [`FaceEdges`] with, per edge, the triangle
+/// across it (`u32::MAX` at the border) and that edge's slot there, in one record so that a
+/// settled state costs one memory line rather than four.
+#[derive(Clone, Copy)]
+struct Tri {
+    face: FaceEdges,
+    across: [u32; 3],
+    across_slot: [u8; 3],
+}
+
+/// An edge's whole and real offsets side by side (the search reads both at each crossing).
+#[derive(Clone, Copy)]
+struct EdgeOffset {
+    offset: [i32; 2],
+    real: [f64; 2],
+}
+
+/// A search state's cost and how it was reached: previous state, edge, change of the edge's
+/// offset (direction), side by side for the same reason.
+#[derive(Clone, Copy)]
+struct Mark {
+    dist: f64,
+    prev: u32,
+    edge: u32,
+    dir: u8,
+}
+
+/// [`curl`] on the search's edge records.
+fn curl_of(face: &FaceEdges, edges: &[EdgeOffset]) -> [i32; 2] {
+    let mut sum = [0i32; 2];
+    for c in 0..3 {
+        let v = turn(edges[face.edge[c] as usize].offset, face.turn[c]);
+        sum[0] += face.sign[c] as i32 * v[0];
+        sum[1] += face.sign[c] as i32 * v[1];
+    }
+    sum
+}
+
+/// [`curl_real`] on the search's edge records.
+fn curl_real_of(face: &FaceEdges, edges: &[EdgeOffset]) -> [f64; 2] {
+    let mut sum = [0.0f64; 2];
+    for c in 0..3 {
+        let [x, y] = edges[face.edge[c] as usize].real;
+        let v = match face.turn[c] % 4 {
+            0 => [x, y],
+            1 => [-y, x],
+            2 => [-x, -y],
+            _ => [y, -x],
+        };
+        sum[0] += face.sign[c] as f64 * v[0];
+        sum[1] += face.sign[c] as f64 * v[1];
+    }
+    sum
+}
+
+/// Whether triangle `face`, its offsets changed by `changes` (edge, added step), maps to a
+/// triangle of the lattice wound the other way (negative signed area in its frame).
+fn turns_over(face: &FaceEdges, edges: &[EdgeOffset], changes: &[(u32, [i32; 2])]) -> bool {
+    let side = |c: usize| {
+        let e = face.edge[c];
+        let mut u = edges[e as usize].offset;
+        for &(ce, d) in changes {
+            if ce == e {
+                u = [u[0] + d[0], u[1] + d[1]];
+            }
+        }
+        let v = turn(u, face.turn[c]);
+        [face.sign[c] as i32 * v[0], face.sign[c] as i32 * v[1]]
+    };
+    let (a, b) = (side(0), side(1));
+    let p2 = [a[0] + b[0], a[1] + b[1]];
+    a[0] * p2[1] - a[1] * p2[0] < 0
+}
+
 /// Makes the offsets consistent: each defect triangle's sum is removed one unit at a time along
 /// the cheapest path of triangles to a triangle holding the opposite unit, to an orientation
 /// singularity, or across the border (see the module docs). Deterministic (triangle order).
@@ -288,6 +343,8 @@ impl PartialOrd for Entry {
 pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
     let mut stats = FlowStats { defects_before: count_defects(faces, &offsets.offset), ..FlowStats::default() };
     let original = offsets.offset.clone();
+    let mut edges: Vec<EdgeOffset> =
+        offsets.offset.iter().zip(&offsets.real).map(|(&offset, &real)| EdgeOffset { offset, real }).collect();
     // The (up to two) triangles on each edge, with the edge's slot in each.
     let mut on_edge: Vec<[(u32, u8); 2]> = vec![[(u32::MAX, 0); 2]; offsets.len()];
     for (f, face) in faces.iter().enumerate() {
@@ -301,19 +358,35 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
             }
         }
     }
+    let blank = FaceEdges { edge: [0; 3], sign: [1; 3], turn: [0; 3], singular: false };
+    let tris: Vec<Tri> = faces
+        .iter()
+        .enumerate()
+        .map(|(f, face)| {
+            let Some(face) = face else { return Tri { face: blank, across: [u32::MAX; 3], across_slot: [0; 3] } };
+            let mut tri = Tri { face: *face, across: [u32::MAX; 3], across_slot: [0; 3] };
+            for c in 0..3 {
+                let [a, b] = on_edge[face.edge[c] as usize];
+                let other = if a.0 as usize == f { b } else { a };
+                tri.across[c] = other.0;
+                tri.across_slot[c] = other.1;
+            }
+            tri
+        })
+        .collect();
+    drop(on_edge);
     let mut sums: Vec<[i32; 2]> = faces
         .iter()
         .map(|f| match f {
-            Some(f) if !f.singular => curl(f, &offsets.offset),
+            Some(f) if !f.singular => curl_of(f, &edges),
             _ => [0, 0],
         })
         .collect();
     // States: triangle × the unit's direction in that triangle's frame; one more for "gone"
     // (an orientation singularity or the border).
     let sink = 4 * faces.len() as u32;
-    let mut dist = vec![f64::INFINITY; faces.len() * 4 + 1];
-    // How each state was reached: previous state, edge, change of the edge's offset (direction).
-    let mut pred: Vec<(u32, u32, u8)> = vec![(u32::MAX, 0, 0); faces.len() * 4 + 1];
+    let unset = Mark { dist: f64::INFINITY, prev: u32::MAX, edge: 0, dir: 0 };
+    let mut marks = vec![unset; faces.len() * 4 + 1];
     let mut touched: Vec<u32> = Vec::new();
     let mut heap = BinaryHeap::new();
     for source in 0..faces.len() {
@@ -329,18 +402,18 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                 3
             };
             for &t in &touched {
-                dist[t as usize] = f64::INFINITY;
+                marks[t as usize].dist = f64::INFINITY;
             }
             touched.clear();
             heap.clear();
             let start = 4 * source as u32 + d0 as u32;
-            dist[start as usize] = 0.0;
+            marks[start as usize].dist = 0.0;
             touched.push(start);
             heap.push(Entry(0.0, start));
             let mut settled = 0usize;
             let mut end = None;
             while let Some(Entry(cost, state)) = heap.pop() {
-                if cost > dist[state as usize] {
+                if cost > marks[state as usize].dist {
                     continue;
                 }
                 if state == sink {
@@ -349,16 +422,17 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                 }
                 let (f, d) = ((state / 4) as usize, (state % 4) as u8);
                 let here = unit(d);
-                let face = faces[f].as_ref().expect("states are on valid triangles");
+                let tri = &tris[f];
+                let face = &tri.face;
                 // The edge the unit came in by and its change (none at the source).
                 let came = (state != start).then(|| {
-                    let (_, e, dir) = pred[state as usize];
-                    (e, unit(dir))
+                    let m = marks[state as usize];
+                    (m.edge, unit(m.dir))
                 });
                 if f != source && sums[f][0] * here[0] + sums[f][1] * here[1] < 0 {
                     // A triangle left consistent must not be left turned over.
                     let closes = [sums[f][0] + here[0], sums[f][1] + here[1]] == [0, 0];
-                    if !(closes && turns_over(face, &offsets.offset, &[came.expect("not the source")])) {
+                    if !(closes && turns_over(face, &edges, &[came.expect("not the source")])) {
                         end = Some(state);
                         break;
                     }
@@ -372,7 +446,8 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                     // The edge's change that takes the unit out of f: minus it, in the edge's frame.
                     let back = turn(here, (4 - face.turn[k]) % 4);
                     let delta = if face.sign[k] > 0 { [-back[0], -back[1]] } else { back };
-                    let changed = [offsets.offset[e][0] + delta[0], offsets.offset[e][1] + delta[1]];
+                    let EdgeOffset { offset, real } = edges[e];
+                    let changed = [offset[0] + delta[0], offset[1] + delta[1]];
                     // At most one lattice step along each direction per edge (as QuadriFlow's
                     // capacities), and no triangle passed through turned over.
                     if changed[0].abs() > 1 || changed[1].abs() > 1 {
@@ -380,55 +455,46 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                     }
                     match came {
                         Some((e_in, d_in)) => {
-                            if e_in as usize != e
-                                && turns_over(face, &offsets.offset, &[(e_in, d_in), (e as u32, delta)])
-                            {
+                            if e_in as usize != e && turns_over(face, &edges, &[(e_in, d_in), (e as u32, delta)]) {
                                 continue;
                             }
                         }
                         None => {
                             let closes = [sums[f][0] - here[0], sums[f][1] - here[1]] == [0, 0];
-                            if closes && turns_over(face, &offsets.offset, &[(e as u32, delta)]) {
+                            if closes && turns_over(face, &edges, &[(e as u32, delta)]) {
                                 continue;
                             }
                         }
                     }
-                    let step = change_cost(offsets.offset[e], delta, offsets.real[e]).max(0.0) + STEP_COST;
+                    let step = change_cost(offset, delta, real).max(0.0) + STEP_COST;
                     let mut next_cost = cost + step;
-                    let [a, b] = on_edge[e];
-                    let other = if a.0 as usize == f { b } else { a };
-                    let next = if other.0 == u32::MAX {
+                    let (other, slot) = (tri.across[k], tri.across_slot[k] as usize);
+                    let next = if other == u32::MAX {
                         sink
                     } else {
-                        match &faces[other.0 as usize] {
-                            Some(g) if g.singular => {
-                                // An orientation singularity takes the unit if its own sum stays
-                                // within SINK_GAP of its real sum: the rotation's centre then
-                                // stays where the field has it.
-                                let slot = other.1 as usize;
-                                let v = turn(delta, g.turn[slot]);
-                                let sg = curl(g, &offsets.offset);
-                                let sg = [sg[0] + g.sign[slot] as i32 * v[0], sg[1] + g.sign[slot] as i32 * v[1]];
-                                let sr = curl_real(g, &offsets.real);
-                                let gap = [sg[0] as f64 - sr[0], sg[1] as f64 - sr[1]];
-                                if gap[0].abs() >= SINK_GAP || gap[1].abs() >= SINK_GAP {
-                                    continue;
-                                }
-                                next_cost += SINK_COST;
-                                sink
+                        let g = &tris[other as usize].face;
+                        let v = turn(delta, g.turn[slot]);
+                        if g.singular {
+                            // An orientation singularity takes the unit if its own sum stays
+                            // within SINK_GAP of its real sum: the rotation's centre then
+                            // stays where the field has it.
+                            let sg = curl_of(g, &edges);
+                            let sg = [sg[0] + g.sign[slot] as i32 * v[0], sg[1] + g.sign[slot] as i32 * v[1]];
+                            let sr = curl_real_of(g, &edges);
+                            let gap = [sg[0] as f64 - sr[0], sg[1] as f64 - sr[1]];
+                            if gap[0].abs() >= SINK_GAP || gap[1].abs() >= SINK_GAP {
+                                continue;
                             }
-                            Some(g) => {
-                                let slot = other.1 as usize;
-                                let v = turn(delta, g.turn[slot]);
-                                let v = if g.sign[slot] > 0 { v } else { [-v[0], -v[1]] };
-                                4 * other.0 + unit_index(v) as u32
-                            }
-                            None => sink,
+                            next_cost += SINK_COST;
+                            sink
+                        } else {
+                            let v = if g.sign[slot] > 0 { v } else { [-v[0], -v[1]] };
+                            4 * other + unit_index(v) as u32
                         }
                     };
-                    if next_cost < dist[next as usize] {
-                        dist[next as usize] = next_cost;
-                        pred[next as usize] = (state, e as u32, unit_index(delta));
+                    let mark = &mut marks[next as usize];
+                    if next_cost < mark.dist {
+                        *mark = Mark { dist: next_cost, prev: state, edge: e as u32, dir: unit_index(delta) };
                         touched.push(next);
                         heap.push(Entry(next_cost, next));
                     }
@@ -438,19 +504,22 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
             // Apply the changes along the path and update the sums it ends at.
             let mut s = end;
             while s != start {
-                let (prev, e, dir) = pred[s as usize];
-                let delta = unit(dir);
-                let u = &mut offsets.offset[e as usize];
+                let m = marks[s as usize];
+                let delta = unit(m.dir);
+                let u = &mut edges[m.edge as usize].offset;
                 u[0] += delta[0];
                 u[1] += delta[1];
-                s = prev;
+                s = m.prev;
             }
-            sums[source] = curl(faces[source].as_ref().expect("source is valid"), &offsets.offset);
+            sums[source] = curl_of(&tris[source].face, &edges);
             if end != sink {
                 let g = (end / 4) as usize;
-                sums[g] = curl(faces[g].as_ref().expect("target is valid"), &offsets.offset);
+                sums[g] = curl_of(&tris[g].face, &edges);
             }
         }
+    }
+    for (out, e) in offsets.offset.iter_mut().zip(&edges) {
+        *out = e.offset;
     }
     stats.defects_after = count_defects(faces, &offsets.offset);
     stats.changed_edges = original.iter().zip(&offsets.offset).filter(|(a, b)| a != b).count();

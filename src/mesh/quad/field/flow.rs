@@ -35,7 +35,7 @@ use super::hierarchy::Level;
 use super::orientation::{match_index, rotate, tangent};
 use glam::DVec3;
 use std::cmp::Ordering;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 
 /// Each edge of the vertex graph with its lattice offset. Plain arrays, one entry per edge.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -145,7 +145,20 @@ pub struct FaceEdges {
 /// The [`FaceEdges`] of each triangle (`None` for a triangle with a repeated corner or an edge
 /// missing from `offsets`).
 pub fn face_edges(faces: &[[u32; 3]], offsets: &Offsets) -> Vec<Option<FaceEdges>> {
-    let index: HashMap<[u32; 2], u32> = offsets.edges.iter().enumerate().map(|(e, &ij)| (ij, e as u32)).collect();
+    // The edges are sorted (by `i`, then `j`): each vertex's run of edges `(i, ·)` starts at
+    // `row[i]`, and an edge is found by a binary search within its run.
+    let count = offsets.edges.iter().map(|e| e[0] as usize + 1).max().unwrap_or(0);
+    let mut row = vec![0u32; count + 1];
+    for e in &offsets.edges {
+        row[e[0] as usize + 1] += 1;
+    }
+    for i in 0..count {
+        row[i + 1] += row[i];
+    }
+    let find = |a: u32, b: u32| -> Option<u32> {
+        let (lo, hi) = (*row.get(a as usize)? as usize, *row.get(a as usize + 1)? as usize);
+        offsets.edges[lo..hi].binary_search_by_key(&b, |e| e[1]).ok().map(|k| (lo + k) as u32)
+    };
     faces
         .iter()
         .map(|f| {
@@ -157,7 +170,7 @@ pub fn face_edges(faces: &[[u32; 3]], offsets: &Offsets) -> Vec<Option<FaceEdges
                 if a == b {
                     return None;
                 }
-                let e = *index.get(&[a.min(b), a.max(b)])?;
+                let e = find(a.min(b), a.max(b))?;
                 let r = offsets.turns[e as usize];
                 out.edge[c] = e;
                 if a < b {
@@ -564,7 +577,7 @@ pub fn solve_positions(level: &Level, offsets: &Offsets, o: &mut [DVec3], s: f64
     let mut r: Vec<DVec3> = rhs.iter().zip(&ax).map(|(b, a)| *b - *a).collect();
     let mut p = r.clone();
     let mut rr = dot(&r, &r);
-    let stop = 1e-10 * dot(&rhs, &rhs).max(1e-300);
+    let stop = 1e-7 * dot(&rhs, &rhs).max(1e-300);
     let mut ap = vec![DVec3::ZERO; count];
     for _ in 0..iterations {
         if rr <= stop {

@@ -238,7 +238,9 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
     let lattice = 2.0 * spacing;
 
     let base = base_level(mesh);
-    let directions = orientation::principal_directions(&base, lattice);
+    // The curvature fit and the hierarchy both read only level 0: on two cores at once.
+    let (directions, levels) =
+        rayon::join(|| orientation::principal_directions(&base, lattice), || hierarchy::build(base.clone()));
     let mut curvature_vertices = 0;
     let targets0: Vec<Target> = (0..base.len())
         .map(|i| {
@@ -255,7 +257,7 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
             }
         })
         .collect();
-    let levels = hierarchy::build(base);
+    drop(base);
     let mut rng = SplitMix(options.seed);
 
     // Targets on every level (the children's combined, weight their mean).

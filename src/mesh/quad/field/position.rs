@@ -86,6 +86,11 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
             })
         })
         .collect();
+    // Divisions are the sweeps' slowest instructions: the spacing's and the running means'
+    // reciprocals are taken once.
+    let inv_s = 1.0 / s;
+    let most = (0..level.len()).map(|i| level.neighbours(i).len()).max().unwrap_or(0);
+    let inv_count: Vec<f64> = (1..=most).map(|k| 1.0 / k as f64).collect();
     for _ in 0..sweeps {
         for i in 0..level.len() {
             let (p, n, qi, ti) = (level.p[i], level.n[i], q[i], t[i]);
@@ -94,8 +99,8 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
             let first = level.start[i] as usize;
             for (k, &j) in level.neighbours(i).iter().enumerate() {
                 let j = j as usize;
-                let (x, y) = closest_corners(sum, qi, ti, o[j], q[j], t[j], middle[first + k], s);
-                sum = (x * weight + y) / (weight + 1.0);
+                let (x, y) = closest_corners(sum, qi, ti, o[j], q[j], t[j], middle[first + k], s, inv_s);
+                sum = (x * weight + y) * inv_count[k];
                 weight += 1.0;
                 sum -= n * n.dot(sum - p);
             }
@@ -117,10 +122,11 @@ fn closest_corners(
     tb: DVec3,
     middle: DVec3,
     s: f64,
+    inv_s: f64,
 ) -> (DVec3, DVec3) {
     let cell_floor = |o: DVec3, q: DVec3, t: DVec3| {
         let d = middle - o;
-        o + q * (floor(q.dot(d) / s) * s) + t * (floor(t.dot(d) / s) * s)
+        o + q * (floor(q.dot(d) * inv_s) * s) + t * (floor(t.dot(d) * inv_s) * s)
     };
     let (fa, fb) = (cell_floor(oa, qa, ta), cell_floor(ob, qb, tb));
     // The cell's corners `f + (i·q + j·t)·s`, i, j in {0, 1}, with the products by 0 and 1 left out.

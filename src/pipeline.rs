@@ -341,8 +341,8 @@ impl RunFiles {
 }
 
 impl RunFiles {
-    /// Removes every file of an earlier run (each stage's output, the job, report, journal and
-    /// burn render), so that a run failing at any stage leaves none that could pass for its own
+    /// Removes every file of an earlier run (each stage's output, the candidate views sheet, the
+    /// job, report, journal and burn render), so that a run failing at any stage leaves none that could pass for its own
     /// result; missing ones are fine.
     pub fn remove_stale(&self) {
         let every = [
@@ -350,6 +350,7 @@ impl RunFiles {
             &self.quads,
             &self.pattern,
             &self.preview,
+            &self.views,
             &self.job,
             &self.report,
             &self.journal,

@@ -317,6 +317,7 @@ fn a_failed_run_leaves_no_file_of_an_earlier_run() {
         "quads.obj",
         "pattern.svg",
         "preview.png",
+        "views.png",
         "job.gcode",
         "report.json",
         "journal.json",

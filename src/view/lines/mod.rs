@@ -3,8 +3,9 @@
 //! Every kind of line is made as 3D polylines on the triangle mesh, then goes through the same
 //! hidden-line removal as the wireframe ([`super::project::visible_polylines`]):
 //! - the **style** ([`Style`], `--style`): the paper's U/V `grid` (the quad edges, drawn by
-//!   [`super::make_pattern`] itself), `slices` (sections across the up axis) or `depth` (lines of
-//!   constant depth), the latter two `--spacing` plate mm apart ([`styles`]);
+//!   [`super::make_pattern`] itself), `field` (the same, but the quads of the curvature-aligned
+//!   field, [`crate::mesh::quad::field`], issue \[field\]), `slices` (sections across the up axis)
+//!   or `depth` (lines of constant depth), the latter two `--spacing` plate mm apart ([`styles`]);
 //! - **accents** ([`LineSet`], `--lines`): occluding `contours` (on by default, [`contours`]),
 //!   `creases` ([`creases`]) and `suggestive` contours ([`suggestive`]).
 //!

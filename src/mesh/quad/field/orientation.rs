@@ -89,12 +89,13 @@ pub struct Target {
 /// The same arithmetic as [`compat_4`] per neighbour, with each vertex's second representative
 /// `n×q` kept beside `q` (updated when `q` is) instead of recomputed for every pair.
 pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) {
-    let mut t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(q[i])).collect();
+    // Each vertex's `q` and `n×q` side by side: a neighbour's two are one read.
+    let mut frames: Vec<[DVec3; 2]> = (0..level.len()).map(|i| [q[i], level.n[i].cross(q[i])]).collect();
     let target_t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(targets[i].dir)).collect();
     for _ in 0..sweeps {
         for i in 0..level.len() {
             let n = level.n[i];
-            let mut sum = q[i];
+            let mut sum = frames[i][0];
             let mut weight = 0.0;
             let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_t: DVec3, w: f64| {
                 let (a, b) = best_pair(*sum, n.cross(*sum), other, other_t);
@@ -105,15 +106,18 @@ pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) 
                 }
             };
             for &j in level.neighbours(i) {
-                add(&mut sum, &mut weight, q[j as usize], t[j as usize], 1.0);
+                let [qj, tj] = frames[j as usize];
+                add(&mut sum, &mut weight, qj, tj, 1.0);
             }
             let target = targets[i];
             if target.weight > 0.0 {
                 add(&mut sum, &mut weight, target.dir, target_t[i], target.weight);
             }
-            q[i] = sum;
-            t[i] = n.cross(sum);
+            frames[i] = [sum, n.cross(sum)];
         }
+    }
+    for (x, f) in q.iter_mut().zip(&frames) {
+        *x = f[0];
     }
 }
 

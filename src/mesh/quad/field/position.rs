@@ -77,7 +77,8 @@ pub fn compat_position(a: &Frame, b: &Frame, s: f64) -> (DVec3, DVec3) {
 /// the sweeps computed once: each vertex's second lattice direction `n×q`, and each edge's
 /// [`middle_point`] (the geometry is fixed; only the origins move).
 pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize) {
-    let t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(q[i])).collect();
+    // Each vertex's origin, `q` and `n×q` side by side: a neighbour's three are one read.
+    let mut frames: Vec<[DVec3; 3]> = (0..level.len()).map(|i| [o[i], q[i], level.n[i].cross(q[i])]).collect();
     let middle: Vec<DVec3> = (0..level.len())
         .flat_map(|i| {
             level.neighbours(i).iter().map(move |&j| {
@@ -93,19 +94,22 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
     let inv_count: Vec<f64> = (1..=most).map(|k| 1.0 / k as f64).collect();
     for _ in 0..sweeps {
         for i in 0..level.len() {
-            let (p, n, qi, ti) = (level.p[i], level.n[i], q[i], t[i]);
-            let mut sum = o[i];
+            let (p, n) = (level.p[i], level.n[i]);
+            let [mut sum, qi, ti] = frames[i];
             let mut weight = 0.0;
             let first = level.start[i] as usize;
             for (k, &j) in level.neighbours(i).iter().enumerate() {
-                let j = j as usize;
-                let (x, y) = closest_corners(sum, qi, ti, o[j], q[j], t[j], middle[first + k], s, inv_s);
+                let [oj, qj, tj] = frames[j as usize];
+                let (x, y) = closest_corners(sum, qi, ti, oj, qj, tj, middle[first + k], s, inv_s);
                 sum = (x * weight + y) * inv_count[k];
                 weight += 1.0;
                 sum -= n * n.dot(sum - p);
             }
-            o[i] = round_4(sum, qi, n, p, s);
+            frames[i][0] = round_4(sum, qi, n, p, s);
         }
+    }
+    for (x, f) in o.iter_mut().zip(&frames) {
+        *x = f[0];
     }
 }
 

@@ -306,3 +306,51 @@ fn consistent_offsets_on_a_sphere_for_several_seeds() {
         assert!(r.singularities <= 12, "seed {seed}: {r:?}");
     }
 }
+
+/// A sphere of radius 50 with twelve spikes (Gaussian bumps 25 mm high, 4.6° wide: fingers
+/// about a lattice cell across), spread by the golden angle.
+fn spiky_sphere() -> Mesh {
+    let mut mesh = icosphere(5, 50.0);
+    let n = 12;
+    let dirs: Vec<Vec3> = (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+            let a = 2.399_963 * i as f32;
+            let r = (1.0 - z * z).sqrt();
+            Vec3::new(r * a.cos(), r * a.sin(), z)
+        })
+        .collect();
+    for p in &mut mesh.points {
+        let d = p.normalize();
+        let f: f32 =
+            1.0 + dirs.iter().map(|&c| 0.5 * (-(d.dot(c).clamp(-1.0, 1.0).acos() / 0.08).powi(2)).exp()).sum::<f32>();
+        *p = d * 50.0 * f;
+    }
+    mesh
+}
+
+#[test]
+fn a_closed_surface_with_thin_spikes_gets_a_closed_manifold() {
+    // Issue 23: no holes beyond the input's. The spikes fold the lattice: the tracing drops
+    // loops there (main left 4 holes, 30 border edges, at 600 quads); filled, the quads are
+    // closed and manifold: every edge used by two quads, once each way.
+    let mesh = spiky_sphere();
+    let r = run(&mesh, Density::TargetQuads(600), Align::Curvature);
+    assert!(r.report.loops_dropped > 0, "the case no longer drops loops: {:?}", r.report);
+    let mut uses: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for q in &r.mesh.quads {
+        for k in 0..4 {
+            *uses.entry((q[k], q[(k + 1) % 4])).or_insert(0) += 1;
+        }
+    }
+    let once_each_way = uses.iter().filter(|(&(a, b), &k)| k == 1 && uses.get(&(b, a)) == Some(&1)).count();
+    assert_eq!(
+        once_each_way,
+        uses.len(),
+        "{} of {} directed edges are not matched once the other way",
+        uses.len() - once_each_way,
+        uses.len()
+    );
+    assert_eq!(r.report.border_edges, 0, "{:?}", r.report);
+    assert_eq!(r.report.quad_fraction, 1.0);
+}

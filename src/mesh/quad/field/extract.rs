@@ -14,7 +14,9 @@
 //!    bridge or a pinch). Loops of 3 to [`MAX_FACE`] sides that wind the right way are faces;
 //!    longer ones up to [`MAX_FILL`] that do not run along the input's border are split into
 //!    faces by short inner diagonals; the outer rim of an open surface winds the other way and
-//!    the rim around a hole of the input runs along its border: neither is a face.
+//!    the rim around a hole of the input runs along its border: neither is a face. The border
+//!    loops left that are no border of the input (folds, loops no diagonal splits) are filled
+//!    ([`holes`]).
 //! 4. Fewer singular vertices: a vertex between only two faces is taken out of both, pairs of
 //!    triangles become quads, and hexagons (or a triangle with a pentagon, or two triangles with
 //!    the quad between them) become two quads where that lowers the count.
@@ -27,6 +29,7 @@
 
 use super::flow::Offsets;
 use super::hierarchy::Level;
+use super::holes;
 use super::orientation::any_tangent;
 use super::snap::Surface;
 use crate::mesh::quad::{REGULAR_MAX_ANGLE_DEG, REGULAR_MIN_ANGLE_DEG};
@@ -58,6 +61,8 @@ pub struct Extracted {
     pub hexagon_splits: usize,
     /// Quad vertices moved onto the input's border.
     pub rim_vertices: usize,
+    /// Border loops of the traced faces that are no border of the input, filled ([`holes`]).
+    pub holes: holes::Filled,
     /// Pairs of traced triangles sharing an edge that were merged into one quad.
     pub triangle_pairs: usize,
 }
@@ -95,8 +100,8 @@ pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f6
         e.1 += level.n[i] * level.area[i].max(1e-300);
         e.2 += 1.0;
     }
-    let pos: Vec<DVec3> = sums.iter().map(|e| e.0 / e.2).collect();
-    let nrm: Vec<DVec3> = sums.iter().map(|e| e.1.try_normalize().unwrap_or(DVec3::Z)).collect();
+    let mut pos: Vec<DVec3> = sums.iter().map(|e| e.0 / e.2).collect();
+    let mut nrm: Vec<DVec3> = sums.iter().map(|e| e.1.try_normalize().unwrap_or(DVec3::Z)).collect();
     let mut edges: Vec<(u32, u32)> = unit
         .iter()
         .map(|&(i, j)| (cluster[i as usize], cluster[j as usize]))
@@ -163,6 +168,8 @@ pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f6
             }
         }
     }
+    // The border loops left that are no border of the input, filled.
+    out.holes = holes::fill(&mut faces, &mut pos, &mut nrm, &surface, s);
     // 4. Fewer singular vertices.
     out.doublets = remove_doublets(&mut faces);
     out.triangle_pairs = merge_triangle_pairs(&mut faces, &pos);
@@ -202,7 +209,7 @@ pub const MAX_FILL: usize = 48;
 /// Cuts a closed walk into simple loops where it comes back to a vertex it has visited (a walk
 /// around a face with a bridge or a pinch: each piece is a face of its own; pieces of two
 /// vertices are the bridges).
-fn simple_loops(walk: Vec<u32>) -> Vec<Vec<u32>> {
+pub(super) fn simple_loops(walk: Vec<u32>) -> Vec<Vec<u32>> {
     let mut out = Vec::new();
     let mut stack: Vec<u32> = Vec::with_capacity(walk.len());
     let mut at: HashMap<u32, usize> = HashMap::new();
@@ -253,7 +260,7 @@ fn keep_loop(face: Vec<u32>, pos: &[DVec3], nrm: &[DVec3], surface: &Surface, s:
 /// shortest first with a preference for even pieces (an odd piece becomes a singular vertex
 /// after the midpoint split). False when some piece has no inner diagonal (the polygon, laid on
 /// its mean plane, overlaps itself).
-fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &mut Vec<Vec<u32>>) -> bool {
+pub(super) fn split_by_diagonals(face: &[u32], pos: &[DVec3], nrm: &[DVec3], s: f64, out: &mut Vec<Vec<u32>>) -> bool {
     let k = face.len();
     if k <= MAX_FACE {
         out.push(face.to_vec());
@@ -366,6 +373,10 @@ fn merge_triangle_pairs(faces: &mut Vec<Vec<u32>>, pos: &[DVec3]) -> usize {
             }
             let a = face[(k + 2) % 3];
             let d = *faces[g].iter().find(|&&v| v != b && v != c).expect("a triangle has a third vertex");
+            if d == a {
+                // (Two triangles back to back: no quad.)
+                continue;
+            }
             gone[f] = true;
             gone[g] = true;
             merged.push(vec![a, b, d, c]);

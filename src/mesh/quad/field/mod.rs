@@ -20,6 +20,7 @@
 pub mod extract;
 pub mod flow;
 pub mod hierarchy;
+pub mod holes;
 pub mod orientation;
 pub mod position;
 pub mod snap;

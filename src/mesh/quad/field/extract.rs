@@ -704,8 +704,9 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
             continue;
         }
         if let Some(x) = surface.nearest_border(mesh.points[v].as_dvec3(), RIM_REACH * s) {
-            // (One already on the border leaves its rows as they are.)
-            if x.distance(mesh.points[v].as_dvec3()) > 1e-3 * s {
+            // (One on the border already, or within a twentieth of a cell of it, leaves its rows
+            // as they are: a strip's chord midpoints move by the chord's sag only.)
+            if x.distance(mesh.points[v].as_dvec3()) > 0.05 * s {
                 ring[v] = 0;
             }
             mesh.points[v] = x.as_vec3();
@@ -764,9 +765,15 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
     (0..count).filter(|&v| border[v] && mesh.points[v] != original[v]).count()
 }
 
-/// Whether the quad's angles all lie within 45°–135° (as `quad_quality` counts regular quads).
-fn is_regular(p: [DVec3; 4]) -> bool {
+/// Whether the quad's angles all lie within 45°–135° (as `quad_quality` counts regular quads)
+/// and no side is shorter than a tenth of the longest (a side of almost no length has an angle
+/// of no meaning at either end: snapping two vertices onto one border point makes one).
+pub(super) fn is_regular(p: [DVec3; 4]) -> bool {
     let (lo, hi) = (REGULAR_MIN_ANGLE_DEG.to_radians().cos(), REGULAR_MAX_ANGLE_DEG.to_radians().cos());
+    let sides = [0, 1, 2, 3].map(|k| p[k].distance_squared(p[(k + 1) % 4]));
+    if sides.iter().copied().fold(f64::INFINITY, f64::min) < 0.01 * sides.iter().copied().fold(0.0, f64::max) {
+        return false;
+    }
     (0..4).all(|k| {
         let (a, b) = (p[(k + 3) % 4] - p[k], p[(k + 1) % 4] - p[k]);
         let denom = a.length() * b.length();

@@ -11,10 +11,12 @@
 //! midpoint split afterwards, so every filled piece becomes quads.
 //!
 //! A face with no neighbour at all (an island inside a hole) is left out first, so the hole
-//! around it is filled in one piece. A loop most of whose corners lie within a lattice cell and a half of the input's border is
-//! the rim of the input (its outer border or one of its holes) and stays open.
+//! around it is filled in one piece. A loop most of whose corners lie within a lattice cell and
+//! a half of the input's border is the rim of the input (its outer border or one of its holes):
+//! it stays open, but a strip of quads is laid between it and the input's border where the
+//! lattice stopped short of it (`strip`).
 
-use super::extract::{simple_loops, split_by_diagonals, MAX_FACE};
+use super::extract::{is_regular, simple_loops, split_by_diagonals, MAX_FACE, RIM_REACH};
 use super::snap::Surface;
 use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
@@ -36,6 +38,8 @@ pub struct Filled {
     pub long: usize,
     /// Faces with no neighbour on any side, left out (the hole around them is filled).
     pub islands: usize,
+    /// Polygons of the strips laid between the rim loops and the input's border.
+    pub strip_faces: usize,
 }
 
 /// Fills the holes of the polygons `faces` (corners index `pos` and `nrm`; `s` the lattice
@@ -109,6 +113,9 @@ pub fn fill(
             let near = hole.iter().filter(|&&v| surface.nearest_border(pos[v as usize], 1.5 * s).is_some()).count();
             if 2 * near >= k {
                 out.rims += 1;
+                let pieces = strip(&hole, pos, nrm, surface, s);
+                out.strip_faces += pieces.len();
+                faces.extend(pieces);
                 continue;
             }
         }
@@ -130,6 +137,60 @@ pub fn fill(
         faces.extend(fan(&hole, pos, nrm, surface, s));
     }
     out
+}
+
+/// How far a rim loop's corner is from the input's border, in lattice cells, for it to count as
+/// on it (no strip outside it).
+pub const ON_BORDER: f64 = 0.15;
+
+/// The strip between a rim loop (the input's border within [`RIM_REACH`] lattice cells `s` of
+/// most corners) and the input's border: each corner farther than [`ON_BORDER`] cells from the
+/// border gets a new vertex at the border point nearest it when that lies outward of the loop
+/// (within 60° of its sides' outward normal), and each side of the loop whose two ends both got
+/// one a quad out to them, when that quad is convex, winds with the normals and keeps its
+/// angles within 45°–135°. (No triangles where a run of such sides ends: each would leave a
+/// singular vertex after the split; the snapping after the split moves the rest of the rim.)
+fn strip(hole: &[u32], pos: &mut Vec<DVec3>, nrm: &mut Vec<DVec3>, surface: &Surface, s: f64) -> Vec<Vec<u32>> {
+    let k = hole.len();
+    let mut target: Vec<Option<DVec3>> = Vec::with_capacity(k);
+    for i in 0..k {
+        let v = hole[i];
+        let p = pos[v as usize];
+        let x = surface.nearest_border(p, RIM_REACH * s).filter(|x| {
+            let d = *x - p;
+            // The loop runs with the faces on its right: outward is to its left.
+            let along = pos[hole[(i + 1) % k] as usize] - pos[hole[(i + k - 1) % k] as usize];
+            let left = nrm[v as usize].cross(along).normalize_or_zero();
+            d.length() > ON_BORDER * s && d.dot(left) >= 0.5 * d.length()
+        });
+        target.push(x);
+    }
+    let mut index: Vec<Option<u32>> = vec![None; k];
+    let mut pieces = Vec::new();
+    for i in 0..k {
+        let j = (i + 1) % k;
+        let (a, b) = (hole[i], hole[j]);
+        let (Some(ta), Some(tb)) = (target[i], target[j]) else { continue };
+        let corners = [pos[a as usize], pos[b as usize], tb, ta];
+        let n = nrm[a as usize] + nrm[b as usize];
+        let convex = (0..4).all(|m| {
+            let (p, q, r) = (corners[(m + 3) % 4], corners[m], corners[(m + 1) % 4]);
+            (q - p).cross(r - q).dot(n) > 0.0
+        });
+        if !(convex && is_regular(corners)) {
+            continue;
+        }
+        let mut id = |m: usize, x: DVec3, pos: &mut Vec<DVec3>, nrm: &mut Vec<DVec3>| -> u32 {
+            *index[m].get_or_insert_with(|| {
+                pos.push(x);
+                nrm.push(nrm[hole[m] as usize]);
+                pos.len() as u32 - 1
+            })
+        };
+        let (ib, ia) = (id(j, tb, pos, nrm), id(i, ta, pos, nrm));
+        pieces.push(vec![a, b, ib, ia]);
+    }
+    pieces
 }
 
 /// Quads `v_i v_i+1 v_i+2 c` about a new vertex `c` at the loop's centre (on the input surface
@@ -325,5 +386,47 @@ mod tests {
             assert!(sides.binary_search(&(b, a)).is_ok(), "spoke {a}-{b} one way only");
         }
         assert_eq!(sides.len(), 7 + 2 * 4);
+    }
+
+    #[test]
+    fn a_strip_reaches_the_border_of_a_sheet() {
+        // The input: 10 × 10 mm in 1 mm squares. The faces: the unit quads of the middle 8 × 8,
+        // a cell short of the input's border all round (s = 1: within reach). The strip brings
+        // the rim out to the border on every side but at the corners (where the nearest border
+        // point of a corner lies along one side only): at least 6 of each side's 8 cells.
+        let mesh = crate::mesh::shapes::grid(10, 10, 1.0);
+        let surface = Surface::new(&mesh, 0.5);
+        let mut pos: Vec<DVec3> = mesh.points.iter().map(|p: &Vec3| p.as_dvec3()).collect();
+        let mut nrm = vec![DVec3::Z; pos.len()];
+        let id = |i: u32, j: u32| j * 11 + i;
+        let mut faces: Vec<Vec<u32>> = Vec::new();
+        for j in 1..9u32 {
+            for i in 1..9u32 {
+                faces.push(vec![id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let before = pos.len();
+        let filled = fill(&mut faces, &mut pos, &mut nrm, &surface, 1.0);
+        assert_eq!((filled.holes, filled.rims), (0, 1), "{filled:?}");
+        assert!(filled.strip_faces >= 24, "{filled:?}");
+        // New vertices lie on the border; every piece is a convex quad facing +z.
+        for p in &pos[before..] {
+            let off = p.x.min(p.y).min(10.0 - p.x).min(10.0 - p.y);
+            assert!(off.abs() < 1e-9 && p.z.abs() < 1e-9, "{p}");
+        }
+        let mut area = 0.0;
+        let mut uses: HashMap<(u32, u32), u32> = HashMap::new();
+        for f in &faces {
+            assert_eq!(f.len(), 4, "{f:?}");
+            let p: Vec<DVec3> = f.iter().map(|&v| pos[v as usize]).collect();
+            for k in 0..4 {
+                let turn = (p[(k + 1) % 4] - p[k]).cross(p[(k + 2) % 4] - p[(k + 1) % 4]).z;
+                assert!(turn > 0.0, "{p:?} not convex counter-clockwise");
+                *uses.entry((f[k], f[(k + 1) % 4])).or_insert(0) += 1;
+            }
+            area += 0.5 * ((p[1] - p[0]).cross(p[2] - p[0]).z + (p[2] - p[0]).cross(p[3] - p[0]).z);
+        }
+        assert!(uses.values().all(|&k| k == 1), "a side is used twice the same way");
+        assert!(area >= 64.0 + 4.0 * 6.0 - 1e-9, "{area}");
     }
 }

@@ -98,7 +98,7 @@ pub fn candidate_views_reusing(
         let eye = glam::DVec3::from_array(report.view_dir);
         views.iter().position(|(_, c)| named_eye(*c).dot(eye) > 1.0 - 1e-9).map(|i| (i, pattern, report))
     });
-    let surface = ThumbnailSurface::new(triangles, &options.lines);
+    let surface = ThumbnailSurface::new(quads, triangles, &options);
     let made: Vec<Result<(String, Thumbnail)>> = views
         .par_iter()
         .enumerate()

@@ -1,8 +1,9 @@
 //! 3D → 2D: the plate pattern from the quad wireframe (paper §IV steps 5–6).
 //!
 //! [`make_pattern`] is the whole stage: choose the view ([`orient`]), fit the projection to the
-//! plate, build the cut outline with its LED-base tab ([`mod@outline`]), project the quad edges and
-//! remove the hidden parts against the triangle mesh ([`project`]), clip the engraving to the
+//! plate, build the cut outline with its LED-base tab ([`mod@outline`]), project the quad edges
+//! (for `field`, draped on the triangle surface first: [`drape`]) and remove the hidden parts
+//! against the triangle mesh ([`project`]), clip the engraving to the
 //! silhouette, centre on the plate and optionally mirror. [`crate::pipeline::mesh_stages`] and
 //! [`crate::pipeline::load_pattern_input`] bring a scan or a quad OBJ to its inputs.
 //!
@@ -10,18 +11,21 @@
 //! top-left corner; the tab is at the bottom.
 
 pub mod candidates;
+pub mod drape;
 pub mod lines;
 pub mod orient;
 pub mod outline;
 pub mod project;
 pub mod thumbnail;
 
+use self::drape::DrapeSurface;
 use self::lines::recall::{measure, Recall, RecallOptions};
 use self::lines::{LineInputs, LinesOptions, Style};
 use self::orient::{auto_view, AutoViewOptions, Camera, ModelFrame, ViewAngles, ViewChoice};
 use self::outline::{clip_paths_to_region, clip_to_region, outline, silhouette, OutlineOptions};
 use self::project::{
-    project_triangles, visible_edges, DepthBuffer, HiddenMode, HiddenOptions, ProjectedEdges, Projection, Projector,
+    project_triangles, visible_draped_edges, visible_edges, DepthBuffer, DrapedEdges, HiddenMode, HiddenOptions,
+    ProjectedEdges, Projection, Projector,
 };
 use crate::error::{Error, Result};
 use crate::mesh::frame::{find_frame, FrameOptions, SubjectFrame};
@@ -234,6 +238,10 @@ pub struct PatternReport {
     /// `contour_recall`, `contour_mm`, `silhouette_recall`, `silhouette_mm` (see [`lines::recall`]).
     #[serde(flatten)]
     pub recall: Recall,
+    /// Quad edges drawn as polylines on the surface (`field`; the rest are straight chords).
+    pub draped_edges: usize,
+    /// Wall time of the quad edges' hidden-line removal, their draping included (s).
+    pub edges_seconds: f64,
     /// Wall time of the style lines and accents with their hidden-line removal (s).
     pub lines_seconds: f64,
     /// Wall time of measuring the recall figures (s; part of `seconds`).
@@ -307,9 +315,26 @@ pub(crate) fn make_pattern_measured(
         HiddenMode::Keep => DepthBuffer::build(&[], &options.hidden)?,
     };
     drop(triangles_2d);
+    // Field quads are drawn on the surface ([`drape`]) unless the surface is their own (a
+    // quad OBJ, told by the chord allowance being off): there they lie on it already.
+    let t_drape = Instant::now();
+    let mut draped_edges = 0;
     let edges = match options.lines.style {
+        Style::Field if options.hidden.chord_factor > 0.0 => {
+            let draped = DrapedEdges::new(quads, &DrapeSurface::new(triangles));
+            draped_edges = draped.counts().0;
+            visible_draped_edges(quads, &draped, &projector, &depth, &options.hidden)
+        }
         Style::Grid | Style::Field => visible_edges(quads, &projector, &depth, &options.hidden),
         Style::Slices | Style::Depth => ProjectedEdges::default(),
+    };
+    let edges_seconds = t_drape.elapsed().as_secs_f64();
+    let draped_segments;
+    let wireframe: &[[DVec2; 2]] = if edges.polylines.is_empty() {
+        &edges.segments
+    } else {
+        draped_segments = edges.all_segments();
+        &draped_segments
     };
     let t_lines = Instant::now();
     let drawn = lines::draw(
@@ -320,13 +345,14 @@ pub(crate) fn make_pattern_measured(
             hidden: &options.hidden,
             up: frame.up,
             silhouette: if options.silhouette { &sil.pieces } else { &[] },
-            wireframe: &edges.segments,
+            wireframe,
         },
         &options.lines,
     )?;
     let lines_seconds = t_lines.elapsed().as_secs_f64();
     let depth = if options.hidden.mode == HiddenMode::Remove { depth.size() } else { (0, 0) };
     let mut engrave_view = clip_to_region(&edges.segments, &outl.engrave_region);
+    engrave_view.extend(clip_paths_to_region(&edges.polylines, &outl.engrave_region));
     engrave_view.extend(clip_paths_to_region(&drawn.style, &outl.engrave_region));
     engrave_view.extend(clip_paths_to_region(&drawn.accents, &outl.engrave_region));
     if options.silhouette {
@@ -393,6 +419,8 @@ pub(crate) fn make_pattern_measured(
         crease_mm: drawn.crease_mm,
         suggestive_mm: drawn.suggestive_mm,
         recall,
+        draped_edges,
+        edges_seconds,
         lines_seconds,
         recall_seconds,
         seconds: start.elapsed().as_secs_f64(),

@@ -24,7 +24,14 @@
 //! between pixel centres. Each edge is split where visibility changes, at the midpoint between two
 //! samples (±half a pixel); hidden gaps and visible pieces shorter than
 //! [`HiddenOptions::min_piece_mm`] are closed and dropped, which removes single-pixel flicker.
+//!
+//! Draped edges ([`visible_draped_edges`], the `field` style on a scan): each quad edge is first
+//! laid on the triangle surface as a polyline ([`super::drape`], [`DrapedEdges`]) and then tested
+//! as any line on the surface is ([`visible_polylines`]: the depth tolerance and the slope offset,
+//! no chord allowance, since nothing sags); only the edges that could not be draped keep the
+//! chord test above.
 
+use super::drape::{drape_edges, merge_collinear, DrapeSurface};
 use super::orient::Camera;
 use crate::error::{Error, Result};
 use crate::mesh::{Mesh, QuadMesh};
@@ -368,7 +375,6 @@ fn edges_with_quads(quads: &QuadMesh) -> Vec<([u32; 2], Vec<u32>)> {
     edges
 }
 
-/// Cosine between `eye` and the unit normal of each quad (from its diagonals and winding).
 /// The largest sag the bend of an edge's end normals allows for, as a share of its length (0.3:
 /// an arc turning by about 100°); sharper bends are creases, not curves to follow.
 const MAX_BEND_SAG: f64 = 0.3;
@@ -387,6 +393,7 @@ fn quad_vertex_normals(quads: &QuadMesh) -> Vec<DVec3> {
     n.into_iter().map(|v| v.normalize_or_zero()).collect()
 }
 
+/// Cosine between `eye` and the unit normal of each quad (from its diagonals and winding).
 fn quad_facing(quads: &QuadMesh, eye: DVec3) -> Vec<f64> {
     quads
         .quads
@@ -401,14 +408,76 @@ fn quad_facing(quads: &QuadMesh, eye: DVec3) -> Vec<f64> {
 /// The visible pieces of the quad edges in view coordinates, with their totals.
 #[derive(Debug, Clone, Default)]
 pub struct ProjectedEdges {
-    /// Visible pieces, each a straight segment.
+    /// Visible pieces of the edges tested as straight chords, each a straight segment.
     pub segments: Vec<[DVec2; 2]>,
-    /// Plate length of every distinct edge, hidden or not (mm).
+    /// Visible pieces of the edges draped on the surface ([`visible_draped_edges`]), each a
+    /// polyline (empty for [`visible_edges`]).
+    pub polylines: Vec<Vec<DVec2>>,
+    /// Plate length of every distinct edge, hidden or not (mm; a draped edge by its polyline).
     pub total_mm: f64,
-    /// Plate length of `segments` (mm).
+    /// Plate length of `segments` and `polylines` (mm).
     pub visible_mm: f64,
     /// Distinct quad edges.
     pub edges: usize,
+}
+
+impl ProjectedEdges {
+    /// Every visible piece as straight segments (the polylines cut at their points).
+    pub fn all_segments(&self) -> Vec<[DVec2; 2]> {
+        let mut out = self.segments.clone();
+        out.extend(self.polylines.iter().flat_map(|l| l.windows(2).map(|w| [w[0], w[1]])));
+        out
+    }
+}
+
+/// What the chord test of an edge needs of its quads: the cosine of each quad with the view
+/// direction and each vertex's normal.
+struct ChordTest {
+    facing: Vec<f64>,
+    normals: Vec<DVec3>,
+}
+
+impl ChordTest {
+    fn new(quads: &QuadMesh, eye: DVec3) -> ChordTest {
+        ChordTest { facing: quad_facing(quads, eye), normals: quad_vertex_normals(quads) }
+    }
+
+    /// The plate length of the edge `a`–`b` (used by the quads `users`) and its visible pieces
+    /// as a straight chord; see the module docs.
+    fn pieces(
+        &self,
+        quads: &QuadMesh,
+        (a, b): (u32, u32),
+        users: &[u32],
+        projector: &Projector,
+        depth: &DepthBuffer,
+        options: &HiddenOptions,
+    ) -> (f64, Vec<[DVec2; 2]>) {
+        let (pa, pb) = (quads.points[a as usize].as_dvec3(), quads.points[b as usize].as_dvec3());
+        let (sa, sb) = (projector.project(pa).0, projector.project(pb).0);
+        let length = sa.distance(sb);
+        if length < 1e-9 {
+            return (0.0, Vec::new());
+        }
+        if options.mode == HiddenMode::Keep {
+            return (length, vec![[sa, sb]]);
+        }
+        // Back-facing edges (on a closed surface always behind something) get no cosine boost.
+        let cos = users.iter().map(|&q| self.facing[q as usize]).fold(f64::NEG_INFINITY, f64::max);
+        // The chord's sag: L/8 of the plate length, or more where the surface bends further
+        // between the edge's ends than a quad's radius allows (an arc turning by θ sags by
+        // L·tan(θ/4)/2 below its chord: a field quad over a nose or a brow).
+        let sag = if options.chord_factor > 0.0 {
+            let bend = self.normals[a as usize].angle_between(self.normals[b as usize]);
+            let arc = (0.5 * (0.25 * bend).tan()).min(MAX_BEND_SAG) * pa.distance(pb) * projector.scale;
+            (options.chord_factor * length).max(if bend.is_finite() { arc } else { 0.0 })
+        } else {
+            0.0
+        };
+        let chord = sag / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
+        let tolerance = options.depth_tolerance_mm + chord;
+        (length, visible_pieces(pa, pb, length, Lookup::at(tolerance), projector, depth, options))
+    }
 }
 
 /// Projects every distinct quad edge and keeps what `depth` (the triangle mesh's
@@ -420,39 +489,11 @@ pub fn visible_edges(
     depth: &DepthBuffer,
     options: &HiddenOptions,
 ) -> ProjectedEdges {
-    use rayon::prelude::*;
     let edges = edges_with_quads(quads);
-    let facing = quad_facing(quads, projector.camera.eye);
-    let normals = quad_vertex_normals(quads);
+    let test = ChordTest::new(quads, projector.camera.eye);
     let pieces: Vec<(f64, Vec<[DVec2; 2]>)> = edges
         .par_iter()
-        .map(|([a, b], users)| {
-            let (a, b) = (*a, *b);
-            let (pa, pb) = (quads.points[a as usize].as_dvec3(), quads.points[b as usize].as_dvec3());
-            let (sa, sb) = (projector.project(pa).0, projector.project(pb).0);
-            let length = sa.distance(sb);
-            if length < 1e-9 {
-                return (0.0, Vec::new());
-            }
-            if options.mode == HiddenMode::Keep {
-                return (length, vec![[sa, sb]]);
-            }
-            // Back-facing edges (on a closed surface always behind something) get no cosine boost.
-            let cos = users.iter().map(|&q| facing[q as usize]).fold(f64::NEG_INFINITY, f64::max);
-            // The chord's sag: L/8 of the plate length, or more where the surface bends further
-            // between the edge's ends than a quad's radius allows (an arc turning by θ sags by
-            // L·tan(θ/4)/2 below its chord: a field quad over a nose or a brow).
-            let sag = if options.chord_factor > 0.0 {
-                let bend = normals[a as usize].angle_between(normals[b as usize]);
-                let arc = (0.5 * (0.25 * bend).tan()).min(MAX_BEND_SAG) * pa.distance(pb) * projector.scale;
-                (options.chord_factor * length).max(if bend.is_finite() { arc } else { 0.0 })
-            } else {
-                0.0
-            };
-            let chord = sag / if cos > 0.0 { cos.max(options.min_facing_cos) } else { 1.0 };
-            let tolerance = options.depth_tolerance_mm + chord;
-            (length, visible_pieces(pa, pb, length, Lookup::at(tolerance), projector, depth, options))
-        })
+        .map(|([a, b], users)| test.pieces(quads, (*a, *b), users, projector, depth, options))
         .collect();
     let mut out = ProjectedEdges { edges: edges.len(), ..Default::default() };
     for (length, segs) in pieces {
@@ -461,6 +502,81 @@ pub fn visible_edges(
             out.visible_mm += s[0].distance(s[1]);
             out.segments.push(s);
         }
+    }
+    out
+}
+
+/// The distinct quad edges of one quad mesh draped on a triangle surface
+/// ([`super::drape`]): what does not depend on the view, so one draping serves every view.
+#[derive(Debug, Clone)]
+pub struct DrapedEdges {
+    /// The distinct edges with the quads that use each (as [`unique_edges`]).
+    edges: Vec<([u32; 2], Vec<u32>)>,
+    /// Per edge its polyline on the surface, or `None` where it stays a chord.
+    lines: Vec<Option<Vec<DVec3>>>,
+}
+
+impl DrapedEdges {
+    /// Drapes every distinct edge of `quads` on `surface` (the triangles the depth buffer is
+    /// built from).
+    pub fn new(quads: &QuadMesh, surface: &DrapeSurface) -> DrapedEdges {
+        let edges = edges_with_quads(quads);
+        let normals = quad_vertex_normals(quads);
+        let pairs: Vec<[u32; 2]> = edges.iter().map(|(e, _)| *e).collect();
+        let lines = drape_edges(&quads.points, &normals, &pairs, surface);
+        DrapedEdges { edges, lines }
+    }
+
+    /// `(draped, all)`: how many edges lie on the surface, of how many.
+    pub fn counts(&self) -> (usize, usize) {
+        (self.lines.iter().filter(|l| l.is_some()).count(), self.lines.len())
+    }
+
+    /// The polyline of each draped edge (model mm).
+    pub fn lines(&self) -> impl Iterator<Item = &Vec<DVec3>> {
+        self.lines.iter().flatten()
+    }
+}
+
+/// Plate distance within which a draped piece's points are merged into one straight run
+/// (0.02 mm, a fifth of a depth pixel and a tenth of the laser's line): the polyline keeps a
+/// point per triangle it crosses only where the surface bends.
+pub const DRAPE_MERGE_MM: f64 = 0.02;
+
+/// [`visible_edges`] for edges draped on the surface (`draped`, from the same `quads`): each
+/// draped edge is tested as a line on the surface ([`visible_polylines`], the depth tolerance
+/// alone, no chord allowance) and its visible pieces kept as polylines, their straight runs
+/// merged ([`DRAPE_MERGE_MM`]); the edges left chords are tested as [`visible_edges`] tests them.
+pub fn visible_draped_edges(
+    quads: &QuadMesh,
+    draped: &DrapedEdges,
+    projector: &Projector,
+    depth: &DepthBuffer,
+    options: &HiddenOptions,
+) -> ProjectedEdges {
+    let on_surface: Vec<Vec<DVec3>> = draped.lines().cloned().collect();
+    let visibility = LineVisibility { tolerance_mm: options.depth_tolerance_mm, radius_px: 0 };
+    let (lines, draped_total) = visible_polylines(&on_surface, None, projector, depth, options, visibility);
+    let test = ChordTest::new(quads, projector.camera.eye);
+    let chords: Vec<(f64, Vec<[DVec2; 2]>)> = draped
+        .edges
+        .par_iter()
+        .zip(&draped.lines)
+        .filter(|(_, line)| line.is_none())
+        .map(|(([a, b], users), _)| test.pieces(quads, (*a, *b), users, projector, depth, options))
+        .collect();
+    let mut out = ProjectedEdges { edges: draped.edges.len(), total_mm: draped_total, ..Default::default() };
+    for (length, segs) in chords {
+        out.total_mm += length;
+        for s in segs {
+            out.visible_mm += s[0].distance(s[1]);
+            out.segments.push(s);
+        }
+    }
+    for line in lines {
+        let line = merge_collinear(&line, DRAPE_MERGE_MM);
+        out.visible_mm += line.windows(2).map(|w| w[0].distance(w[1])).sum::<f64>();
+        out.polylines.push(line);
     }
     out
 }
@@ -737,5 +853,98 @@ mod tests {
             .sum();
         let front = 2.0 * 10.0 * (TAU as f64 / 6.0).sin();
         assert!((ring - front).abs() < 0.3, "ring edges drawn {ring} mm of the front's {front} mm");
+    }
+}
+
+#[cfg(test)]
+mod drape_tests {
+    use super::*;
+    use crate::view::drape::tests::{cube_sphere, roof, uv_sphere};
+    use crate::view::orient::{ModelFrame, ViewAngles};
+    use glam::Vec3;
+
+    fn front_projector() -> Projector {
+        let camera =
+            Camera::new(&ModelFrame::with_up(DVec3::ZERO, 10.0, DVec3::Y), ViewAngles { az: 0.0, el: 0.0, roll: 0.0 });
+        assert!(camera.eye.distance(DVec3::Z) < 1e-12, "the test views along −z");
+        Projector::new(camera, Projection::Orthographic, 1.0).unwrap()
+    }
+
+    fn plate_length(line: &[DVec2]) -> f64 {
+        line.windows(2).map(|w| w[0].distance(w[1])).sum()
+    }
+
+    /// A coarse quad sphere over a fine triangle sphere, seen from the front: every draped edge
+    /// whose ends both face the viewer is drawn whole, every one whose ends both face away is
+    /// hidden, and the plate gets the same from [`visible_draped_edges`].
+    #[test]
+    fn draped_sphere_edges_show_in_front_and_hide_behind() {
+        let r = 10.0;
+        let sphere = uv_sphere(r, 32);
+        let quads = cube_sphere(r, 4);
+        let projector = front_projector();
+        let options = HiddenOptions::default();
+        let depth = DepthBuffer::build(&project_triangles(&sphere, &projector), &options).unwrap();
+        let draped = DrapedEdges::new(&quads, &DrapeSurface::new(&sphere));
+        assert_eq!(draped.counts(), (192, 192));
+        let on_surface = LineVisibility { tolerance_mm: options.depth_tolerance_mm, radius_px: 0 };
+        let (mut front, mut back) = (0, 0);
+        let mut front_mm = 0.0;
+        for (([a, b], _), line) in draped.edges.iter().zip(&draped.lines) {
+            let line = line.as_ref().unwrap();
+            let facing = |v: u32| quads.points[v as usize].as_dvec3().normalize().z;
+            let (shown, total) = visible_polylines(&[line.clone()], None, &projector, &depth, &options, on_surface);
+            let shown: f64 = shown.iter().map(|l| plate_length(l)).sum();
+            if facing(*a) > 0.2 && facing(*b) > 0.2 {
+                front += 1;
+                front_mm += total;
+                assert!(shown > total - 1e-9, "a front edge {a}-{b} drawn {shown} of {total} mm");
+            } else if facing(*a) < -0.2 && facing(*b) < -0.2 {
+                back += 1;
+                assert_eq!(shown, 0.0, "a back edge {a}-{b} drawn {shown} mm");
+            }
+        }
+        assert!(front >= 40 && back >= 40, "{front} front, {back} back edges");
+        let plate = visible_draped_edges(&quads, &draped, &projector, &depth, &options);
+        assert!(plate.segments.is_empty());
+        let drawn: f64 = plate.polylines.iter().map(|l| plate_length(l)).sum();
+        assert!((drawn - plate.visible_mm).abs() < 1e-9);
+        assert!(drawn >= front_mm - 1e-6 && drawn < 0.6 * plate.total_mm, "{drawn} of {}", plate.total_mm);
+    }
+
+    /// Flat quads across a roof's ridge (their normals all straight up, so no bend tells the
+    /// chord test the surface rises between their ends): the chords across the ridge run up to
+    /// 3 mm under it and lose their middle to the hidden-line test even with the chord allowance,
+    /// while the draped edges go over the ridge and are drawn whole.
+    #[test]
+    fn edges_across_a_ridge_are_drawn_whole_when_draped() {
+        let roof = roof(0.6);
+        let quads = QuadMesh {
+            points: [-4.7, 0.3, 5.3]
+                .into_iter()
+                .flat_map(|y| [Vec3::new(-5.0, y, -3.0), Vec3::new(5.0, y, -3.0)])
+                .collect(),
+            quads: vec![[0, 1, 3, 2], [2, 3, 5, 4]],
+        };
+        let projector = front_projector();
+        let options = HiddenOptions::default();
+        let depth = DepthBuffer::build(&project_triangles(&roof, &projector), &options).unwrap();
+        // Plate y is model −y; the edges across the ridge are the rows at y = −4.7, 0.3, 5.3.
+        let across = |pieces: &[Vec<DVec2>], y: f64| -> f64 {
+            pieces.iter().filter(|l| l.iter().all(|p| (p.y + y).abs() < 1e-6)).map(|l| plate_length(l)).sum()
+        };
+        let chords = visible_edges(&quads, &projector, &depth, &options);
+        let chord_lines: Vec<Vec<DVec2>> = chords.segments.iter().map(|s| s.to_vec()).collect();
+        let draped = DrapedEdges::new(&quads, &DrapeSurface::new(&roof));
+        assert_eq!(draped.counts(), (7, 7));
+        let on = visible_draped_edges(&quads, &draped, &projector, &depth, &options);
+        for y in [-4.7, 0.3, 5.3] {
+            let (chord, drape) = (across(&chord_lines, y), across(&on.polylines, y));
+            assert!(chord < 6.0, "the chord at y = {y} should lose its middle: {chord} mm drawn");
+            assert!((drape - 10.0).abs() < 1e-4, "the draped edge at y = {y}: {drape} mm of 10");
+        }
+        // Over the ridge the draped line is straight on the plate: merged into one segment.
+        assert!(on.polylines.iter().all(|l| l.len() == 2), "{:?}", on.polylines);
+        assert_eq!(on.polylines.len(), 7);
     }
 }

@@ -8,7 +8,7 @@
 //! the one depth buffer of the triangle mesh, at [`THUMBNAIL_PIXEL_MM`] (half a sheet pixel),
 //! does all of it:
 //! - the **lines** are the plate's own lines, found by the same code: the quad edges
-//!   ([`visible_edges`]) or the `slices` / `depth` style lines, and the accents (occluding
+//!   ([`visible_edges`], draped on the surface for `field`: [`visible_draped_edges`]) or the `slices` / `depth` style lines, and the accents (occluding
 //!   contours from the sign change of n·v per triangle, creases, suggestive contours;
 //!   [`super::lines`]), sampled along their length against the depth buffer and kept where
 //!   they pass its depth test ([`visible_polylines`]);
@@ -27,12 +27,16 @@
 //! there is no kerf, and the plate is not mirrored (the sheet shows the lamp from the front, as
 //! preview.png does).
 
+use super::drape::DrapeSurface;
 use super::lines::index::{polyline_length, remove_covered, SegmentIndex};
 use super::lines::iso::{level_sets, level_sets_of};
 use super::lines::{contours::view_vectors, creases, styles, suggestive, LinesOptions, Style};
 use super::orient::ModelFrame;
 use super::outline::OutlineOptions;
-use super::project::{project_triangles, visible_edges, visible_polylines, DepthBuffer, LineVisibility, Projector};
+use super::project::{
+    project_triangles, visible_draped_edges, visible_edges, visible_polylines, DepthBuffer, DrapedEdges,
+    LineVisibility, Projector,
+};
 use super::PatternOptions;
 use super::{plate_camera, PlateCamera};
 use crate::error::{Error, Result};
@@ -46,16 +50,23 @@ use glam::{DVec2, DVec3};
 pub const THUMBNAIL_PIXEL_MM: f64 = 0.4;
 
 /// What a thumbnail needs of its mesh that does not depend on the view: the vertex normals of
-/// the triangle mesh (as the contours take them, [`LinesOptions::smoothing_rounds`] rounds).
+/// the triangle mesh (as the contours take them, [`LinesOptions::smoothing_rounds`] rounds) and,
+/// for the `field` style, the quad edges draped on it (as the plate draws them).
 #[derive(Debug, Clone)]
 pub struct ThumbnailSurface {
     normals: Vec<DVec3>,
+    draped: Option<DrapedEdges>,
 }
 
 impl ThumbnailSurface {
-    /// The view-independent part of `triangles` for the lines of `lines`.
-    pub fn new(triangles: &Mesh, lines: &LinesOptions) -> ThumbnailSurface {
-        ThumbnailSurface { normals: super::lines::iso::vertex_normals(triangles, lines.smoothing_rounds) }
+    /// The view-independent part of `quads` on `triangles` for the lines of `options`.
+    pub fn new(quads: &QuadMesh, triangles: &Mesh, options: &PatternOptions) -> ThumbnailSurface {
+        let draped = (options.lines.style == Style::Field && options.hidden.chord_factor > 0.0)
+            .then(|| DrapedEdges::new(quads, &DrapeSurface::new(triangles)));
+        ThumbnailSurface {
+            normals: super::lines::iso::vertex_normals(triangles, options.lines.smoothing_rounds),
+            draped,
+        }
     }
 }
 
@@ -124,7 +135,12 @@ pub fn thumbnail(
     let mut lines: Vec<Vec<DVec2>> = Vec::new();
     let lo = &options.lines;
     if matches!(lo.style, Style::Grid | Style::Field) {
-        lines.extend(visible_edges(quads, &projector, &depth, &hidden).segments.iter().map(|s| s.to_vec()));
+        let edges = match &surface.draped {
+            Some(draped) => visible_draped_edges(quads, draped, &projector, &depth, &hidden),
+            None => visible_edges(quads, &projector, &depth, &hidden),
+        };
+        lines.extend(edges.segments.iter().map(|s| s.to_vec()));
+        lines.extend(edges.polylines);
     } else {
         let style_3d = match lo.style {
             Style::Slices => styles::slices(

@@ -3,7 +3,7 @@
 //!
 //! Reads a run's `repaired.stl` (the surface) and `quads.obj` (the field wireframe), drapes every
 //! distinct quad edge as the plate does ([`edgelit::view::drape`]) and prints how many stayed
-//! chords: no surface point for an end (within half its shortest edge, facing its normal's way),
+//! chords: no surface point for an end (within its shortest edge, facing its normal's way),
 //! or a walk that met a border, a non-manifold edge or grew past the stretch limit. With
 //! OUT.txt it writes one line per edge, `class x0 y0 z0 x1 y1 z1` (class `draped`, `no_end` or
 //! `walk`), for plotting.
@@ -11,7 +11,7 @@
 use edgelit::mesh::load::{load_mesh, LoadOptions};
 use edgelit::mesh::obj::parse_obj;
 use edgelit::mesh::units::Units;
-use edgelit::view::drape::DrapeSurface;
+use edgelit::view::drape::{drape_ends, DrapeSurface};
 use glam::DVec3;
 use std::collections::HashSet;
 use std::io::Write;
@@ -52,16 +52,30 @@ fn main() {
     let normals: Vec<DVec3> = normals.into_iter().map(|n| n.normalize_or_zero()).collect();
     let mut edges: Vec<(u32, u32)> = edges.into_iter().collect();
     edges.sort_unstable();
-    let mut reach = vec![f64::INFINITY; points.len()];
+    let surface = DrapeSurface::new(&surface_mesh);
+    let pairs: Vec<[u32; 2]> = edges.iter().map(|&(a, b)| [a, b]).collect();
+    let points32: Vec<glam::Vec3> = quads.points.clone();
+    let ends = drape_ends(&points32, &normals, &pairs, &surface);
+    // How far the ends moved onto the surface, in units of their shortest edge.
+    let mut shortest = vec![f64::INFINITY; points.len()];
     for &(a, b) in &edges {
         let l = points[a as usize].distance(points[b as usize]);
-        reach[a as usize] = reach[a as usize].min(0.5 * l);
-        reach[b as usize] = reach[b as usize].min(0.5 * l);
+        shortest[a as usize] = shortest[a as usize].min(l);
+        shortest[b as usize] = shortest[b as usize].min(l);
     }
-    let surface = DrapeSurface::new(&surface_mesh);
-    let ends: Vec<_> = (0..points.len()).map(|v| surface.nearest(points[v], normals[v], reach[v])).collect();
     let far: Vec<f64> =
-        (0..points.len()).filter_map(|v| ends[v].map(|(_, p)| p.distance(points[v]) / (2.0 * reach[v]))).collect();
+        (0..points.len()).filter_map(|v| ends[v].map(|(_, p)| p.distance(points[v]) / shortest[v])).collect();
+    // How far the ends that found no surface point are from one (in units of their shortest edge).
+    let mut missing: Vec<f64> = (0..points.len())
+        .filter(|&v| ends[v].is_none() && shortest[v].is_finite())
+        .map(|v| {
+            surface
+                .nearest(points[v], normals[v], 10.0 * shortest[v])
+                .map_or(f64::INFINITY, |(_, p)| p.distance(points[v]) / shortest[v])
+        })
+        .collect();
+    missing.sort_by(f64::total_cmp);
+    println!("ends without a surface point: {} at (distance / shortest edge) {missing:?}", missing.len());
     let mut out = args.get(1).map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("the output file")));
     let (mut no_end, mut walk, mut draped, mut stretch) = (0, 0, 0, Vec::new());
     for &(a, b) in &edges {

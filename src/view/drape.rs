@@ -11,7 +11,7 @@
 //! ([`super::project::visible_polylines`]), with no chord allowance.
 //!
 //! - **Ends.** Each quad vertex goes to its nearest point of the surface among the triangles
-//!   facing the way its normal does, within half its shortest edge ([`DrapeSurface::nearest`]),
+//!   facing the way its normal does, within its shortest edge ([`END_REACH`], [`drape_ends`]),
 //!   so a thin part's other sheet is not taken even where it is nearer.
 //! - **Walk.** [`DrapeSurface::cut`] marches over the triangles by the side of the plane each
 //!   vertex lies on (a vertex on the plane counts as in front), so two neighbouring triangles
@@ -119,11 +119,24 @@ impl DrapeSurface {
 
     /// The nearest point to `p` within `reach` on the faces whose normal is within 90° of `n`
     /// (so a thin part's other side is not taken), with its face; `None` when there is none.
-    /// Ties go to the face indexed first.
+    /// Ties go to the face indexed first. Most points are within a cell of the surface: the
+    /// cells around them are searched first, the whole reach only when that finds nothing.
     pub fn nearest(&self, p: DVec3, n: DVec3, reach: f64) -> Option<(u32, DVec3)> {
         if !(reach > 0.0) || !p.is_finite() {
             return None;
         }
+        if reach > self.cell {
+            // Every face within a cell of `p` is in the cells searched, so a point found within
+            // that distance is the nearest of all.
+            if let Some(found) = self.nearest_within(p, n, self.cell) {
+                return Some(found);
+            }
+        }
+        self.nearest_within(p, n, reach)
+    }
+
+    /// [`DrapeSurface::nearest`] searching every cell within `reach`.
+    fn nearest_within(&self, p: DVec3, n: DVec3, reach: f64) -> Option<(u32, DVec3)> {
         let (lo, hi) = (cell_of(p - DVec3::splat(reach), self.cell), cell_of(p + DVec3::splat(reach), self.cell));
         let mut best: (f64, Option<(u32, DVec3)>) = (reach * reach, None);
         for x in lo[0]..=hi[0] {
@@ -203,6 +216,10 @@ impl DrapeSurface {
         let c = plane.crossing(self, here[exit], here[(exit + 1) % 3]);
         let mut path = vec![plane.p, c];
         let mut walked = plane.p.distance(c);
+        // The plane cuts a face in one segment at most, so a walk that comes back to a face is
+        // going round in circles (round a vertex that only touches the plane, making no
+        // headway): it stops there.
+        let mut visited = vec![face];
         loop {
             if walked > limit {
                 return None;
@@ -229,6 +246,10 @@ impl DrapeSurface {
             let c = plane.crossing(self, gv[next], gv[(next + 1) % 3]);
             walked += path.last().map_or(0.0, |l| l.distance(c));
             push_distinct(&mut path, c);
+            if visited.contains(&g) {
+                return None;
+            }
+            visited.push(g);
             face = g;
             exit = next;
         }
@@ -278,24 +299,28 @@ fn push_distinct(path: &mut Vec<DVec3>, p: DVec3) {
     }
 }
 
-/// Every edge `[a, b]` (ids into `points`, whose unit normals are `normals`) as a polyline on
-/// `surface` from `a`'s nearest surface point to `b`'s, or `None` where it stays a chord (see the
-/// module docs). The ends are shared: every edge at a vertex starts from the same point.
-pub fn drape_edges(
+/// How far a quad vertex may be moved onto the surface, as a share of its shortest edge (1: the
+/// field's vertices over a narrow ridge such as igea's nose lie up to 0.95 of an edge inside it;
+/// half an edge left 17 of igea's 2,478 vertices, and their 59 edges, chords).
+pub const END_REACH: f64 = 1.0;
+
+/// Each point's nearest surface point and face (see [`DrapeSurface::nearest`]), within
+/// [`END_REACH`] of its shortest edge among `edges`, facing the way of its unit normal; `None`
+/// for a point of no edge, without a normal, or with no surface in reach.
+pub fn drape_ends(
     points: &[glam::Vec3],
     normals: &[DVec3],
     edges: &[[u32; 2]],
     surface: &DrapeSurface,
-) -> Vec<Option<Vec<DVec3>>> {
-    // Each vertex's reach: half its shortest edge.
+) -> Vec<Option<(u32, DVec3)>> {
     let mut reach = vec![f64::INFINITY; points.len()];
     for &[a, b] in edges {
         let l = points[a as usize].as_dvec3().distance(points[b as usize].as_dvec3());
         for v in [a, b] {
-            reach[v as usize] = reach[v as usize].min(0.5 * l);
+            reach[v as usize] = reach[v as usize].min(END_REACH * l);
         }
     }
-    let ends: Vec<Option<(u32, DVec3)>> = (0..points.len())
+    (0..points.len())
         .into_par_iter()
         .map(|v| {
             let r = reach[v];
@@ -303,7 +328,20 @@ pub fn drape_edges(
                 .then(|| surface.nearest(points[v].as_dvec3(), normals[v], r))
                 .flatten()
         })
-        .collect();
+        .collect()
+}
+
+/// Every edge `[a, b]` (ids into `points`, whose unit normals are `normals`) as a polyline on
+/// `surface` from `a`'s nearest surface point to `b`'s ([`drape_ends`]), or `None` where it
+/// stays a chord (see the module docs). The ends are shared: every edge at a vertex starts from
+/// the same point.
+pub fn drape_edges(
+    points: &[glam::Vec3],
+    normals: &[DVec3],
+    edges: &[[u32; 2]],
+    surface: &DrapeSurface,
+) -> Vec<Option<Vec<DVec3>>> {
+    let ends = drape_ends(points, normals, edges, surface);
     edges
         .par_iter()
         .map(|&[a, b]| {

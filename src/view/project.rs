@@ -539,9 +539,9 @@ impl DrapedEdges {
 }
 
 /// Plate distance within which a draped piece's points are merged into one straight run
-/// (0.02 mm, a fifth of a depth pixel and a tenth of the laser's line): the polyline keeps a
-/// point per triangle it crosses only where the surface bends.
-pub const DRAPE_MERGE_MM: f64 = 0.02;
+/// (0.05 mm, half a depth pixel and a quarter of the laser's line): the polyline keeps a point
+/// per triangle it crosses only where the surface bends it visibly on the plate.
+pub const DRAPE_MERGE_MM: f64 = 0.05;
 
 /// [`visible_edges`] for edges draped on the surface (`draped`, from the same `quads`): each
 /// draped edge is tested as a line on the surface ([`visible_polylines`], the depth tolerance

@@ -122,7 +122,8 @@ impl DrapeSurface {
     /// Ties go to the face indexed first. Most points are within a cell of the surface: the
     /// cells around them are searched first, the whole reach only when that finds nothing.
     pub fn nearest(&self, p: DVec3, n: DVec3, reach: f64) -> Option<(u32, DVec3)> {
-        if !(reach > 0.0) || !p.is_finite() {
+        // (A NaN reach finds nothing either.)
+        if reach.is_nan() || reach <= 0.0 || !p.is_finite() {
             return None;
         }
         if reach > self.cell {
@@ -172,7 +173,9 @@ impl DrapeSurface {
             return Some(vec![p, q]);
         }
         let m = chord.cross(normal);
-        if !(m.length() > 1e-6 * length * normal.length()) {
+        // The normal along the chord (or NaN) leaves no plane.
+        let spread = m.length();
+        if spread.is_nan() || spread <= 1e-6 * length * normal.length() {
             return None;
         }
         let plane = Plane { p, m: m.normalize() };

@@ -893,7 +893,8 @@ mod drape_tests {
         for (([a, b], _), line) in draped.edges.iter().zip(&draped.lines) {
             let line = line.as_ref().unwrap();
             let facing = |v: u32| quads.points[v as usize].as_dvec3().normalize().z;
-            let (shown, total) = visible_polylines(&[line.clone()], None, &projector, &depth, &options, on_surface);
+            let (shown, total) =
+                visible_polylines(std::slice::from_ref(line), None, &projector, &depth, &options, on_surface);
             let shown: f64 = shown.iter().map(|l| plate_length(l)).sum();
             if facing(*a) > 0.2 && facing(*b) > 0.2 {
                 front += 1;

@@ -632,6 +632,31 @@ pub(crate) mod tests {
         assert!(beside.len() > 2, "a point on every triangle side it crosses");
     }
 
+    /// A cone's apex that only touches the cutting plane (every neighbour behind it): the walk
+    /// from the apex goes round the apex's fan with no headway, and stops when it comes back to
+    /// a face instead of going round for ever (the Buddha's run hung on such a vertex).
+    #[test]
+    fn a_walk_round_a_vertex_that_touches_the_plane_stops() {
+        let mut points = vec![Vec3::ZERO];
+        for k in 0..8 {
+            let a = std::f32::consts::TAU * k as f32 / 8.0;
+            points.push(Vec3::new(-1.0, a.cos(), a.sin()));
+        }
+        let mut faces: Vec<[u32; 3]> = (0..8).map(|k| [0, 1 + k, 1 + (k + 1) % 8]).collect();
+        // The far end, on a square in the plane x = 0, out of the cone's reach.
+        points.extend([
+            Vec3::new(0.0, 5.0, -1.0),
+            Vec3::new(0.0, 7.0, -1.0),
+            Vec3::new(0.0, 7.0, 1.0),
+            Vec3::new(0.0, 5.0, 1.0),
+        ]);
+        faces.extend([[9, 10, 11], [9, 11, 12]]);
+        let surface = DrapeSurface::new(&Mesh::new(points, faces));
+        let apex = (0, DVec3::ZERO);
+        let far = (8, DVec3::new(0.0, 6.0, 0.0));
+        assert!(surface.cut(apex, far, DVec3::Z).is_none());
+    }
+
     /// Straight runs merge into one segment; a bend beyond the tolerance stays.
     #[test]
     fn straight_runs_merge() {

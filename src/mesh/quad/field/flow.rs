@@ -193,20 +193,32 @@ pub fn face_edges(faces: &[[u32; 3]], offsets: &Offsets) -> Vec<Option<FaceEdges
 
 /// A triangle's offset sum in its first corner's frame (zero where the lattice is consistent).
 pub fn curl(face: &FaceEdges, offset: &[[i32; 2]]) -> [i32; 2] {
+    whole_sum(face, |e| offset[e])
+}
+
+/// A triangle's sum of real offsets in its first corner's frame (as [`curl`], unrounded).
+pub fn curl_real(face: &FaceEdges, real: &[[f64; 2]]) -> [f64; 2] {
+    real_sum(face, |e| real[e])
+}
+
+/// [`curl`] with each edge's offset from `offset(edge)`.
+#[inline]
+fn whole_sum(face: &FaceEdges, offset: impl Fn(usize) -> [i32; 2]) -> [i32; 2] {
     let mut sum = [0i32; 2];
     for c in 0..3 {
-        let v = turn(offset[face.edge[c] as usize], face.turn[c]);
+        let v = turn(offset(face.edge[c] as usize), face.turn[c]);
         sum[0] += face.sign[c] as i32 * v[0];
         sum[1] += face.sign[c] as i32 * v[1];
     }
     sum
 }
 
-/// A triangle's sum of real offsets in its first corner's frame (as [`curl`], unrounded).
-pub fn curl_real(face: &FaceEdges, real: &[[f64; 2]]) -> [f64; 2] {
+/// [`curl_real`] with each edge's real offset from `real(edge)`.
+#[inline]
+fn real_sum(face: &FaceEdges, real: impl Fn(usize) -> [f64; 2]) -> [f64; 2] {
     let mut sum = [0.0f64; 2];
     for c in 0..3 {
-        let [x, y] = real[face.edge[c] as usize];
+        let [x, y] = real(face.edge[c] as usize);
         let v = match face.turn[c] % 4 {
             0 => [x, y],
             1 => [-y, x],
@@ -304,30 +316,12 @@ struct Mark {
 
 /// [`curl`] on the search's edge records.
 fn curl_of(face: &FaceEdges, edges: &[EdgeOffset]) -> [i32; 2] {
-    let mut sum = [0i32; 2];
-    for c in 0..3 {
-        let v = turn(edges[face.edge[c] as usize].offset, face.turn[c]);
-        sum[0] += face.sign[c] as i32 * v[0];
-        sum[1] += face.sign[c] as i32 * v[1];
-    }
-    sum
+    whole_sum(face, |e| edges[e].offset)
 }
 
 /// [`curl_real`] on the search's edge records.
 fn curl_real_of(face: &FaceEdges, edges: &[EdgeOffset]) -> [f64; 2] {
-    let mut sum = [0.0f64; 2];
-    for c in 0..3 {
-        let [x, y] = edges[face.edge[c] as usize].real;
-        let v = match face.turn[c] % 4 {
-            0 => [x, y],
-            1 => [-y, x],
-            2 => [-x, -y],
-            _ => [y, -x],
-        };
-        sum[0] += face.sign[c] as f64 * v[0];
-        sum[1] += face.sign[c] as f64 * v[1];
-    }
-    sum
+    real_sum(face, |e| edges[e].real)
 }
 
 /// Whether triangle `face`, its offsets changed by `changes` (edge, added step), maps to a

@@ -5,6 +5,7 @@
 //! per-triangle heap objects. Lengths are millimetres once a mesh has been loaded (see [`units`]).
 
 pub mod bvh;
+pub mod cells;
 pub mod closest;
 pub mod demo;
 pub mod frame;

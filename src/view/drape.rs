@@ -27,6 +27,7 @@
 //! query per quad vertex and a walk of a few triangles per edge; the surface does not depend on
 //! the view, so [`DrapeSurface`] and the draped lines serve every view of the same meshes.
 
+use crate::mesh::cells::{nearest_facing, CellHash};
 use crate::mesh::closest::closest_on_triangle;
 use crate::mesh::Mesh;
 use glam::{DVec2, DVec3};
@@ -50,10 +51,9 @@ pub struct DrapeSurface {
     normals: Vec<DVec3>,
     /// Per face and side `k` (from corner `k` to corner `k + 1`) the face across, or [`NONE`].
     across: Vec<[u32; 3]>,
-    /// Grid cell size (mm): the faces' mean edge length.
-    cell: f64,
-    /// The faces whose bounding box reaches into each cell.
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    /// The faces by the grid cells their bounding boxes meet; cells of the faces' mean edge
+    /// length.
+    cells: CellHash,
 }
 
 impl DrapeSurface {
@@ -92,24 +92,17 @@ impl DrapeSurface {
             length += a.distance(b) + b.distance(c) + c.distance(a);
         }
         let cell = if faces.is_empty() { 1.0 } else { (length / (3 * faces.len()) as f64).max(1e-9) };
-        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::with_capacity(faces.len() * 2);
+        let mut cells = CellHash::new(cell);
         for (i, f) in faces.iter().enumerate() {
             let [a, b, c] = corners(f);
-            let (lo, hi) = (cell_of(a.min(b).min(c), cell), cell_of(a.max(b).max(c), cell));
-            for x in lo[0]..=hi[0] {
-                for y in lo[1]..=hi[1] {
-                    for z in lo[2]..=hi[2] {
-                        cells.entry([x, y, z]).or_default().push(i as u32);
-                    }
-                }
-            }
+            cells.insert(i as u32, a.min(b).min(c), a.max(b).max(c));
         }
-        DrapeSurface { points, faces, normals, across, cell, cells }
+        DrapeSurface { points, faces, normals, across, cells }
     }
 
     /// The faces' mean edge length (mm).
     pub fn mean_edge(&self) -> f64 {
-        self.cell
+        self.cells.cell()
     }
 
     /// The corners of face `f`.
@@ -126,10 +119,10 @@ impl DrapeSurface {
         if reach.is_nan() || reach <= 0.0 || !p.is_finite() {
             return None;
         }
-        if reach > self.cell {
+        if reach > self.cells.cell() {
             // Every face within a cell of `p` is in the cells searched, so a point found within
             // that distance is the nearest of all.
-            if let Some(found) = self.nearest_within(p, n, self.cell) {
+            if let Some(found) = self.nearest_within(p, n, self.cells.cell()) {
                 return Some(found);
             }
         }
@@ -138,27 +131,7 @@ impl DrapeSurface {
 
     /// [`DrapeSurface::nearest`] searching every cell within `reach`.
     fn nearest_within(&self, p: DVec3, n: DVec3, reach: f64) -> Option<(u32, DVec3)> {
-        let (lo, hi) = (cell_of(p - DVec3::splat(reach), self.cell), cell_of(p + DVec3::splat(reach), self.cell));
-        let mut best: (f64, Option<(u32, DVec3)>) = (reach * reach, None);
-        for x in lo[0]..=hi[0] {
-            for y in lo[1]..=hi[1] {
-                for z in lo[2]..=hi[2] {
-                    let Some(list) = self.cells.get(&[x, y, z]) else { continue };
-                    for &f in list {
-                        if self.normals[f as usize].dot(n) <= 0.0 {
-                            continue;
-                        }
-                        let [a, b, c] = self.corners(f);
-                        let x = closest_on_triangle(p, a, b, c);
-                        let d = x.distance_squared(p);
-                        if d < best.0 || (d == best.0 && best.1.is_some_and(|(g, _)| f < g)) {
-                            best = (d, Some((f, x)));
-                        }
-                    }
-                }
-            }
-        }
-        best.1
+        nearest_facing(&self.cells, p, n, reach, &self.normals, |f| self.corners(f))
     }
 
     /// The cut of the surface by the plane through `from.1` and `to.1` that contains `normal`,
@@ -182,9 +155,7 @@ impl DrapeSurface {
         // The walk starts on `p`'s face, or, where the plane only touches that face (`p` on its
         // side, the cut running along the side or through a corner), on another face at `p`.
         let mut starts = vec![fa];
-        if let Some(list) = self.cells.get(&cell_of(p, self.cell)) {
-            starts.extend(list.iter().copied().filter(|&f| f != fa && self.touches(f, p)));
-        }
+        starts.extend(self.cells.at(p).iter().copied().filter(|&f| f != fa && self.touches(f, p)));
         let limit = MAX_STRETCH * length;
         let mut best: Option<(f64, Vec<DVec3>)> = None;
         for start in starts {
@@ -261,7 +232,7 @@ impl DrapeSurface {
     /// Whether `p` lies on face `f` (to a millionth of the mean edge).
     fn touches(&self, f: u32, p: DVec3) -> bool {
         let [a, b, c] = self.corners(f);
-        closest_on_triangle(p, a, b, c).distance_squared(p) <= (1e-6 * self.cell).powi(2)
+        closest_on_triangle(p, a, b, c).distance_squared(p) <= (1e-6 * self.cells.cell()).powi(2)
     }
 }
 
@@ -288,11 +259,6 @@ impl Plane {
         let (sa, sb) = (self.distance(surface, a), self.distance(surface, b));
         pa + (pb - pa) * (sa / (sa - sb))
     }
-}
-
-/// The grid cell holding `p`.
-fn cell_of(p: DVec3, cell: f64) -> [i64; 3] {
-    (p / cell).floor().to_array().map(|c| c as i64)
 }
 
 /// Appends `p` unless it repeats the last point.

@@ -8,53 +8,11 @@
 //! or border segment is listed in every cell its bounding box meets, and a query within `reach`
 //! of a point visits the cells that box meets.
 
-use crate::mesh::closest::{closest_on_segment, closest_on_triangle};
+use crate::mesh::cells::{nearest_facing, CellHash};
+use crate::mesh::closest::closest_on_segment;
 use crate::mesh::Mesh;
 use glam::DVec3;
 use std::collections::HashMap;
-
-/// Cells of a hash grid: cell key → ids of the items whose bounding box meets it.
-struct CellHash {
-    cell: f64,
-    cells: HashMap<[i64; 3], Vec<u32>>,
-}
-
-impl CellHash {
-    fn new(cell: f64) -> Self {
-        Self { cell, cells: HashMap::new() }
-    }
-
-    fn key(&self, p: DVec3) -> [i64; 3] {
-        let c = (p / self.cell).floor();
-        [c.x as i64, c.y as i64, c.z as i64]
-    }
-
-    fn insert(&mut self, id: u32, lo: DVec3, hi: DVec3) {
-        let (a, b) = (self.key(lo), self.key(hi));
-        for x in a[0]..=b[0] {
-            for y in a[1]..=b[1] {
-                for z in a[2]..=b[2] {
-                    self.cells.entry([x, y, z]).or_default().push(id);
-                }
-            }
-        }
-    }
-
-    /// Calls `f` on the ids listed in the cells that the box of half-side `reach` about `p`
-    /// meets (an id may come more than once).
-    fn around(&self, p: DVec3, reach: f64, mut f: impl FnMut(u32)) {
-        let (a, b) = (self.key(p - DVec3::splat(reach)), self.key(p + DVec3::splat(reach)));
-        for x in a[0]..=b[0] {
-            for y in a[1]..=b[1] {
-                for z in a[2]..=b[2] {
-                    if let Some(ids) = self.cells.get(&[x, y, z]) {
-                        ids.iter().for_each(|&i| f(i));
-                    }
-                }
-            }
-        }
-    }
-}
 
 /// The input surface and its border edges (edges of one triangle), indexed for nearest-point
 /// queries.
@@ -69,7 +27,6 @@ pub struct Surface<'m> {
 impl<'m> Surface<'m> {
     /// Indexes `mesh` in cells of `cell` mm (about the distance the queries reach).
     pub fn new(mesh: &'m Mesh, cell: f64) -> Self {
-        let cell = cell.max(1e-9);
         let mut triangles = CellHash::new(cell);
         let mut normals = Vec::with_capacity(mesh.faces.len());
         let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 3);
@@ -105,19 +62,8 @@ impl<'m> Surface<'m> {
     /// The point of the input surface nearest `p` within `reach`, among the triangles facing
     /// the same way as `n` (so a thin part's other side is not taken); `None` when there is none.
     pub fn nearest(&self, p: DVec3, n: DVec3, reach: f64) -> Option<DVec3> {
-        let mut best = (reach * reach, None);
-        self.triangles.around(p, reach, |t| {
-            if self.normals[t as usize].dot(n) <= 0.0 {
-                return;
-            }
-            let [a, b, c] = self.mesh.corners(t as usize).map(|v| v.as_dvec3());
-            let x = closest_on_triangle(p, a, b, c);
-            let d = x.distance_squared(p);
-            if d < best.0 {
-                best = (d, Some(x));
-            }
-        });
-        best.1
+        let corners = |t: u32| self.mesh.corners(t as usize).map(|v| v.as_dvec3());
+        nearest_facing(&self.triangles, p, n, reach, &self.normals, corners).map(|(_, x)| x)
     }
 
     /// The point of the input's border nearest `p` within `reach`, or `None`.

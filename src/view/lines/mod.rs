@@ -339,16 +339,18 @@ pub struct DrawnLines {
 
 /// The visible parts of each of `lines` (3D chains on the mesh, with the plate offsets of their
 /// depth lookup if any), each chain's pieces joined again across the hidden-line removal's small
-/// gaps, thinned and smoothed on the plate ([`shape`]); with the projected length the hidden-line
-/// removal took out of `lines` (measured before the finish, which shortens a curve a little).
+/// gaps, thinned and smoothed on the plate ([`shape`]), each with its plate length before that
+/// finish; with the projected length the hidden-line removal took out of `lines` (also measured
+/// before the finish). The corner cutting shortens a curve, a small loop by several per cent, so
+/// a crumb limit is held against the length before it (see [`draw`]).
 fn visible_chains(
     lines: &[Vec<DVec3>],
     offsets: Option<&[Vec<DVec2>]>,
     input: &LineInputs,
     visibility: LineVisibility,
     options: &LinesOptions,
-) -> (Vec<Vec<DVec2>>, f64) {
-    let per_line: Vec<(Vec<Vec<DVec2>>, f64)> = lines
+) -> (Vec<(Vec<DVec2>, f64)>, f64) {
+    let per_line: Vec<(Vec<(Vec<DVec2>, f64)>, f64)> = lines
         .par_iter()
         .enumerate()
         .map(|(k, line)| {
@@ -366,7 +368,9 @@ fn visible_chains(
             let joined = shape::rejoin(pieces, options.rejoin_gap_mm, closed);
             let finished = joined
                 .iter()
-                .map(|l| shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds))
+                .map(|l| {
+                    (shape::smooth(&shape::thin(l, shape::MIN_STEP_MM), options.smooth_rounds), polyline_length(l))
+                })
                 .collect();
             (finished, hidden)
         })
@@ -395,6 +399,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         options.silhouette_merge_mm,
     );
     let (style_lines, hidden) = visible_chains(&style_3d, None, input, on_surface, options);
+    let style_lines: Vec<Vec<DVec2>> = style_lines.into_iter().map(|(l, _)| l).collect();
     out.hidden_removed_mm += hidden;
     // A style line hugging the outer silhouette (a depth ring at the figure's rim, a slice over
     // the top of the head) would burn it twice, and the hidden-line test flickers along it where
@@ -415,8 +420,11 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
                       along_silhouette: bool|
      -> f64 {
         let (visible, hidden) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
+        // The crumb limit holds against the visible length as the mesh gives it, before the
+        // corner cutting: a 3.2 mm loop on the Buddha's robe was smoothed to 2.98 mm and dropped,
+        // though its fold is there to draw.
         let mut kept: Vec<Vec<DVec2>> =
-            visible.into_iter().filter(|l| polyline_length(l) >= options.min_chain_mm).collect();
+            visible.into_iter().filter(|(_, length)| *length >= options.min_chain_mm).map(|(l, _)| l).collect();
         out.hidden_removed_mm += hidden;
         if along_silhouette {
             kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);

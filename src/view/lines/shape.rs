@@ -29,6 +29,9 @@ pub fn is_closed(line: &[DVec2]) -> bool {
     line.len() >= 4 && line[0].distance(line[line.len() - 1]) < 1e-9
 }
 
+/// A chain turning back by more than this across a short step keeps the step in [`thin`].
+pub const HAIRPIN_DEG: f64 = 90.0;
+
 /// Points of a drawn chain closer than this to the previous point kept are dropped before the
 /// corner cutting ([`thin`]; the depth buffer's pixel).
 pub const MIN_STEP_MM: f64 = 0.1;
@@ -37,12 +40,31 @@ pub const MIN_STEP_MM: f64 = 0.1;
 /// (a closed chain stays closed). Where a level set passes close by a mesh vertex its crossings
 /// on the edges around that vertex bunch up into steps of hundredths of a millimetre turning
 /// every way: too small to see, but each is a corner [`smooth`] keeps and a tiny move for the
-/// laser.
+/// laser. A lone short step at a hairpin is kept (the steps before and after it are a full step
+/// long, and the one after turns back from the one before by more than [`HAIRPIN_DEG`]): where
+/// a contour ends in a cusp its turning step is often that short, and dropping it cut the tip
+/// off, leaving the
+/// recall's contour sample there with no line along it (all the misses left on the bunny and
+/// the Buddha were such steps, 0.01–0.09 mm).
 pub fn thin(line: &[DVec2], min_step: f64) -> Vec<DVec2> {
     let Some((&last, rest)) = line.split_last() else { return Vec::new() };
     let mut out: Vec<DVec2> = Vec::with_capacity(line.len());
-    for &p in rest {
-        if out.last().is_none_or(|q| q.distance(p) >= min_step) {
+    let cos_hairpin = HAIRPIN_DEG.to_radians().cos();
+    let turns_back = |a: DVec2, b: DVec2| match (a.try_normalize(), b.try_normalize()) {
+        (Some(u), Some(v)) => u.dot(v) < cos_hairpin,
+        _ => false,
+    };
+    for (i, &p) in rest.iter().enumerate() {
+        let keep = match out.as_slice() {
+            [] => true,
+            [.., q] if q.distance(p) >= min_step => true,
+            [.., o, q] => {
+                let next = line[i + 1];
+                next.distance(p) >= min_step && o.distance(*q) >= min_step && turns_back(*q - *o, next - p)
+            }
+            [_] => false,
+        };
+        if keep {
             out.push(p);
         }
     }
@@ -354,6 +376,28 @@ mod tests {
         assert_eq!(thin(&ring, MIN_STEP_MM), ring);
         let tiny = vec![DVec2::ZERO, DVec2::new(0.03, 0.0), DVec2::new(0.05, 0.0)];
         assert_eq!(thin(&tiny, MIN_STEP_MM), vec![DVec2::ZERO, DVec2::new(0.05, 0.0)]);
+    }
+
+    /// A hairpin whose turn is a 0.08 mm step (a contour's cusp): the step is kept, and after the
+    /// smoothing a drawn segment within 0.1 mm of the step's middle still runs within 30° of it,
+    /// as the recall asks; the same short step on a straight run is dropped.
+    #[test]
+    fn thinning_keeps_the_short_step_of_a_hairpin() {
+        let step = [DVec2::new(5.0, 0.0), DVec2::new(5.0, 0.08)];
+        let mut line: Vec<DVec2> = (0..=5).map(|k| DVec2::new(k as f64, 0.0)).collect();
+        line.push(step[1]);
+        line.extend((0..5).rev().map(|k| DVec2::new(k as f64, 0.08 + 0.1 * (5 - k) as f64)));
+        let thinned = thin(&line, MIN_STEP_MM);
+        assert_eq!(thinned, line, "nothing to drop");
+        let drawn = smooth(&thinned, 2);
+        let mid = (step[0] + step[1]) / 2.0;
+        let along = drawn.windows(2).any(|w| {
+            let d = (w[1] - w[0]).normalize();
+            point_segment(mid, w[0], w[1]).0 < 0.1 && d.dot(DVec2::Y).abs() >= 30f64.to_radians().cos()
+        });
+        assert!(along, "no drawn segment along the tip step: {drawn:?}");
+        let straight = vec![DVec2::ZERO, DVec2::X, DVec2::new(1.05, 0.02), DVec2::new(2.0, 0.0)];
+        assert_eq!(thin(&straight, MIN_STEP_MM), vec![DVec2::ZERO, DVec2::X, DVec2::new(2.0, 0.0)]);
     }
 
     #[test]

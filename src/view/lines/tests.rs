@@ -290,3 +290,35 @@ fn a_wireframe_style_keeps_the_contour_pieces_that_touch_nothing() {
     let (depth, _) = contours_with(&mesh, DVec3::Z, view, 2.0, &all_specks(Style::Depth));
     assert!(depth.is_empty(), "a line style drops them: {} left", depth.len());
 }
+
+/// The crumb limit of the accents holds against a chain's visible length as the mesh gives it,
+/// not after the corner cutting, which shortens a coarse loop (here 61.3 mm to 60.9; a 3.2 mm fold
+/// on the Buddha's robe was smoothed to 2.98 mm and dropped, though the recall's ray-cast
+/// contour counts it). A coarse sphere (icosphere of 80 faces, radius 10 at 1 plate mm per
+/// unit) seen from the front, with the limit set between the loop's smoothed and raw lengths:
+/// the loop is still drawn, and every point of the analytic silhouette circle has a drawn line
+/// within 1 mm running within 30° of the circle (the recall's test).
+#[test]
+fn a_loop_the_smoothing_shortens_below_the_crumb_limit_is_still_drawn() {
+    let mesh = icosphere(1, 10.0);
+    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, DVec3::Y);
+    let projector = Projector::new(Camera::new(&frame, front()), Projection::Orthographic, 1.0).unwrap();
+    let raw: Vec<Vec<DVec2>> = contours::occluding_contours(&mesh, &projector, 0)
+        .iter()
+        .map(|l| l.iter().map(|p| projector.project(*p).0).collect())
+        .collect();
+    assert_eq!(raw.len(), 1, "one contour loop");
+    let raw_mm = polyline_length(&raw[0]);
+    let smoothed_mm = polyline_length(&shape::smooth(&raw[0], LinesOptions::default().smooth_rounds));
+    assert!(smoothed_mm < raw_mm - 0.2, "the smoothing shortens the loop: {raw_mm} -> {smoothed_mm} mm");
+    let limit = (raw_mm + smoothed_mm) / 2.0;
+    let options = LinesOptions { style: Style::Grid, min_chain_mm: limit, ..LinesOptions::default() };
+    let (lines, _) = contours_with(&mesh, DVec3::Y, front(), 1.0, &options);
+    assert!(!lines.is_empty(), "the {raw_mm:.2} mm loop (smoothed {smoothed_mm:.2}) went as a crumb under {limit:.2}");
+    let index = SegmentIndex::of_polylines(lines.iter().map(|l| l.as_slice()), 1.0);
+    for i in 0..360 {
+        let a = (i as f64).to_radians();
+        let (p, tangent) = (DVec2::new(a.cos(), a.sin()) * 10.0, DVec2::new(-a.sin(), a.cos()));
+        assert!(index.near(p, Some(tangent), 1.0, 30.0), "the silhouette circle is not drawn at {p}");
+    }
+}

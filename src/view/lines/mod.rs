@@ -337,6 +337,9 @@ pub struct DrawnLines {
     pub hidden_removed_mm: f64,
 }
 
+/// A drawn chain (view coordinates) and its plate length before the finish ([`visible_chains`]).
+type Finished = (Vec<DVec2>, f64);
+
 /// The visible parts of each of `lines` (3D chains on the mesh, with the plate offsets of their
 /// depth lookup if any), each chain's pieces joined again across the hidden-line removal's small
 /// gaps, thinned and smoothed on the plate ([`shape`]), each with its plate length before that
@@ -349,8 +352,8 @@ fn visible_chains(
     input: &LineInputs,
     visibility: LineVisibility,
     options: &LinesOptions,
-) -> (Vec<(Vec<DVec2>, f64)>, f64) {
-    let per_line: Vec<(Vec<(Vec<DVec2>, f64)>, f64)> = lines
+) -> (Vec<Finished>, f64) {
+    let per_line: Vec<(Vec<Finished>, f64)> = lines
         .par_iter()
         .enumerate()
         .map(|(k, line)| {

@@ -56,6 +56,18 @@
 //! apart (the contours are engraved as accents in every style). `fill` under-rates the line
 //! styles: its cell is twice the median stroke, about 2 mm for slices and depth against a
 //! 3 mm pitch, so a fully hatched figure scores 0.8 (the grid's cell is 6–10 mm).
+//!
+//! `field` (issue \[field\], 2026-12-18, idle box, the same runs; contour_recall / fill /
+//! largest_share, field against grid): igea 0.9985 / 0.998 / 0.999 against 0.9981 / 1.000 / 0.998;
+//! nefertiti 1.000 / 0.993 / 0.999 against 1.000 / 1.000 / 0.998; armadillo 1.000 / 0.844 / 0.995
+//! against 0.9996 / 0.552 / 0.988; Buddha 0.99975 / 0.963 / 0.982 against 0.99969 / 0.955 / 0.978;
+//! bunny 0.99982 / 1.000 / 0.999 against the same recall / 0.964 / 0.999; the face range map – /
+//! 0.999 / 0.960 against – / 0.932 / 0.982 (its left ear is a separate piece of the scan, which
+//! the field draws on its own and the grid's U/V lines join across the gap). The field's quads
+//! are drawn on the surface ([`super::drape`]) and follow the brow, nose and limbs; on every scan
+//! but the busy Buddha they read as the subject better than the grid. The recall figures here
+//! are after the contour accents kept the loops that smoothing shortened under the crumb limit
+//! and the short steps of hairpin cusps (they had been missing 0.06–0.6% in both styles).
 
 pub mod contours;
 pub mod creases;

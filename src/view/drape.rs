@@ -29,10 +29,10 @@
 
 use crate::mesh::cells::{nearest_facing, CellHash};
 use crate::mesh::closest::closest_on_triangle;
+use crate::mesh::topology::{is_proper, EdgeTable};
 use crate::mesh::Mesh;
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Longest draped path, as a multiple of its chord (2: a cut that has to go that far round has
 /// left the quad it belongs to).
@@ -60,8 +60,13 @@ impl DrapeSurface {
     /// Indexes `mesh` (faces with repeated ids are left out).
     pub fn new(mesh: &Mesh) -> DrapeSurface {
         let points: Vec<DVec3> = mesh.points.iter().map(|p| p.as_dvec3()).collect();
-        let faces: Vec<[u32; 3]> =
-            mesh.faces.iter().copied().filter(|f| f[0] != f[1] && f[1] != f[2] && f[0] != f[2]).collect();
+        // The proper faces, renumbered in order: `index[mesh face]` is the drape's face.
+        let mut index = vec![NONE; mesh.faces.len()];
+        let mut faces: Vec<[u32; 3]> = Vec::with_capacity(mesh.faces.len());
+        for (i, f) in mesh.faces.iter().enumerate().filter(|(_, f)| is_proper(f)) {
+            index[i] = faces.len() as u32;
+            faces.push(*f);
+        }
         let corners = |f: &[u32; 3]| f.map(|v| points[v as usize]);
         let normals: Vec<DVec3> = faces
             .iter()
@@ -70,22 +75,21 @@ impl DrapeSurface {
                 (b - a).cross(c - a).normalize_or_zero()
             })
             .collect();
-        // The face across each side: sides keyed by their sorted ends; a side of one face is a
-        // border, of three or more a non-manifold edge: neither is walked across.
-        let mut sides: HashMap<(u32, u32), Vec<(u32, u8)>> = HashMap::with_capacity(faces.len() * 2);
-        for (i, f) in faces.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (f[k], f[(k + 1) % 3]);
-                sides.entry((a.min(b), a.max(b))).or_default().push((i as u32, k as u8));
-            }
-        }
+        // The face across each side, from the mesh's edge table: a side of one face is a border,
+        // of three or more a non-manifold edge: neither is walked across.
+        let side = |f: &[u32; 3], a: u32, b: u32| {
+            (0..3).find(|&k| (f[k] == a && f[(k + 1) % 3] == b) || (f[k] == b && f[(k + 1) % 3] == a))
+        };
         let mut across = vec![[NONE; 3]; faces.len()];
-        for users in sides.values() {
-            if let [(f, k), (g, j)] = users[..] {
-                across[f as usize][k as usize] = g;
-                across[g as usize][j as usize] = f;
+        EdgeTable::build(mesh).for_each_edge(|a, b, uses| {
+            if let [(_, f), (_, g)] = uses {
+                let (f, g) = (index[*f as usize], index[*g as usize]);
+                if let (Some(k), Some(j)) = (side(&faces[f as usize], a, b), side(&faces[g as usize], a, b)) {
+                    across[f as usize][k] = g;
+                    across[g as usize][j] = f;
+                }
             }
-        }
+        });
         let mut length = 0.0;
         for f in &faces {
             let [a, b, c] = corners(f);
@@ -515,23 +519,12 @@ pub(crate) mod tests {
     /// A roof over [−10, 10]² (1 mm triangles): `z = −slope·|x|`, the ridge along x = 0, wound
     /// toward +z.
     pub(crate) fn roof(slope: f64) -> Mesh {
-        let n = 20;
-        let mut points = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                let x = i as f64 - 10.0;
-                points.push(Vec3::new(x as f32, j as f32 - 10.0, (-slope * x.abs()) as f32));
-            }
+        let mut mesh = crate::mesh::shapes::grid(20, 20, 1.0);
+        for p in &mut mesh.points {
+            let x = p.x as f64 - 10.0;
+            *p = Vec3::new(x as f32, p.y - 10.0, (-slope * x.abs()) as f32);
         }
-        let id = |i: u32, j: u32| j * (n + 1) + i;
-        let mut faces = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                faces.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
-                faces.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
-            }
-        }
-        Mesh::new(points, faces)
+        mesh
     }
 
     /// A thin plate (two sheets 0.1 apart, facing away from each other): a point between them

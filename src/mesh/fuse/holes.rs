@@ -28,7 +28,9 @@ pub struct HoleReport {
 /// back to a vertex already on its path, so every open half-edge lands in exactly one loop (the
 /// capped cycles then meet only at the pinched vertex, and each border edge gets its second
 /// face). Chains that do not close (an open half-edge whose end has no open half-edge leaving
-/// it, possible only next to non-manifold edges) are not returned.
+/// it, possible only next to non-manifold edges) are walked first, from their start, so that
+/// they lose no loop they touch; such a chain is itself returned as a loop when its two ends
+/// share an edge (the usual case: the non-manifold edge it runs round), else dropped.
 pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
     let directed = sorted_half_edges(faces);
     let open: Vec<(u32, u32)> =
@@ -45,7 +47,23 @@ pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
     // Position of each vertex on the current walk (u32::MAX: not on it).
     let mut on_path = vec![u32::MAX; point_count];
     let mut loops = Vec::new();
-    for start in 0..open.len() {
+    // Walks start first where a chain starts (a vertex with more open half-edges leaving it than
+    // arriving, next to a flipped face): such a walk ends at the chain's dead end having cut
+    // off every cycle it went round, and loses only the chain itself. Started anywhere else, a
+    // walk can run into that dead end after going half round several loops joined at pinched
+    // vertices, and lose them all (on the fused face range map, 4 of its 13 open loops, the
+    // outer border among them).
+    let mut arriving = vec![0u32; point_count];
+    for &(_, b) in &open {
+        arriving[b as usize] += 1;
+    }
+    let chain_start = |k: usize| {
+        let a = open[k].0 as usize;
+        first[a + 1] - first[a] > arriving[a]
+    };
+    let starts: Vec<usize> =
+        (0..open.len()).filter(|&k| chain_start(k)).chain((0..open.len()).filter(|&k| !chain_start(k))).collect();
+    for start in starts {
         if used[start] {
             continue;
         }
@@ -79,6 +97,15 @@ pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
             match (first[v] as usize..first[v + 1] as usize).find(|&k| !used[k]) {
                 Some(k) => edge = k,
                 None => break,
+            }
+        }
+        // A dead end: the chain left is simple. Where its ends are the two ends of one edge (a
+        // non-manifold edge of three faces, which surface nets leave in an ambiguous cell: its
+        // one open side is taken as closed), the chain is the loop round that edge.
+        if path.len() >= 3 {
+            let (a, b) = (u64::from(path[path.len() - 1]), u64::from(path[0]));
+            if directed.binary_search(&(a << 32 | b)).is_ok() || directed.binary_search(&(b << 32 | a)).is_ok() {
+                loops.push(path.clone());
             }
         }
         for &v in &path {

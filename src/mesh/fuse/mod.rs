@@ -11,7 +11,10 @@
 //! 3. [`nets`]: the zero level by surface nets, only in observed cells, its open borders trimmed
 //!    back to the samples ([`nets::trim_unobserved_border`]);
 //! 4. [`pieces`]: floaters dropped (pieces under [`FuseOptions::floater_share`] of the largest);
-//! 5. [`holes`]: holes up to `close_holes_mm` across capped with a smooth membrane.
+//! 5. [`holes`]: holes up to `close_holes_mm` across capped with a smooth membrane;
+//! 6. [`zip`]: narrow gaps whose two borders face each other across at most `close_holes_mm`
+//!    (slits, the strip between two pieces) joined by a relaxed strip of triangles, and the
+//!    small loops left at the strips' ends capped by a second pass of [`holes`].
 //!
 //! Why this method (measured on the six scans, release build, this 2-core machine; see the
 //! branch's notes): the distance is accumulated only along each pass's own normals, so it needs
@@ -37,6 +40,7 @@ pub mod grid;
 pub mod holes;
 pub mod nets;
 pub mod pieces;
+pub mod zip;
 
 use crate::error::{Error, Result};
 use crate::mesh::simplify::hausdorff::{directed_distance, TriangleGrid};
@@ -128,8 +132,11 @@ pub struct FuseReport {
     pub pieces_out: usize,
     /// Holes capped.
     pub holes_closed: usize,
-    /// Holes left open (larger than `close_holes_mm`).
+    /// Holes left open (larger than `close_holes_mm` and not zipped).
     pub holes_left_open: usize,
+    /// Narrow gaps joined by a strip ([`zip`]): slits and the gaps between pieces whose borders
+    /// face each other across at most `close_holes_mm`.
+    pub gaps_zipped: usize,
     /// The hole-size limit used (mm).
     pub close_holes_mm: f64,
     /// Voxel edge used (mm).
@@ -266,8 +273,18 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     lap("floaters");
     let observed_faces = surface.faces.len();
     let (mut points, mut faces) = (surface.points, surface.faces);
-    let holes = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    // Caps first (a round hole takes a cap better than a strip), then the zipper on the narrow
+    // gaps the caps left, then caps again for the small loops at the ends of the strips.
+    let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    let gaps_zipped = zip::zip_gaps(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    let holes = if gaps_zipped > 0 {
+        let after = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+        holes::HoleReport { closed: capped.closed + after.closed, left_open: after.left_open }
+    } else {
+        capped
+    };
     let fused = Mesh::new(points, faces);
+    let pieces_out = if gaps_zipped > 0 { pieces::pieces(&fused).count() } else { kept };
     let fused_area = fused.surface_area();
     lap("holes");
 
@@ -282,9 +299,10 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let report = FuseReport {
         passes_detected,
         pieces_in: input_pieces.count(),
-        pieces_out: kept,
+        pieces_out,
         holes_closed: holes.closed,
         holes_left_open: holes.left_open,
+        gaps_zipped,
         close_holes_mm,
         voxel_mm: voxel,
         faces_in: mesh.faces.len(),

@@ -233,3 +233,118 @@ fn the_default_voxel_is_a_quarter_of_the_line_spacing_mapped_to_the_model() {
     let v = default_voxel_mm(Vec3::ZERO, Vec3::new(100.0, 200.0, 50.0), [150.0, 200.0], 2500);
     assert!((v - 0.25 * 12f64.sqrt()).abs() < 1e-9, "{v}");
 }
+
+/// Two flat sheets 20 mm wide in z = 0 facing +z: `y ∈ [0, 10]` and `y ∈ [10 + gap, 20 + gap]`
+/// at a 0.5 mm grid (the second one's winding flipped when `flip`, a sheet facing −z).
+fn two_sheets(gap: f32, lift: f32, flip: bool) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let a = crate::mesh::shapes::grid(40, 20, 0.5);
+    let mut b = a.clone();
+    for p in &mut b.points {
+        p.y += 10.0 + gap;
+        p.z += lift;
+    }
+    if flip {
+        b.faces.iter_mut().for_each(|f| f.swap(1, 2));
+    }
+    let m = join(&a, &b);
+    (m.points, m.faces)
+}
+
+#[test]
+fn two_sheets_across_a_narrow_parallel_gap_are_zipped_into_one_by_an_even_strip() {
+    let (mut points, mut faces) = two_sheets(3.0, 0.0, false);
+    let before = faces.len();
+    let zipped = zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5);
+    assert_eq!(zipped, 1);
+    let m = Mesh::new(points, faces);
+    assert_eq!(pieces::pieces(&m).count(), 1, "one piece");
+    let t = analyze(&m);
+    assert_eq!(t.nonmanifold_edges, 0);
+    let strip = before..m.faces.len();
+    assert!(strip.len() > 100, "rows of triangles, not one row of slivers: {} faces", strip.len());
+    let mut edges = Vec::new();
+    for i in strip.clone() {
+        // No fold: every strip triangle faces +z as the sheets do.
+        assert!(m.normals[i].z > 0.99, "strip face {i} normal {:?}", m.normals[i]);
+        let c = m.corners(i);
+        for p in c {
+            // Between the two borders (y = 10 and y = 13), within the sheets' width.
+            assert!((9.999..=13.001).contains(&p.y) && (-0.001..=20.001).contains(&p.x), "{p:?}");
+            assert!(p.z.abs() < 1e-4, "{p:?}");
+        }
+        for e in 0..3 {
+            edges.push(c[e].distance(c[(e + 1) % 3]));
+        }
+    }
+    // About the 0.5 mm step: none long, the mean near it.
+    let longest = edges.iter().copied().fold(0.0f32, f32::max);
+    let mean = edges.iter().sum::<f32>() / edges.len() as f32;
+    assert!(longest < 1.2, "longest strip edge {longest}");
+    assert!((0.4..0.8).contains(&mean), "mean strip edge {mean}");
+    // The strip fills the gap (20 × 3 mm over the sheets' 2 × 200 mm²) but for the corner
+    // vertices, whose border turns: at least 19 of its 20 mm.
+    assert!((457.0..=460.001).contains(&m.surface_area()), "{}", m.surface_area());
+}
+
+#[test]
+fn a_gap_wider_than_the_limit_stays_open() {
+    let (mut points, mut faces) = two_sheets(4.5, 0.0, false);
+    assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 0);
+    assert_eq!(pieces::pieces(&Mesh::new(points, faces)).count(), 2);
+}
+
+#[test]
+fn borders_facing_away_and_the_two_sides_of_a_wall_stay_apart() {
+    // Shingles: the second sheet lies 1.5 mm over the first and overlaps it by 2 mm, so the
+    // nearest borders (2.5 mm apart) each have the other on their closed side.
+    let (mut points, mut faces) = two_sheets(-2.0, 1.5, false);
+    assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 0);
+    // A sheet facing −z beside one facing +z across a 3 mm gap: the two sides of a wall.
+    let (mut points, mut faces) = two_sheets(3.0, 0.0, true);
+    assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 0);
+    // A stack of two sheets facing the same way 1 mm apart: the gap runs along the normal.
+    let (mut points, mut faces) = two_sheets(-10.0, 1.0, false);
+    assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 0);
+}
+
+#[test]
+fn a_long_narrow_slit_is_zipped_and_its_tips_capped() {
+    // A 30 × 20 mm sheet with a slit 20 mm long and 2 mm wide: its loop is 20 mm across, over
+    // the 4 mm limit of a cap.
+    let m = crate::mesh::shapes::grid(60, 40, 0.5);
+    let faces: Vec<[u32; 3]> = m
+        .faces
+        .iter()
+        .copied()
+        .filter(|f| {
+            let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
+            !(c.x > 5.0 && c.x < 25.0 && c.y > 9.0 && c.y < 11.0)
+        })
+        .collect();
+    let (mut points, mut faces) = (m.points.clone(), faces);
+    let before = holes::close_holes(&mut points, &mut faces, 4.0, 0.5);
+    assert_eq!(before, holes::HoleReport { closed: 0, left_open: 2 });
+    assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 1);
+    let after = holes::close_holes(&mut points, &mut faces, 4.0, 0.5);
+    assert_eq!(after.left_open, 1, "only the outer border: {after:?}");
+    let closed = Mesh::new(points, faces);
+    let t = analyze(&closed);
+    assert_eq!(t.boundary_edges, 200, "only the outer border is open");
+    assert_eq!(t.nonmanifold_edges, 0);
+    assert!(closed.normals.iter().all(|n| n.z > 0.99), "no fold");
+    assert!((closed.surface_area() - 600.0).abs() < 0.5, "{}", closed.surface_area());
+}
+
+#[test]
+fn fusing_two_sheets_across_a_narrow_gap_gives_one_piece() {
+    let (points, faces) = two_sheets(3.0, 0.0, false);
+    let input = Mesh::new(points, faces);
+    let (fused, report) = fuse(&input, &FuseOptions { close_holes_mm: Some(5.0), ..options(0.5) }).unwrap();
+    assert_eq!(report.pieces_in, 2);
+    assert!(report.gaps_zipped >= 1, "{report:?}");
+    assert_eq!(report.pieces_out, 1, "{report:?}");
+    assert_eq!(pieces::pieces(&fused).count(), 1);
+    assert_eq!(analyze(&fused).nonmanifold_edges, 0);
+    // The strip lies in the sheets' plane.
+    assert!(fused.points.iter().all(|p| p.z.abs() < 0.3), "a flat strip");
+}

@@ -67,6 +67,9 @@ const VOXELS_PER_AREA: f64 = 24.0;
 /// left alone, a raw range map (the face: 2.5%) is fused.
 pub const AUTO_BOUNDARY_SHARE: f64 = 0.01;
 
+/// Passes of the zipper at most (each joins what the strips of the one before left facing).
+const ZIP_PASSES: usize = 3;
+
 /// How to fuse.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuseOptions {
@@ -276,7 +279,16 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     // Caps first (a round hole takes a cap better than a strip), then the zipper on the narrow
     // gaps the caps left, then caps again for the small loops at the ends of the strips.
     let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
-    let gaps_zipped = zip::zip_gaps(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    // Zipped again where the first strips' end columns face each other across what is left of a
+    // gap (two strips side by side along one ear), until nothing more is joined.
+    let mut gaps_zipped = 0;
+    for _ in 0..ZIP_PASSES {
+        let zipped = zip::zip_gaps(&mut points, &mut faces, close_holes_mm, voxel as f32);
+        gaps_zipped += zipped;
+        if zipped == 0 {
+            break;
+        }
+    }
     let holes = if gaps_zipped > 0 {
         let after = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
         holes::HoleReport { closed: capped.closed + after.closed, left_open: after.left_open }

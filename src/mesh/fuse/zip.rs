@@ -41,8 +41,12 @@ pub const MIN_OPEN: f64 = 0.3;
 pub const COS_ALONG: f64 = -0.5;
 /// The two borders' normals within about 80° of each other.
 pub const COS_NORMAL: f64 = 0.17;
-/// A strip triangle's normal within about 80° of the ruled surface's between the two stretches.
-const COS_NO_FOLD: f64 = 0.17;
+/// A strip triangle turned more than 90° from the ruled surface between the two stretches is a
+/// fold (the borders are ragged at the voxel scale: a tiny triangle on them may stand at 80°).
+const COS_NO_FOLD: f64 = 0.0;
+/// A notch of a border is filled by the triangle of its vertex and neighbours when that
+/// triangle is within about 70° of the sheet's normal there.
+const COS_NOTCH: f64 = 0.34;
 /// The shorter stretch at least this share of the longer one's length (else the strip is a fan).
 pub const MIN_LENGTH_RATIO: f64 = 0.4;
 /// The fewest border vertices in a run that is zipped.
@@ -384,6 +388,16 @@ fn strip(
     faces: &[[u32; 3]],
     surface: &CellHash,
 ) -> Result<(Vec<Vec3>, Vec<[u32; 3]>), &'static str> {
+    // The borders' notches first: a row that steps back along the gap would fold the triangles
+    // on it.
+    let mut tris: Vec<[u32; 3]> = Vec::new();
+    let (a_all, na_all, b_all, nb_all) = (a, na, b, nb);
+    let (a, na) = unzag(points, a, na, false, &mut tris);
+    let (b, nb) = unzag(points, b, nb, true, &mut tris);
+    let (a, na, b, nb) = (&a[..], &na[..], &b[..], &nb[..]);
+    if a.len() < 2 || b.len() < 2 {
+        return Err("a stretch of one point");
+    }
     let pa: Vec<DVec3> = a.iter().map(|&v| points[v as usize].as_dvec3()).collect();
     let pb: Vec<DVec3> = b.iter().map(|&v| points[v as usize].as_dvec3()).collect();
     let (sa, sb) = (unit_arc(&pa), unit_arc(&pb));
@@ -440,7 +454,6 @@ fn strip(
             points[v as usize].as_dvec3()
         }
     };
-    let mut tris: Vec<[u32; 3]> = Vec::new();
     for r in 0..rows {
         ladder(&row_ids[r], &row_ids[r + 1], |v| position(v, &new), &mut tris);
     }
@@ -473,8 +486,12 @@ fn strip(
             expect[(v - base) as usize]
         } else if let Some(i) = a.iter().position(|&x| x == v) {
             ruled(sa[i])
+        } else if let Some(i) = b.iter().position(|&x| x == v) {
+            ruled(sb[i])
+        } else if let Some(i) = a_all.iter().position(|&x| x == v) {
+            na_all[i]
         } else {
-            ruled(sb[b.iter().position(|&x| x == v).expect("a strip corner is on a, b or new")])
+            nb_all[b_all.iter().position(|&x| x == v).expect("a strip corner is on a, b or new")]
         }
     };
     let min_area = 1e-4 * f64::from(step) * f64::from(step);
@@ -486,6 +503,28 @@ fn strip(
             return Err("a sliver of no area");
         }
         if n.normalize().dot(want) < COS_NO_FOLD {
+            if std::env::var_os("EDGELIT_TRACE_ZIP").is_some() {
+                let old = t.iter().filter(|&&v| v < base).count();
+                let sheet = t
+                    .iter()
+                    .filter_map(|&v| {
+                        a_all
+                            .iter()
+                            .position(|&x| x == v)
+                            .map(|i| na_all[i])
+                            .or_else(|| b_all.iter().position(|&x| x == v).map(|i| nb_all[i]))
+                    })
+                    .sum::<DVec3>()
+                    .normalize_or_zero();
+                eprintln!(
+                    "zip: fold {:.2} (sheet {:.2}) at {:.1?} {:.1?} {:.1?}, {old} border corners, rows {rows}, ruled {:.2?} a-side {}",
+                    n.normalize().dot(want),
+                    n.normalize().dot(sheet),
+                    c[0], c[1], c[2],
+                    want,
+                    t.iter().filter(|&&v| a.contains(&v)).count()
+                );
+            }
             return Err("a fold");
         }
         for e in 0..3 {
@@ -496,6 +535,38 @@ fn strip(
         }
     }
     Ok((new.iter().map(|p| p.as_vec3()).collect(), tris))
+}
+
+/// Takes the notches out of a border stretch (point ids `s` with their normals `n`): while a
+/// vertex steps back along the stretch's run (against the chord of the vertices three either
+/// side) or is stepped back from, and the triangle of it and its two neighbours faces the
+/// sheet's way, that triangle fills the notch (pushed to `tris`, wound as the strip: `b_side`
+/// for a stretch that runs against its loop) and the vertex leaves the row. The ends stay.
+fn unzag(points: &[Vec3], s: &[u32], n: &[DVec3], b_side: bool, tris: &mut Vec<[u32; 3]>) -> (Vec<u32>, Vec<DVec3>) {
+    let p = |v: u32| points[v as usize].as_dvec3();
+    let (mut ids, mut normals) = (s.to_vec(), n.to_vec());
+    let mut changed = true;
+    while changed && ids.len() > 2 {
+        changed = false;
+        let mut i = 1;
+        while i + 1 < ids.len() {
+            let m = ids.len();
+            let run = p(ids[(i + 3).min(m - 1)]) - p(ids[i.saturating_sub(3)]);
+            let back = (p(ids[i]) - p(ids[i - 1])).dot(run) <= 0.0 || (p(ids[i + 1]) - p(ids[i])).dot(run) <= 0.0;
+            let tri = if b_side { [ids[i - 1], ids[i], ids[i + 1]] } else { [ids[i + 1], ids[i], ids[i - 1]] };
+            let c = tri.map(p);
+            let area = (c[1] - c[0]).cross(c[2] - c[0]);
+            if back && area.length() > 1e-12 && area.normalize().dot(normals[i]) >= COS_NOTCH {
+                tris.push(tri);
+                ids.remove(i);
+                normals.remove(i);
+                changed = true;
+            } else {
+                i += 1;
+            }
+        }
+    }
+    (ids, normals)
 }
 
 /// Arc length along an open polyline, as a share of its length (0 to 1).

@@ -70,6 +70,14 @@ pub const AUTO_BOUNDARY_SHARE: f64 = 0.01;
 /// Passes of the zipper at most (each joins what the strips of the one before left facing).
 const ZIP_PASSES: usize = 3;
 
+/// The zipper runs on scans of at most this many layers (input area ÷ fused area before the
+/// caps). Where passes overlap (the Buddha: 3.3 layers), a gap none of them saw is a crevice deep
+/// in the shape, between an arm and the body, and a strip across it is a web: on the Buddha it
+/// took the field plate's largest_share from 0.992 to 0.971 and its fill from 0.977 to 0.956.
+/// One range map (the face: 0.97 layers) misses surface it saw at a grazing angle (the side of
+/// the head, slits at the hairline), and the strips stand for that.
+pub const ZIP_MAX_LAYERS: f64 = 1.5;
+
 /// How to fuse.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FuseOptions {
@@ -275,14 +283,17 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let surface = pieces::keep_pieces(&surface, &fused_pieces, keep);
     lap("floaters");
     let observed_faces = surface.faces.len();
+    let observed_layers = input_area / surface.surface_area().max(f64::MIN_POSITIVE);
     let (mut points, mut faces) = (surface.points, surface.faces);
     // Caps first (a round hole takes a cap better than a strip), then the zipper on the narrow
     // gaps the caps left, then caps again for the small loops at the ends of the strips.
     let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
     // Zipped again where the first strips' end columns face each other across what is left of a
-    // gap (two strips side by side along one ear), until nothing more is joined.
+    // gap (two strips side by side along one ear), until nothing more is joined; only a scan of
+    // about one layer (see ZIP_MAX_LAYERS).
     let mut gaps_zipped = 0;
-    for _ in 0..ZIP_PASSES {
+    let passes = if observed_layers <= ZIP_MAX_LAYERS { ZIP_PASSES } else { 0 };
+    for _ in 0..passes {
         let zipped = zip::zip_gaps(&mut points, &mut faces, close_holes_mm, voxel as f32);
         gaps_zipped += zipped;
         if zipped == 0 {

@@ -348,3 +348,17 @@ fn fusing_two_sheets_across_a_narrow_gap_gives_one_piece() {
     // The strip lies in the sheets' plane.
     assert!(fused.points.iter().all(|p| p.z.abs() < 0.3), "a flat strip");
 }
+
+#[test]
+fn overlapping_passes_are_not_zipped() {
+    // The two sheets twice, the second pass 0.2 mm over the first: two layers, where a gap no
+    // pass saw is taken for a crevice (ZIP_MAX_LAYERS), and left open.
+    let (points, faces) = two_sheets(3.0, 0.0, false);
+    let once = Mesh::new(points, faces);
+    let mut again = once.clone();
+    again.points.iter_mut().for_each(|p| p.z += 0.2);
+    let (_, report) = fuse(&join(&once, &again), &FuseOptions { close_holes_mm: Some(5.0), ..options(0.5) }).unwrap();
+    assert!(report.layers > ZIP_MAX_LAYERS, "{report:?}");
+    assert_eq!(report.gaps_zipped, 0, "{report:?}");
+    assert_eq!(report.pieces_out, 2, "{report:?}");
+}

@@ -32,6 +32,22 @@ pub struct HoleReport {
 /// they lose no loop they touch; such a chain is itself returned as a loop when its two ends
 /// share an edge (the usual case: the non-manifold edge it runs round), else dropped.
 pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
+    walk_loops(faces, point_count, Walk::ChainsFirst)
+}
+
+/// Where the walks of [`boundary_loops`] start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Walk {
+    /// Chains first, and a chain round a non-manifold edge kept as a loop: every loop is found.
+    ChainsFirst,
+    /// At each open half-edge in order, chains dropped: a walk that runs into a chain's dead end
+    /// loses the loops it went along (4 of the fused face's 13 open loops). The first cap pass of
+    /// [`super::fuse`] keeps this walk: capping the 72 more holes the complete walk finds on the
+    /// Buddha (each under the limit) turned its automatic view to its back (front −Z, not +Z).
+    InOrder,
+}
+
+fn walk_loops(faces: &[[u32; 3]], point_count: usize, walk: Walk) -> Vec<Vec<u32>> {
     let directed = sorted_half_edges(faces);
     let open: Vec<(u32, u32)> =
         directed.iter().filter(|&&e| is_open(&directed, e)).map(|&e| ((e >> 32) as u32, e as u32)).collect();
@@ -61,8 +77,12 @@ pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
         let a = open[k].0 as usize;
         first[a + 1] - first[a] > arriving[a]
     };
-    let starts: Vec<usize> =
-        (0..open.len()).filter(|&k| chain_start(k)).chain((0..open.len()).filter(|&k| !chain_start(k))).collect();
+    let starts: Vec<usize> = match walk {
+        Walk::ChainsFirst => {
+            (0..open.len()).filter(|&k| chain_start(k)).chain((0..open.len()).filter(|&k| !chain_start(k))).collect()
+        }
+        Walk::InOrder => (0..open.len()).collect(),
+    };
     for start in starts {
         if used[start] {
             continue;
@@ -102,7 +122,7 @@ pub fn boundary_loops(faces: &[[u32; 3]], point_count: usize) -> Vec<Vec<u32>> {
         // A dead end: the chain left is simple. Where its ends are the two ends of one edge (a
         // non-manifold edge of three faces, which surface nets leave in an ambiguous cell: its
         // one open side is taken as closed), the chain is the loop round that edge.
-        if path.len() >= 3 {
+        if walk == Walk::ChainsFirst && path.len() >= 3 {
             let (a, b) = (u64::from(path[path.len() - 1]), u64::from(path[0]));
             if directed.binary_search(&(a << 32 | b)).is_ok() || directed.binary_search(&(b << 32 | a)).is_ok() {
                 loops.push(path.clone());
@@ -142,11 +162,17 @@ fn is_open(directed: &[u64], e: u64) -> bool {
 
 /// Caps every boundary loop of the mesh `(points, faces)` whose diameter (twice the largest
 /// distance of a loop point from the loop's centroid) is at most `max_diameter` mm, adding points
-/// and faces; `step` (mm, > 0) is the ring spacing. Returns the report and the number of faces
+/// and faces; `step` (mm, > 0) is the ring spacing; `walk`: how the loops are found ([`Walk`]). Returns the report and the number of faces
 /// that were there before (the caps are the faces after it).
-pub fn close_holes(points: &mut Vec<Vec3>, faces: &mut Vec<[u32; 3]>, max_diameter: f64, step: f32) -> HoleReport {
+pub fn close_holes(
+    points: &mut Vec<Vec3>,
+    faces: &mut Vec<[u32; 3]>,
+    max_diameter: f64,
+    step: f32,
+    walk: Walk,
+) -> HoleReport {
     let mut report = HoleReport::default();
-    for lp in boundary_loops(faces, points.len()) {
+    for lp in walk_loops(faces, points.len(), walk) {
         let centroid = lp.iter().map(|&v| points[v as usize]).sum::<Vec3>() / lp.len() as f32;
         let radius = lp.iter().map(|&v| points[v as usize].distance(centroid)).fold(0.0f32, f32::max);
         if f64::from(2.0 * radius) > max_diameter {
@@ -234,7 +260,7 @@ mod tests {
         assert_eq!(faces.len(), 200 - 8);
         let (mut points, mut faces) = (m.points.clone(), faces);
         assert_eq!(boundary_loops(&faces, points.len()).len(), 2);
-        let report = close_holes(&mut points, &mut faces, 4.0, 0.5);
+        let report = close_holes(&mut points, &mut faces, 4.0, 0.5, Walk::ChainsFirst);
         assert_eq!(report, HoleReport { closed: 1, left_open: 1 });
         let capped = Mesh::new(points, faces);
         let t = analyze(&capped);
@@ -269,7 +295,7 @@ mod tests {
         sizes.sort_unstable();
         assert_eq!(sizes, vec![4, 4, 40]);
         let (mut points, mut faces) = (m.points.clone(), faces);
-        let report = close_holes(&mut points, &mut faces, 4.0, 0.5);
+        let report = close_holes(&mut points, &mut faces, 4.0, 0.5, Walk::ChainsFirst);
         assert_eq!(report, HoleReport { closed: 2, left_open: 1 });
         let t = analyze(&Mesh::new(points, faces));
         assert_eq!(t.boundary_edges, 40, "only the outer border is open");

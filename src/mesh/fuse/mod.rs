@@ -287,7 +287,7 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let (mut points, mut faces) = (surface.points, surface.faces);
     // Caps first (a round hole takes a cap better than a strip), then the zipper on the narrow
     // gaps the caps left, then caps again for the small loops at the ends of the strips.
-    let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32, holes::Walk::InOrder);
     // Zipped again where the first strips' end columns face each other across what is left of a
     // gap (two strips side by side along one ear), until nothing more is joined; only a scan of
     // about one layer (see ZIP_MAX_LAYERS).
@@ -301,7 +301,7 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
         }
     }
     let holes = if gaps_zipped > 0 {
-        let after = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+        let after = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32, holes::Walk::ChainsFirst);
         holes::HoleReport { closed: capped.closed + after.closed, left_open: after.left_open }
     } else {
         capped

@@ -322,10 +322,10 @@ fn a_long_narrow_slit_is_zipped_and_its_tips_capped() {
         })
         .collect();
     let (mut points, mut faces) = (m.points.clone(), faces);
-    let before = holes::close_holes(&mut points, &mut faces, 4.0, 0.5);
+    let before = holes::close_holes(&mut points, &mut faces, 4.0, 0.5, holes::Walk::ChainsFirst);
     assert_eq!(before, holes::HoleReport { closed: 0, left_open: 2 });
     assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 1);
-    let after = holes::close_holes(&mut points, &mut faces, 4.0, 0.5);
+    let after = holes::close_holes(&mut points, &mut faces, 4.0, 0.5, holes::Walk::ChainsFirst);
     assert_eq!(after.left_open, 1, "only the outer border: {after:?}");
     let closed = Mesh::new(points, faces);
     let t = analyze(&closed);

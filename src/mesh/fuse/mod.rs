@@ -28,12 +28,23 @@
 //! than about a voxel to another surface facing the other way (a wall under two voxels thick) is
 //! resolved from the side with more samples only.
 //!
-//! The face range map fuses into 2 pieces, the face and its ear, and that is left so: the ear is
-//! a piece of its own in the scan, its border 10.0 mm from the face's at the closest (9.5 mm
-//! after fusion) and within 13 mm of it over only 32 mm. Joining them is no hole of the
-//! `--close-holes` rule (a boundary loop at most 5% of the diagonal across, 13 mm here): there
-//! is no loop between them, and the gap a cap would have to span, the two borders along 32 mm
-//! and 10–13 mm apart, is about three times that size, a strip of surface the scan never saw.
+//! The face range map, zipped (release build, this 2-core machine): it fused into 2 pieces, the
+//! face and its left ear, with 9 loops left open, among them slits on the forehead and at the
+//! hairline up to 100 mm long but under 13 mm wide, which the caps (loops up to
+//! `close_holes_mm` = 13.0 mm across) cannot take. The ear is a piece of its own in the scan,
+//! its border 10.0 mm from the face's at the closest and within 13 mm of it over 32 mm: the side
+//! of the head, which the scanner saw only at a grazing angle. The zipper ([`zip`], 3 passes)
+//! now lays 50 strips: the ear joins the cheek through strips 10–12.5 mm across (rows of 14
+//! points at the 0.81 mm voxel), the forehead slit and most of the hairline's close, and the
+//! second cap pass takes the small loops left at the strips' ends: 1 piece, 63 holes capped, 7
+//! loops left open (the outer border, the wide gaps of the hair at the top, a notch at the
+//! hairline, and stretches under the chin whose borders do not face each other or where the
+//! partner stretch is under 0.4 of the other's length, a fan), Hausdorff unchanged (0.87 mm:
+//! strips and caps are not measured against the input). `--style field` plate: largest_share
+//! 0.960 → 1.000, fill 0.999 → 0.998; `--style grid`: largest_share 0.982 → 0.999, fill 0.932 →
+//! 0.950. Left open on purpose: gaps wider than the limit (the hair's), borders that face away
+//! from each other or are the two sides of a thin wall (opposite normals), and every gap of a
+//! scan of overlapping passes ([`ZIP_MAX_LAYERS`]: the Buddha, which fuses as before).
 
 pub mod field;
 pub mod grid;

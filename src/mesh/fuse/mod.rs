@@ -11,7 +11,10 @@
 //! 3. [`nets`]: the zero level by surface nets, only in observed cells, its open borders trimmed
 //!    back to the samples ([`nets::trim_unobserved_border`]);
 //! 4. [`pieces`]: floaters dropped (pieces under [`FuseOptions::floater_share`] of the largest);
-//! 5. [`holes`]: holes up to `close_holes_mm` across capped with a smooth membrane.
+//! 5. [`holes`]: holes up to `close_holes_mm` across capped with a smooth membrane;
+//! 6. [`zip`]: narrow gaps whose two borders face each other across at most `close_holes_mm`
+//!    (slits, the strip between two pieces) joined by a relaxed strip of triangles, and the
+//!    small loops left at the strips' ends capped by a second pass of [`holes`].
 //!
 //! Why this method (measured on the six scans, release build, this 2-core machine; see the
 //! branch's notes): the distance is accumulated only along each pass's own normals, so it needs
@@ -25,18 +28,30 @@
 //! than about a voxel to another surface facing the other way (a wall under two voxels thick) is
 //! resolved from the side with more samples only.
 //!
-//! The face range map fuses into 2 pieces, the face and its ear, and that is left so: the ear is
-//! a piece of its own in the scan, its border 10.0 mm from the face's at the closest (9.5 mm
-//! after fusion) and within 13 mm of it over only 32 mm. Joining them is no hole of the
-//! `--close-holes` rule (a boundary loop at most 5% of the diagonal across, 13 mm here): there
-//! is no loop between them, and the gap a cap would have to span, the two borders along 32 mm
-//! and 10–13 mm apart, is about three times that size, a strip of surface the scan never saw.
+//! The face range map, zipped (release build, this 2-core machine): it fused into 2 pieces, the
+//! face and its left ear, with 9 loops left open, among them slits on the forehead and at the
+//! hairline up to 100 mm long but under 13 mm wide, which the caps (loops up to
+//! `close_holes_mm` = 13.0 mm across) cannot take. The ear is a piece of its own in the scan,
+//! its border 10.0 mm from the face's at the closest and within 13 mm of it over 32 mm: the side
+//! of the head, which the scanner saw only at a grazing angle. The zipper ([`zip`], 3 passes)
+//! now lays 50 strips: the ear joins the cheek through strips 10–12.5 mm across (rows of 14
+//! points at the 0.81 mm voxel), the forehead slit and most of the hairline's close, and the
+//! second cap pass takes the small loops left at the strips' ends: 1 piece, 63 holes capped, 7
+//! loops left open (the outer border, the wide gaps of the hair at the top, a notch at the
+//! hairline, and stretches under the chin whose borders do not face each other or where the
+//! partner stretch is under 0.4 of the other's length, a fan), Hausdorff unchanged (0.87 mm:
+//! strips and caps are not measured against the input). `--style field` plate: largest_share
+//! 0.960 → 1.000, fill 0.999 → 0.998; `--style grid`: largest_share 0.982 → 0.999, fill 0.932 →
+//! 0.950. Left open on purpose: gaps wider than the limit (the hair's), borders that face away
+//! from each other or are the two sides of a thin wall (opposite normals), and every gap of a
+//! scan of overlapping passes ([`ZIP_MAX_LAYERS`]: the Buddha, which fuses as before).
 
 pub mod field;
 pub mod grid;
 pub mod holes;
 pub mod nets;
 pub mod pieces;
+pub mod zip;
 
 use crate::error::{Error, Result};
 use crate::mesh::simplify::hausdorff::{directed_distance, TriangleGrid};
@@ -62,6 +77,17 @@ const VOXELS_PER_AREA: f64 = 24.0;
 /// (boundary edges ÷ faces): a reconstruction with a few holes in its base (the bunny: 0.3%) is
 /// left alone, a raw range map (the face: 2.5%) is fused.
 pub const AUTO_BOUNDARY_SHARE: f64 = 0.01;
+
+/// Passes of the zipper at most (each joins what the strips of the one before left facing).
+const ZIP_PASSES: usize = 3;
+
+/// The zipper runs on scans of at most this many layers (input area ÷ fused area before the
+/// caps). Where passes overlap (the Buddha: 3.3 layers), a gap none of them saw is a crevice deep
+/// in the shape, between an arm and the body, and a strip across it is a web: on the Buddha it
+/// took the field plate's largest_share from 0.992 to 0.971 and its fill from 0.977 to 0.956.
+/// One range map (the face: 0.97 layers) misses surface it saw at a grazing angle (the side of
+/// the head, slits at the hairline), and the strips stand for that.
+pub const ZIP_MAX_LAYERS: f64 = 1.5;
 
 /// How to fuse.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -128,8 +154,11 @@ pub struct FuseReport {
     pub pieces_out: usize,
     /// Holes capped.
     pub holes_closed: usize,
-    /// Holes left open (larger than `close_holes_mm`).
+    /// Holes left open (larger than `close_holes_mm` and not zipped).
     pub holes_left_open: usize,
+    /// Narrow gaps joined by a strip ([`zip`]): slits and the gaps between pieces whose borders
+    /// face each other across at most `close_holes_mm`.
+    pub gaps_zipped: usize,
     /// The hole-size limit used (mm).
     pub close_holes_mm: f64,
     /// Voxel edge used (mm).
@@ -265,9 +294,31 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let surface = pieces::keep_pieces(&surface, &fused_pieces, keep);
     lap("floaters");
     let observed_faces = surface.faces.len();
+    let observed_layers = input_area / surface.surface_area().max(f64::MIN_POSITIVE);
     let (mut points, mut faces) = (surface.points, surface.faces);
-    let holes = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32);
+    // Caps first (a round hole takes a cap better than a strip), then the zipper on the narrow
+    // gaps the caps left, then caps again for the small loops at the ends of the strips.
+    let capped = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32, holes::Walk::InOrder);
+    // Zipped again where the first strips' end columns face each other across what is left of a
+    // gap (two strips side by side along one ear), until nothing more is joined; only a scan of
+    // about one layer (see ZIP_MAX_LAYERS).
+    let mut gaps_zipped = 0;
+    let passes = if observed_layers <= ZIP_MAX_LAYERS { ZIP_PASSES } else { 0 };
+    for _ in 0..passes {
+        let zipped = zip::zip_gaps(&mut points, &mut faces, close_holes_mm, voxel as f32);
+        gaps_zipped += zipped;
+        if zipped == 0 {
+            break;
+        }
+    }
+    let holes = if gaps_zipped > 0 {
+        let after = holes::close_holes(&mut points, &mut faces, close_holes_mm, voxel as f32, holes::Walk::ChainsFirst);
+        holes::HoleReport { closed: capped.closed + after.closed, left_open: after.left_open }
+    } else {
+        capped
+    };
     let fused = Mesh::new(points, faces);
+    let pieces_out = if gaps_zipped > 0 { pieces::pieces(&fused).count() } else { kept };
     let fused_area = fused.surface_area();
     lap("holes");
 
@@ -282,9 +333,10 @@ pub fn fuse(mesh: &Mesh, options: &FuseOptions) -> Result<(Mesh, FuseReport)> {
     let report = FuseReport {
         passes_detected,
         pieces_in: input_pieces.count(),
-        pieces_out: kept,
+        pieces_out,
         holes_closed: holes.closed,
         holes_left_open: holes.left_open,
+        gaps_zipped,
         close_holes_mm,
         voxel_mm: voxel,
         faces_in: mesh.faces.len(),

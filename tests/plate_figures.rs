@@ -47,8 +47,8 @@ fn the_demo_scans_slices_plate_is_one_piece() {
 /// - nefertiti 1.000 / 1.000 / 1 / 0 (1.000 / 0.919 / 7 / 2)
 /// - armadillo 0.848 / 1.000 / 1 / 0 (0.849 / 0.942 / 9 / 5)
 /// - Buddha 0.968 / 1.000 / 1 / 0 (0.973 / 0.939 / 19 / 13)
-/// - face 0.992 / 0.939 / 4 / 0 (0.992 / 0.848 / 17 / 6; its ear is a piece of its own in the
-///   scan, 10 mm from the face: see the fuse module docs)
+/// - face 0.992 / 0.939 / 4 / 0 (0.992 / 0.848 / 17 / 6; its ear was a piece of its own in the
+///   scan, 10 mm from the face, until the fuse's zipper joined it: see the fuse module docs)
 /// - bunny 0.991 / 1.000 / 1 / 0 (0.991 / 0.889 / 8 / 3)
 ///
 /// The floors (the Buddha's, largest_share 0.95, lone_quads 3 and fill 0.9, are checked by
@@ -81,9 +81,10 @@ fn the_scans_meet_the_issues_plate_figures_on_the_default_style() {
         eprintln!("face: {q}");
         assert!(figure(q, "fill") >= 0.9, "{q}");
         assert_eq!(q["lone_quads"], 0, "{q}");
-        // The face sheet and its ear, nothing else (the ear is 10 mm from the face's border in
-        // the scan, a strip no hole of the 13 mm limit spans).
-        assert_eq!(report["fuse"]["pieces_out"], 2, "{}", report["fuse"]);
+        // One piece: the fuse's zipper joins the ear (a separate piece of the scan, 10-13 mm from
+        // the face's border over 32 mm) to the cheek, and closes the slits of the forehead.
+        assert_eq!(report["fuse"]["pieces_out"], 1, "{}", report["fuse"]);
+        assert!(report["fuse"]["gaps_zipped"].as_u64().unwrap() > 0, "{}", report["fuse"]);
     }
 }
 

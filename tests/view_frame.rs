@@ -108,11 +108,24 @@ fn the_fused_buddha_stands_on_its_pedestal() {
 
 /// The face range map against the table: seen from where its scanner stood (the direction its
 /// whole sheet faces with a margin, not its mean normal, which the brow and nose tip 7° down),
-/// upright by its mirror plane fitted about that direction (4.5° from the table's +Y on the run
-/// mesh: the head is slightly rolled in the scan).
+/// within 20° of the table's front, and upright by its mirror plane fitted about that direction.
+/// Upright is measured as the plate shows it: the roll of the found up from the table's +Y, both
+/// taken across the found front (an up at right angles to a front pitched by some degrees is that
+/// many degrees off +Y whatever the roll, and the pitch is the front's tolerance). The head is
+/// slightly rolled in the scan: 4.5° before the fuse's zipper joined the left ear to the cheek,
+/// 5.5° since (the strip on one side only moves the mirror plane; the front pitched 6.3° down).
 #[test]
 fn the_face_range_map_faces_the_viewer_upright() {
-    scans_face_the_viewer_upright("the_face_range_map_faces_the_viewer_upright", &["face-rangemap-raw-166k.stl"]);
+    let test = "the_face_range_map_faces_the_viewer_upright";
+    let Some(path) = scans::scan_or_skip(test, "face-rangemap-raw-166k.stl") else { return };
+    let mesh = load_mesh(&path, &LoadOptions::default()).unwrap().mesh;
+    let stages = mesh_stages(mesh, &MeshStageOptions::default()).unwrap();
+    let f = &stages.frame;
+    assert!(degrees(f.front, DVec3::Z) < 20.0, "{f:?}");
+    let table_up = (DVec3::Y - f.front * DVec3::Y.dot(f.front)).normalize();
+    let roll = degrees(f.up - f.front * f.up.dot(f.front), table_up);
+    assert!(roll < 6.0, "roll {roll:.2}°: {f:?}");
+    assert_eq!(stages.quad.axis_source, "given");
 }
 
 fn scans_face_the_viewer_upright(test: &str, files: &[&str]) {

@@ -62,8 +62,10 @@
 //! nefertiti 1.000 / 0.993 / 0.999 against 1.000 / 1.000 / 0.998; armadillo 1.000 / 0.844 / 0.995
 //! against 0.9996 / 0.552 / 0.988; Buddha 0.99975 / 0.963 / 0.982 against 0.99969 / 0.955 / 0.978;
 //! bunny 0.99982 / 1.000 / 0.999 against the same recall / 0.964 / 0.999; the face range map – /
-//! 0.999 / 0.960 against – / 0.932 / 0.982 (its left ear is a separate piece of the scan, which
-//! the field draws on its own and the grid's U/V lines join across the gap). The field's quads
+//! 0.999 / 0.960 against – / 0.932 / 0.982 (its left ear was a separate piece of the scan, which
+//! the field drew on its own and the grid's U/V lines joined across the gap; since the fuse's
+//! zipper joins the ear to the cheek and closes the forehead's slits, 0.998 / 1.000 against – /
+//! 0.950 / 0.999). The field's quads
 //! are drawn on the surface ([`super::drape`]) and follow the brow, nose and limbs; on every scan
 //! but the busy Buddha they read as the subject better than the grid. The recall figures here
 //! are after the contour accents kept the loops that smoothing shortened under the crumb limit

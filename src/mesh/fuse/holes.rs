@@ -162,8 +162,8 @@ fn is_open(directed: &[u64], e: u64) -> bool {
 
 /// Caps every boundary loop of the mesh `(points, faces)` whose diameter (twice the largest
 /// distance of a loop point from the loop's centroid) is at most `max_diameter` mm, adding points
-/// and faces; `step` (mm, > 0) is the ring spacing; `walk`: how the loops are found ([`Walk`]). Returns the report and the number of faces
-/// that were there before (the caps are the faces after it).
+/// and faces; `step` (mm, > 0) is the ring spacing; `walk`: how the loops are found ([`Walk`]).
+/// Returns what was capped and left open (the caps are the faces after those there were).
 pub fn close_holes(
     points: &mut Vec<Vec3>,
     faces: &mut Vec<[u32; 3]>,
@@ -239,6 +239,7 @@ fn cap(points: &mut Vec<Vec3>, faces: &mut Vec<[u32; 3]>, lp: &[u32], centroid: 
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::grid_with_hole;
     use super::*;
     use crate::mesh::shapes::grid;
     use crate::mesh::topology::analyze;
@@ -247,18 +248,8 @@ mod tests {
     #[test]
     fn a_square_hole_in_a_plane_is_capped_flat_and_the_border_stays_open() {
         // A 10 × 10 grid with its middle 2 × 2 squares (8 faces) removed.
-        let m = grid(10, 10, 1.0);
-        let faces: Vec<[u32; 3]> = m
-            .faces
-            .iter()
-            .copied()
-            .filter(|f| {
-                let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
-                !(c.x > 4.0 && c.x < 6.0 && c.y > 4.0 && c.y < 6.0)
-            })
-            .collect();
+        let (mut points, mut faces) = grid_with_hole(10, 10, 1.0, [4.0, 4.0], [6.0, 6.0]);
         assert_eq!(faces.len(), 200 - 8);
-        let (mut points, mut faces) = (m.points.clone(), faces);
         assert_eq!(boundary_loops(&faces, points.len()).len(), 2);
         let report = close_holes(&mut points, &mut faces, 4.0, 0.5, Walk::ChainsFirst);
         assert_eq!(report, HoleReport { closed: 1, left_open: 1 });

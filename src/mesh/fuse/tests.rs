@@ -6,6 +6,23 @@ use crate::mesh::shapes::{icosphere, torus};
 use crate::mesh::topology::analyze;
 use std::collections::HashSet;
 
+/// A flat grid of `nx × ny` squares of side `spacing` ([`crate::mesh::shapes::grid`]) without the
+/// faces whose centroid lies strictly inside the rectangle `lo`–`hi` (x, y): a sheet with a
+/// rectangular hole, as its points (all of the grid's) and faces.
+pub(super) fn grid_with_hole(nx: u32, ny: u32, spacing: f32, lo: [f32; 2], hi: [f32; 2]) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let m = crate::mesh::shapes::grid(nx, ny, spacing);
+    let faces = m
+        .faces
+        .iter()
+        .copied()
+        .filter(|f| {
+            let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
+            !(c.x > lo[0] && c.x < hi[0] && c.y > lo[1] && c.y < hi[1])
+        })
+        .collect();
+    (m.points, faces)
+}
+
 /// V − E + F with the edges counted from scratch.
 fn euler_characteristic(m: &Mesh) -> i64 {
     let mut edges = HashSet::new();
@@ -311,17 +328,7 @@ fn borders_facing_away_and_the_two_sides_of_a_wall_stay_apart() {
 fn a_long_narrow_slit_is_zipped_and_its_tips_capped() {
     // A 30 × 20 mm sheet with a slit 20 mm long and 2 mm wide: its loop is 20 mm across, over
     // the 4 mm limit of a cap.
-    let m = crate::mesh::shapes::grid(60, 40, 0.5);
-    let faces: Vec<[u32; 3]> = m
-        .faces
-        .iter()
-        .copied()
-        .filter(|f| {
-            let c = f.iter().map(|&v| m.points[v as usize]).sum::<Vec3>() / 3.0;
-            !(c.x > 5.0 && c.x < 25.0 && c.y > 9.0 && c.y < 11.0)
-        })
-        .collect();
-    let (mut points, mut faces) = (m.points.clone(), faces);
+    let (mut points, mut faces) = grid_with_hole(60, 40, 0.5, [5.0, 9.0], [25.0, 11.0]);
     let before = holes::close_holes(&mut points, &mut faces, 4.0, 0.5, holes::Walk::ChainsFirst);
     assert_eq!(before, holes::HoleReport { closed: 0, left_open: 2 });
     assert_eq!(zip::zip_gaps(&mut points, &mut faces, 4.0, 0.5), 1);

@@ -91,6 +91,10 @@ fn main() {
             let file = out.join(format!("{name}-in.obj"));
             let mut w = std::io::BufWriter::new(std::fs::File::create(&file).expect("obj file"));
             write_obj(&mut w, &mesh.points, &mesh.faces).expect("obj written");
+            // The subject's up the field was aligned with, for examples/field_diag to run the same.
+            let up = stages.frame.up;
+            std::fs::write(out.join(format!("{name}-up.txt")), format!("{} {} {}\n", up.x, up.y, up.z))
+                .expect("up file");
         }
     }
     record.finish();

@@ -5,6 +5,11 @@
 //! input triangles whose centroid lies farther than half a spacing from every quad, grouped into
 //! connected patches (area share, triangles, on the input's border or not), and the rest of the
 //! area deficit (covered but flattened).
+//!
+//! The field runs with the subject's up the bench wrote beside each input (`<scan>-up.txt`; found
+//! again from the mesh when there is none), and with FieldOptions' defaults but for these, from
+//! the environment: TARGET (quads, 5000), FIT_IT (fit rounds), FIT_SPRING (the fit's spring),
+//! FPS (finest position sweeps); EDGELIT_DIAG_OUT=dir writes each scan's quads there.
 
 use edgelit::mesh::frame::{find_frame, FrameOptions};
 use edgelit::mesh::load::{load_mesh, LoadOptions};
@@ -28,11 +33,30 @@ fn main() {
     for name in scans {
         let path = format!("{dir}/{name}-in.obj");
         let mesh = load_mesh(std::path::Path::new(&path), &LoadOptions::default()).expect("loads").mesh;
-        let frame = find_frame(&mesh, &FrameOptions::default());
+        // The bench's up when it wrote one beside the input (the same field as the bench's), else found again.
+        let up = std::fs::read_to_string(format!("{dir}/{name}-up.txt"))
+            .ok()
+            .and_then(|t| {
+                let v: Vec<f64> = t.split_whitespace().filter_map(|x| x.parse().ok()).collect();
+                (v.len() == 3).then(|| DVec3::new(v[0], v[1], v[2]))
+            })
+            .unwrap_or_else(|| find_frame(&mesh, &FrameOptions::default()).up);
         let options = FieldOptions {
             density: Density::TargetQuads(std::env::var("TARGET").ok().and_then(|t| t.parse().ok()).unwrap_or(5_000)),
-            up: frame.up,
+            up,
             drop_nonmanifold: true,
+            fit_iterations: std::env::var("FIT_IT")
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(edgelit::mesh::quad::field::fit::FIT_ITERATIONS),
+            fit_spring: std::env::var("FIT_SPRING")
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(edgelit::mesh::quad::field::fit::FIT_SPRING),
+            finest_position_sweeps: std::env::var("FPS")
+                .ok()
+                .and_then(|t| t.parse().ok())
+                .unwrap_or(FieldOptions::default().finest_position_sweeps),
             ..FieldOptions::default()
         };
         let t = std::time::Instant::now();

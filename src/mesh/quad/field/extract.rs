@@ -34,7 +34,7 @@ use super::orientation::any_tangent;
 use super::snap::Surface;
 use crate::mesh::quad::{REGULAR_MAX_ANGLE_DEG, REGULAR_MIN_ANGLE_DEG};
 use crate::mesh::topology::UnionFind;
-use crate::mesh::{Mesh, QuadMesh};
+use crate::mesh::QuadMesh;
 use glam::{DVec3, Vec3};
 use std::collections::HashMap;
 
@@ -61,6 +61,10 @@ pub struct Extracted {
     pub hexagon_splits: usize,
     /// Quad vertices moved onto the input's border.
     pub rim_vertices: usize,
+    /// For each output vertex, whether it is a border vertex of the quads lying on the input's
+    /// border (within a hundredth of a lattice cell): [`fit`](super::fit) holds these, so
+    /// the rim stays on the rim.
+    pub on_rim: Vec<bool>,
     /// Border loops of the traced faces that are no border of the input, filled ([`holes`]).
     pub holes: holes::Filled,
     /// Pairs of traced triangles sharing an edge that were merged into one quad.
@@ -70,7 +74,10 @@ pub struct Extracted {
 /// Extracts the quads from the solved fields on level 0 of `mesh` (`o` lattice points nearest
 /// each vertex, `s` the lattice spacing: twice the output's) and the whole lattice offsets of
 /// its edges ([`lattice_offsets`](super::flow::lattice_offsets)).
-pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f64) -> Extracted {
+///
+/// `surface` is the triangle mesh indexed ([`Surface::new`], cells of half a lattice spacing;
+/// the fit after this reuses it).
+pub fn extract(surface: &Surface, level: &Level, o: &[DVec3], offsets: &Offsets, s: f64) -> Extracted {
     let count = level.len();
     // 1. Classify the edges by their whole lattice offsets (from `flow`).
     let mut uf = UnionFind::new(count);
@@ -127,7 +134,6 @@ pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f6
         list.sort_by(|x, y| key(x).total_cmp(&key(y)).then(x.cmp(y)));
     }
     // 3. Trace faces: every orbit of the directed edges, cut into simple loops at repeated vertices.
-    let surface = Surface::new(mesh, 0.5 * s);
     let mut used: Vec<Vec<bool>> = adj.iter().map(|l| vec![false; l.len()]).collect();
     let mut out = Extracted::default();
     let mut faces: Vec<Vec<u32>> = Vec::new();
@@ -150,7 +156,7 @@ pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f6
                 (u, slot) = (v, next);
             }
             for face in simple_loops(orbit) {
-                match keep_loop(face, &pos, &nrm, &surface, s) {
+                match keep_loop(face, &pos, &nrm, surface, s) {
                     Kept::Faces(pieces) => {
                         if pieces.len() > 1 {
                             out.long_loops_split += 1;
@@ -169,14 +175,14 @@ pub fn extract(mesh: &Mesh, level: &Level, o: &[DVec3], offsets: &Offsets, s: f6
         }
     }
     // The border loops left that are no border of the input, filled.
-    out.holes = holes::fill(&mut faces, &mut pos, &mut nrm, &surface, s);
+    out.holes = holes::fill(&mut faces, &mut pos, &mut nrm, surface, s);
     // 4. Fewer singular vertices.
     out.doublets = remove_doublets(&mut faces);
     out.triangle_pairs = merge_triangle_pairs(&mut faces, &pos);
     out.hexagon_splits = split_hexagons(&mut faces, &pos, s);
     // 5. Split into quads, the rim out to the input's rim.
     let (mut mesh_out, normals) = split(&faces, &pos, &nrm);
-    out.rim_vertices = snap_rim(&mut mesh_out, &normals, &surface, s);
+    (out.rim_vertices, out.on_rim) = snap_rim(&mut mesh_out, &normals, surface, s);
     out.mesh = mesh_out;
     out
 }
@@ -671,12 +677,13 @@ fn split(faces: &[Vec<u32>], pos: &[DVec3], nrm: &[DVec3]) -> (QuadMesh, Vec<DVe
 /// edge of one quad) within [`RIM_REACH`] lattice cells `s` of the input's border moves onto it, and the two
 /// rows of vertices inside are evened out between (three passes of moving each to its
 /// neighbours' mean in its tangent plane), then put back on the surface. Returns the vertices
-/// moved onto the input's border (0 on a closed input).
-fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -> usize {
-    if !surface.is_open() {
-        return 0;
-    }
+/// moved onto the input's border (0 on a closed input) and which border vertices of the quads
+/// lie on the input's border in the end ([`Extracted::on_rim`]).
+fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -> (usize, Vec<bool>) {
     let count = mesh.points.len();
+    if !surface.is_open() {
+        return (0, vec![false; count]);
+    }
     let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.quads.len() * 4);
     for q in &mesh.quads {
         for k in 0..4 {
@@ -762,7 +769,11 @@ fn snap_rim(mesh: &mut QuadMesh, normals: &[DVec3], surface: &Surface, s: f64) -
         }
         touched.retain(|&f| mesh.quads[f].iter().any(|&v| mesh.points[v as usize] != original[v as usize]));
     }
-    (0..count).filter(|&v| border[v] && mesh.points[v] != original[v]).count()
+    let moved = (0..count).filter(|&v| border[v] && mesh.points[v] != original[v]).count();
+    let on_rim = (0..count)
+        .map(|v| border[v] && surface.nearest_border(mesh.points[v].as_dvec3(), 0.01 * s).is_some())
+        .collect();
+    (moved, on_rim)
 }
 
 /// Whether the quad's angles all lie within 45°–135° (as `quad_quality` counts regular quads)
@@ -786,6 +797,7 @@ pub(super) fn is_regular(p: [DVec3; 4]) -> bool {
 mod tests {
     use super::*;
     use crate::mesh::shapes::grid;
+    use crate::mesh::Mesh;
 
     /// Level 0 of `mesh` as the field solver builds it, with the normal +Z.
     fn flat_level(mesh: &Mesh) -> Level {
@@ -831,7 +843,7 @@ mod tests {
         o[centre] += DVec3::new(5.3, 5.3, 0.0);
         // The offsets as rounded from the lattice (the flow step would only move the far one).
         let (offsets, _) = super::super::flow::lattice_offsets(&mesh.faces, &level, &q, &mut o, 1.0, false);
-        let out = extract(&mesh, &level, &o, &offsets, 1.0);
+        let out = extract(&Surface::new(&mesh, 0.5), &level, &o, &offsets, 1.0);
         assert_eq!(out.long_loops_split, 1, "{out:?}");
         assert_eq!(out.dropped[Dropped::Long as usize], 0, "{out:?}");
         // All of the 64 mm² is covered (dropping the loop left 60 mm²), each quad inside the grid

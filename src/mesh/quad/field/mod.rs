@@ -12,12 +12,18 @@
 //! 3. [`position`]: a 4-PoSy lattice at twice the target spacing, relaxed the same way.
 //! 4. [`extract`]: vertices on one lattice point collapse, lattice neighbours become edges,
 //!    faces are traced, and each polygon is split into quads at the target spacing.
+//! 5. [`fit`]: the quad vertices move onto the input surface (Hoppe et al.'s distance energy,
+//!    connectivity held), so the quads follow the folds a lattice point sits across and reach
+//!    over what the lattice left uncovered (a collapsed finger, an open scan's rim strip).
 //!
 //! Limits: like Instant Meshes, a fixed-spacing lattice cannot follow a surface whose
 //! circumference changes along a field line (a torus's inner and outer equators, a cone) without
-//! singularities; an open surface's rim keeps a strip up to one lattice cell wide uncovered.
+//! singularities; an open surface's rim can keep a strip up to one lattice cell wide uncovered
+//! where the fit cannot pull the quads over it without bending them out of square. The fit's
+//! least squares overshoot relief at the spacing, so `coverage` can pass 1 (see [`fit`]).
 
 pub mod extract;
+pub mod fit;
 pub mod flow;
 pub mod hierarchy;
 pub mod holes;
@@ -100,6 +106,10 @@ pub struct FieldOptions {
     /// Make the edges' whole lattice offsets consistent around the triangles before extraction
     /// ([`flow`]: fewer singular vertices; false: rounded as Instant Meshes does).
     pub consistent_offsets: bool,
+    /// Rounds of [`fit`] (0: the quads keep their lattice points).
+    pub fit_iterations: usize,
+    /// [`fit`]'s spring weight ([`fit::FIT_SPRING`]).
+    pub fit_spring: f64,
 }
 
 impl Default for FieldOptions {
@@ -126,6 +136,8 @@ impl Default for FieldOptions {
             anisotropy_threshold: 0.5,
             drop_nonmanifold: false,
             consistent_offsets: true,
+            fit_iterations: fit::FIT_ITERATIONS,
+            fit_spring: fit::FIT_SPRING,
         }
     }
 }
@@ -178,6 +190,11 @@ pub struct FieldReport {
     pub position_defects: usize,
     /// Lattice defects left after [`flow::cancel`] (as many as before without `consistent_offsets`).
     pub position_defects_left: usize,
+    /// Mean distance (mm) from the input's samples (3 per triangle, area-weighted) to the quads at
+    /// the lattice points, before [`fit`] (0 with no fit rounds).
+    pub fit_distance_before_mm: f64,
+    /// The same after [`fit`] moved the quad vertices.
+    pub fit_distance_mm: f64,
 }
 
 /// The result of [`field_quads`].
@@ -347,7 +364,17 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
 
     let (offsets, flow_stats) =
         flow::lattice_offsets(&mesh.faces, &levels[0], &q[0], &mut o, lattice, options.consistent_offsets);
-    let extracted = extract::extract(mesh, &levels[0], &o, &offsets, lattice);
+    let surface = snap::Surface::new(mesh, spacing);
+    let mut extracted = extract::extract(&surface, &levels[0], &o, &offsets, lattice);
+    let fitted = fit::fit(
+        mesh,
+        &surface,
+        &mut extracted.mesh,
+        &extracted.on_rim,
+        spacing,
+        options.fit_iterations,
+        options.fit_spring,
+    );
     if extracted.mesh.quads.is_empty() {
         return Err(Error::input(format!(
             "quad: the field gave no quads at a spacing of {spacing:.3} mm on a surface of {area:.1} mm²; \
@@ -380,6 +407,8 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         field_singularities: orientation::singular_faces(mesh, &levels[0], &q[0]),
         position_defects: flow_stats.defects_before,
         position_defects_left: flow_stats.defects_after,
+        fit_distance_before_mm: fitted.mean_distance_before,
+        fit_distance_mm: fitted.mean_distance_after,
     };
     Ok(FieldResult { mesh: extracted.mesh, report })
 }

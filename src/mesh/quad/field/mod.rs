@@ -211,7 +211,10 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
         }
         Err(e) => return Err(e),
     };
-    let area = mesh.surface_area();
+    // Summed in face order, not by `Mesh::surface_area` (a parallel sum whose rounding depends
+    // on how the threads split it): every length follows the spacing, so its last bit must
+    // not vary from run to run (it changed the happy Buddha's quads between runs).
+    let area: f64 = (0..mesh.faces.len()).map(|i| triangle_area_of(mesh, i)).sum();
     if area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return Err(Error::input("quad: the mesh's triangles have zero area in total"));
     }
@@ -438,6 +441,12 @@ fn without_nonmanifold_faces(mesh: &Mesh) -> (Mesh, usize) {
     }
     let dropped = mesh.faces.len() - kept.len();
     (Mesh::new(mesh.points.clone(), kept), dropped)
+}
+
+/// The area of triangle `i` of `mesh` (mm²).
+fn triangle_area_of(mesh: &Mesh, i: usize) -> f64 {
+    let [a, b, c] = mesh.corners(i);
+    crate::mesh::triangle_area(a, b, c)
 }
 
 /// Level 0 of the hierarchy: the mesh's vertices with area-weighted normals and a third of

@@ -44,6 +44,45 @@ impl Level {
         &self.adj[self.start[i] as usize..self.start[i + 1] as usize]
     }
 
+    /// The vertices in groups of up to `K` that a Gauss–Seidel sweep may update side by side
+    /// with the very result of updating them one at a time in vertex order (unused lanes hold
+    /// `u32::MAX`). A vertex joins a group only when every lower-numbered neighbour of it is
+    /// already updated (in an earlier group): then no member reads another, each reads its
+    /// lower neighbours' new values and its higher ones' old values, as in vertex order, and
+    /// no vertex left behind between the members reads a member. Candidates are looked for
+    /// among the next `window` vertices. The sweeps' per-neighbour steps are chains of
+    /// dependent arithmetic; two or more independent chains interleaved keep the core busy.
+    pub fn independent_groups<const K: usize>(&self, window: usize) -> Vec<[u32; K]> {
+        let count = self.len();
+        let mut done = vec![false; count];
+        let mut groups = Vec::with_capacity(count / K + 1);
+        let mut next = 0;
+        while next < count {
+            if done[next] {
+                next += 1;
+                continue;
+            }
+            let mut group = [u32::MAX; K];
+            group[0] = next as u32;
+            let mut members = 1;
+            for j in next + 1..count.min(next + 1 + window) {
+                if members == K {
+                    break;
+                }
+                // A member is not yet marked done, so a neighbour of it is never a candidate.
+                if !done[j] && self.neighbours(j).iter().all(|&u| u as usize > j || done[u as usize]) {
+                    group[members] = j as u32;
+                    members += 1;
+                }
+            }
+            for &v in &group[..members] {
+                done[v as usize] = true;
+            }
+            groups.push(group);
+        }
+        groups
+    }
+
     /// Builds compressed rows from a list of undirected edges `(a, b)`, `a != b` (duplicates allowed).
     pub fn rows(count: usize, edges: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); count];
@@ -143,4 +182,64 @@ fn coarsen(fine: &Level) -> (Level, Vec<u32>) {
     }
     let (start, adj) = Level::rows(groups.len(), &edges);
     (Level { p, n, area, start, adj, parent: Vec::new() }, parent)
+}
+
+#[cfg(test)]
+pub(super) mod tests {
+    use super::*;
+    use crate::mesh::shapes::icosphere;
+
+    /// Level 0 of an icosphere (642 vertices, normals outward, unit areas), for the sweeps' tests.
+    pub(in crate::mesh::quad::field) fn sphere_level() -> Level {
+        let mesh = icosphere(3, 10.0);
+        let mut edges = Vec::new();
+        for f in &mesh.faces {
+            for k in 0..3 {
+                let (x, y) = (f[k], f[(k + 1) % 3]);
+                edges.push((x.min(y), x.max(y)));
+            }
+        }
+        let count = mesh.points.len();
+        let (start, adj) = Level::rows(count, &edges);
+        let p: Vec<DVec3> = mesh.points.iter().map(|p| p.as_dvec3()).collect();
+        let n = p.iter().map(|v| v.normalize()).collect();
+        Level { p, n, area: vec![1.0; count], start, adj, parent: Vec::new() }
+    }
+
+    /// Checks `independent_groups::<K>` on `level`: each vertex in one group, no two members
+    /// neighbours, every lower-numbered neighbour of a member in an earlier group.
+    fn check_groups<const K: usize>(level: &Level, window: usize) -> usize {
+        let groups = level.independent_groups::<K>(window);
+        let mut group_of = vec![usize::MAX; level.len()];
+        for (g, group) in groups.iter().enumerate() {
+            assert_ne!(group[0], u32::MAX, "a group has a first member");
+            for &v in group.iter().filter(|&&v| v != u32::MAX) {
+                assert_eq!(group_of[v as usize], usize::MAX, "vertex {v} in two groups");
+                group_of[v as usize] = g;
+            }
+        }
+        assert!(group_of.iter().all(|&g| g != usize::MAX), "every vertex is in a group");
+        for v in 0..level.len() {
+            for &u in level.neighbours(v) {
+                assert_ne!(group_of[u as usize], group_of[v], "neighbours {u} and {v} in one group");
+                if (u as usize) < v {
+                    assert!(group_of[u as usize] < group_of[v], "{u} is updated before {v}");
+                }
+            }
+        }
+        groups.len()
+    }
+
+    #[test]
+    fn independent_groups_keep_the_vertex_order_of_every_edge() {
+        let levels = build(sphere_level());
+        assert!(levels.len() > 3, "{}", levels.len());
+        for level in &levels {
+            assert_eq!(check_groups::<1>(level, 32), level.len(), "one at a time is the vertex order");
+            check_groups::<2>(level, 32);
+            check_groups::<4>(level, 32);
+        }
+        // On the sphere's 642 vertices most groups are full.
+        assert!(check_groups::<2>(&levels[0], 32) < 642 * 6 / 10);
+    }
 }

@@ -92,32 +92,75 @@ pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) 
     // Each vertex's `q` and `n×q` side by side: a neighbour's two are one read.
     let mut frames: Vec<[DVec3; 2]> = (0..level.len()).map(|i| [q[i], level.n[i].cross(q[i])]).collect();
     let target_t: Vec<DVec3> = (0..level.len()).map(|i| level.n[i].cross(targets[i].dir)).collect();
+    // Vertices that do not read each other are updated side by side (see
+    // `Level::independent_groups`): the same arithmetic per vertex as in vertex order, with the
+    // square roots and divisions of several vertices in flight at once.
+    let groups = level.independent_groups::<LANES>(GROUP_WINDOW);
     for _ in 0..sweeps {
-        for i in 0..level.len() {
-            let n = level.n[i];
-            let mut sum = frames[i][0];
-            let mut weight = 0.0;
-            let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_t: DVec3, w: f64| {
-                let (a, b) = best_pair(*sum, n.cross(*sum), other, other_t);
-                let s = a * *weight + b * w;
-                *weight += w;
-                if let Some(t) = tangent(s, n) {
-                    *sum = t;
+        for group in &groups {
+            let mut lanes = group.map(|i| {
+                if i == u32::MAX {
+                    return Lane { first: 0, degree: 0, n: DVec3::ZERO, sum: DVec3::ZERO, weight: 0.0 };
                 }
-            };
-            for &j in level.neighbours(i) {
-                let [qj, tj] = frames[j as usize];
-                add(&mut sum, &mut weight, qj, tj, 1.0);
+                let i = i as usize;
+                let first = level.start[i] as usize;
+                let degree = level.start[i + 1] as usize - first;
+                Lane { first, degree, n: level.n[i], sum: frames[i][0], weight: 0.0 }
+            });
+            let most = lanes.iter().map(|l| l.degree).max().unwrap_or(0);
+            for k in 0..most {
+                for lane in &mut lanes {
+                    if k < lane.degree {
+                        let [qj, tj] = frames[level.adj[lane.first + k] as usize];
+                        lane.add(qj, tj, 1.0);
+                    }
+                }
             }
-            let target = targets[i];
-            if target.weight > 0.0 {
-                add(&mut sum, &mut weight, target.dir, target_t[i], target.weight);
+            for (&i, lane) in group.iter().zip(&mut lanes) {
+                if i == u32::MAX {
+                    continue;
+                }
+                let i = i as usize;
+                let target = targets[i];
+                if target.weight > 0.0 {
+                    lane.add(target.dir, target_t[i], target.weight);
+                }
+                frames[i] = [lane.sum, lane.n.cross(lane.sum)];
             }
-            frames[i] = [sum, n.cross(sum)];
         }
     }
     for (x, f) in q.iter_mut().zip(&frames) {
         *x = f[0];
+    }
+}
+
+/// Vertices updated side by side in a sweep (see [`relax`]).
+const LANES: usize = 4;
+/// How far ahead (vertices) a sweep looks for a vertex to update beside the next one.
+const GROUP_WINDOW: usize = 32;
+
+/// One vertex's update in flight: its neighbours' run in the rows, normal, running mean and
+/// the weight in it.
+#[derive(Clone, Copy)]
+struct Lane {
+    first: usize,
+    degree: usize,
+    n: DVec3,
+    sum: DVec3,
+    weight: f64,
+}
+
+impl Lane {
+    /// Takes `other` (with `other_t`, its quarter turn) into the mean with weight `w`, through
+    /// the representatives that agree best.
+    #[inline]
+    fn add(&mut self, other: DVec3, other_t: DVec3, w: f64) {
+        let (a, b) = best_pair(self.sum, self.n.cross(self.sum), other, other_t);
+        let s = a * self.weight + b * w;
+        self.weight += w;
+        if let Some(t) = tangent(s, self.n) {
+            self.sum = t;
+        }
     }
 }
 
@@ -264,6 +307,67 @@ fn solve3(m: [[f64; 3]; 3], r: [f64; 3]) -> Option<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sweeps one vertex at a time in vertex order (as [`relax`] did before it updated
+    /// independent vertices side by side).
+    fn relax_in_order(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) {
+        let mut frames: Vec<[DVec3; 2]> = (0..level.len()).map(|i| [q[i], level.n[i].cross(q[i])]).collect();
+        for _ in 0..sweeps {
+            for i in 0..level.len() {
+                let n = level.n[i];
+                let mut sum = frames[i][0];
+                let mut weight = 0.0;
+                let add = |sum: &mut DVec3, weight: &mut f64, other: DVec3, other_t: DVec3, w: f64| {
+                    let (a, b) = best_pair(*sum, n.cross(*sum), other, other_t);
+                    let s = a * *weight + b * w;
+                    *weight += w;
+                    if let Some(t) = tangent(s, n) {
+                        *sum = t;
+                    }
+                };
+                for &j in level.neighbours(i) {
+                    let [qj, tj] = frames[j as usize];
+                    add(&mut sum, &mut weight, qj, tj, 1.0);
+                }
+                let target = targets[i];
+                if target.weight > 0.0 {
+                    add(&mut sum, &mut weight, target.dir, n.cross(target.dir), target.weight);
+                }
+                frames[i] = [sum, n.cross(sum)];
+            }
+        }
+        for (x, f) in q.iter_mut().zip(&frames) {
+            *x = f[0];
+        }
+    }
+
+    #[test]
+    fn sweeps_side_by_side_give_the_vertex_order_result_bit_for_bit() {
+        let level = crate::mesh::quad::field::hierarchy::tests::sphere_level();
+        // Directions and targets from a fixed pseudo-random sequence, in the tangent planes;
+        // every third vertex pulled toward its target.
+        let mut state = 11u64;
+        let mut unit = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut q = Vec::new();
+        let mut targets = Vec::new();
+        for (i, &n) in level.n.iter().enumerate() {
+            let v = DVec3::new(unit(), unit(), unit());
+            q.push(tangent(v, n).unwrap_or_else(|| any_tangent(n)));
+            let w = DVec3::new(unit(), unit(), unit());
+            let dir = tangent(w, n).unwrap_or_else(|| any_tangent(n));
+            targets.push(Target { dir, weight: if i % 3 == 0 { 0.3 } else { 0.0 } });
+        }
+        let (mut a, mut b) = (q.clone(), q.clone());
+        relax(&level, &mut a, &targets, 4);
+        relax_in_order(&level, &mut b, &targets, 4);
+        assert!(a.iter().zip(&q).filter(|(x, y)| x.dot(**y).abs() < 0.9).count() > 100, "the sweeps turned q");
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
+        }
+    }
 
     #[test]
     fn compat_picks_the_agreeing_pair() {

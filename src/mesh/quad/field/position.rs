@@ -92,25 +92,62 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
     let inv_s = 1.0 / s;
     let most = (0..level.len()).map(|i| level.neighbours(i).len()).max().unwrap_or(0);
     let inv_count: Vec<f64> = (1..=most).map(|k| 1.0 / k as f64).collect();
+    // Vertices that do not read each other are updated side by side (see
+    // `Level::independent_groups`): the same arithmetic per vertex as in vertex order.
+    let groups = level.independent_groups::<LANES>(GROUP_WINDOW);
     for _ in 0..sweeps {
-        for i in 0..level.len() {
-            let (p, n) = (level.p[i], level.n[i]);
-            let [mut sum, qi, ti] = frames[i];
-            let mut weight = 0.0;
-            let first = level.start[i] as usize;
-            for (k, &j) in level.neighbours(i).iter().enumerate() {
-                let [oj, qj, tj] = frames[j as usize];
-                let (x, y) = closest_corners(sum, qi, ti, oj, qj, tj, middle[first + k], s, inv_s);
-                sum = (x * weight + y) * inv_count[k];
-                weight += 1.0;
-                sum -= n * n.dot(sum - p);
+        for group in &groups {
+            let mut lanes = group.map(|i| {
+                if i == u32::MAX {
+                    return Lane { first: 0, degree: 0, p: DVec3::ZERO, n: DVec3::ZERO, frame: [DVec3::ZERO; 3] };
+                }
+                let i = i as usize;
+                let first = level.start[i] as usize;
+                let degree = level.start[i + 1] as usize - first;
+                Lane { first, degree, p: level.p[i], n: level.n[i], frame: frames[i] }
+            });
+            let most = lanes.iter().map(|l| l.degree).max().unwrap_or(0);
+            for k in 0..most {
+                for lane in &mut lanes {
+                    if k >= lane.degree {
+                        continue;
+                    }
+                    let [sum, qi, ti] = lane.frame;
+                    let e = lane.first + k;
+                    let [oj, qj, tj] = frames[level.adj[e] as usize];
+                    let (x, y) = closest_corners(sum, qi, ti, oj, qj, tj, middle[e], s, inv_s);
+                    let mut sum = (x * k as f64 + y) * inv_count[k];
+                    sum -= lane.n * lane.n.dot(sum - lane.p);
+                    lane.frame[0] = sum;
+                }
             }
-            frames[i][0] = round_4(sum, qi, n, p, s);
+            for (&i, lane) in group.iter().zip(&lanes) {
+                if i != u32::MAX {
+                    let [sum, qi, _] = lane.frame;
+                    frames[i as usize][0] = round_4(sum, qi, lane.n, lane.p, s);
+                }
+            }
         }
     }
     for (x, f) in o.iter_mut().zip(&frames) {
         *x = f[0];
     }
+}
+
+/// Vertices updated side by side in a sweep (see [`relax`]).
+const LANES: usize = 4;
+/// How far ahead (vertices) a sweep looks for a vertex to update beside the next one.
+const GROUP_WINDOW: usize = 32;
+
+/// One vertex's update in flight: its neighbours' run in the rows, position, normal, and its
+/// frame `[running mean, q, n×q]`.
+#[derive(Clone, Copy)]
+struct Lane {
+    first: usize,
+    degree: usize,
+    p: DVec3,
+    n: DVec3,
+    frame: [DVec3; 3],
 }
 
 /// [`compat_position`] on frames given by origin, `q` and `t = n×q`, with their shared point
@@ -140,17 +177,20 @@ fn closest_corners(
     // the cell's middle lines (the corners lie in a's tangent plane, so the distance off the
     // plane is the same for all four): 4 candidate pairs instead of all 16.
     let half = 0.5 * s;
-    let mut best = (f64::INFINITY, fa, fb);
-    for y in yb {
+    // The best pair is kept as indices, chosen without branches (which pair wins is as good as
+    // random: a mispredicted branch per neighbour cost more than the comparisons). No pair
+    // (all costs NaN) leaves indices 0 and 0: the cells' floors `fa`, `fb`.
+    let (mut best, mut best_x, mut best_y) = (f64::INFINITY, 0, 0);
+    for (m, y) in yb.into_iter().enumerate() {
         let e = y - fa;
         let k = usize::from(e.dot(qa) > half) | (usize::from(e.dot(ta) > half) << 1);
-        let x = xa[k];
-        let cost = x.distance_squared(y);
-        if cost < best.0 {
-            best = (cost, x, y);
-        }
+        let cost = xa[k].distance_squared(y);
+        let better = cost < best;
+        best = if better { cost } else { best };
+        best_x = if better { k } else { best_x };
+        best_y = if better { m } else { best_y };
     }
-    (best.1, best.2)
+    (xa[best_x], yb[best_y])
 }
 
 /// `x.floor()` without the libm call (it dominated the sweeps): exact for `|x| < 2⁶³`, which
@@ -168,6 +208,56 @@ fn floor(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sweeps one vertex at a time in vertex order (as [`relax`] did before it updated
+    /// independent vertices side by side).
+    fn relax_in_order(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize) {
+        let mut frames: Vec<[DVec3; 3]> = (0..level.len()).map(|i| [o[i], q[i], level.n[i].cross(q[i])]).collect();
+        for _ in 0..sweeps {
+            for i in 0..level.len() {
+                let (p, n) = (level.p[i], level.n[i]);
+                let [mut sum, qi, ti] = frames[i];
+                for (k, &j) in level.neighbours(i).iter().enumerate() {
+                    let [oj, qj, tj] = frames[j as usize];
+                    let middle = middle_point(p, n, level.p[j as usize], level.n[j as usize]);
+                    let (x, y) = closest_corners(sum, qi, ti, oj, qj, tj, middle, s, 1.0 / s);
+                    sum = (x * k as f64 + y) * (1.0 / (k + 1) as f64);
+                    sum -= n * n.dot(sum - p);
+                }
+                frames[i][0] = round_4(sum, qi, n, p, s);
+            }
+        }
+        for (x, f) in o.iter_mut().zip(&frames) {
+            *x = f[0];
+        }
+    }
+
+    #[test]
+    fn sweeps_side_by_side_give_the_vertex_order_result_bit_for_bit() {
+        let level = crate::mesh::quad::field::hierarchy::tests::sphere_level();
+        // Orientations and origins from a fixed pseudo-random sequence, in the tangent planes.
+        let mut state = 7u64;
+        let mut unit = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut q = Vec::new();
+        let mut o = Vec::new();
+        for i in 0..level.len() {
+            let (p, n) = (level.p[i], level.n[i]);
+            let v = DVec3::new(unit(), unit(), unit());
+            q.push((v - n * n.dot(v)).normalize());
+            let w = DVec3::new(unit(), unit(), unit()) * 3.0;
+            o.push(p + w - n * n.dot(w));
+        }
+        let (mut a, mut b) = (o.clone(), o.clone());
+        relax(&level, &q, &mut a, 1.5, 4);
+        relax_in_order(&level, &q, &mut b, 1.5, 4);
+        assert!(a.iter().zip(&o).filter(|(x, y)| x.distance(**y) > 0.1).count() > 100, "the sweeps moved the origins");
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
+        }
+    }
 
     #[test]
     fn middle_point_lies_on_both_planes() {

@@ -34,7 +34,7 @@
 use super::hierarchy::Level;
 use super::orientation::{match_index, rotate, tangent};
 use glam::DVec3;
-use std::cmp::Ordering;
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 /// Each edge of the vertex graph with its lattice offset. Plain arrays, one entry per edge.
@@ -269,21 +269,23 @@ const SINK_GAP: f64 = 0.6;
 /// A search gives up after settling this many (triangle, direction) states.
 const MAX_SETTLED: usize = 40_000;
 
-/// A heap entry: cost, state (ordered by cost, then state for determinism).
-#[derive(PartialEq)]
-struct Entry(f64, u32);
+/// A heap entry: cost (its bits: costs are never negative, so their bits order as the costs
+/// do and compare as integers), then state (for determinism); the smallest first.
+#[derive(PartialEq, Eq, PartialOrd, Ord)]
+struct Entry(Reverse<(u64, u32)>);
 
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.0.total_cmp(&self.0).then_with(|| other.1.cmp(&self.1))
+impl Entry {
+    fn new(cost: f64, state: u32) -> Self {
+        debug_assert!(cost >= 0.0);
+        Entry(Reverse((cost.to_bits(), state)))
     }
-}
 
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
+    fn cost(&self) -> f64 {
+        f64::from_bits(self.0 .0 .0)
+    }
+
+    fn state(&self) -> u32 {
+        self.0 .0 .1
     }
 }
 
@@ -304,11 +306,11 @@ struct EdgeOffset {
     real: [f64; 2],
 }
 
-/// A search state's cost and how it was reached: previous state, edge, change of the edge's
-/// offset (direction), side by side for the same reason.
+/// How a search state was reached: previous state, edge, change of the edge's offset
+/// (direction). Its cost is kept apart (the search reads every neighbour's cost, these only
+/// along the way taken: a cost array a third the size stays in cache).
 #[derive(Clone, Copy)]
 struct Mark {
-    dist: f64,
     prev: u32,
     edge: u32,
     dir: u8,
@@ -392,8 +394,8 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
     // States: triangle × the unit's direction in that triangle's frame; one more for "gone"
     // (an orientation singularity or the border).
     let sink = 4 * faces.len() as u32;
-    let unset = Mark { dist: f64::INFINITY, prev: u32::MAX, edge: 0, dir: 0 };
-    let mut marks = vec![unset; faces.len() * 4 + 1];
+    let mut dist = vec![f64::INFINITY; faces.len() * 4 + 1];
+    let mut marks = vec![Mark { prev: u32::MAX, edge: 0, dir: 0 }; faces.len() * 4 + 1];
     let mut touched: Vec<u32> = Vec::new();
     let mut heap = BinaryHeap::new();
     for source in 0..faces.len() {
@@ -409,18 +411,19 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                 3
             };
             for &t in &touched {
-                marks[t as usize].dist = f64::INFINITY;
+                dist[t as usize] = f64::INFINITY;
             }
             touched.clear();
             heap.clear();
             let start = 4 * source as u32 + d0 as u32;
-            marks[start as usize].dist = 0.0;
+            dist[start as usize] = 0.0;
             touched.push(start);
-            heap.push(Entry(0.0, start));
+            heap.push(Entry::new(0.0, start));
             let mut settled = 0usize;
             let mut end = None;
-            while let Some(Entry(cost, state)) = heap.pop() {
-                if cost > marks[state as usize].dist {
+            while let Some(entry) = heap.pop() {
+                let (cost, state) = (entry.cost(), entry.state());
+                if cost > dist[state as usize] {
                     continue;
                 }
                 if state == sink {
@@ -460,6 +463,28 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                     if changed[0].abs() > 1 || changed[1].abs() > 1 {
                         continue;
                     }
+                    // The state the unit reaches and its cost first: a state already reached
+                    // as cheaply (most often the way back) needs none of the checks below,
+                    // which only ever leave a step out.
+                    let step = change_cost(offset, delta, real).max(0.0) + STEP_COST;
+                    let mut next_cost = cost + step;
+                    let (other, slot) = (tri.across[k], tri.across_slot[k] as usize);
+                    let into = (other != u32::MAX).then(|| &tris[other as usize].face);
+                    let next = match into {
+                        None => sink,
+                        Some(g) if g.singular => {
+                            next_cost += SINK_COST;
+                            sink
+                        }
+                        Some(g) => {
+                            let v = turn(delta, g.turn[slot]);
+                            let v = if g.sign[slot] > 0 { v } else { [-v[0], -v[1]] };
+                            4 * other + unit_index(v) as u32
+                        }
+                    };
+                    if !(next_cost < dist[next as usize]) {
+                        continue;
+                    }
                     match came {
                         Some((e_in, d_in)) => {
                             if e_in as usize != e && turns_over(face, &edges, &[(e_in, d_in), (e as u32, delta)]) {
@@ -473,38 +498,23 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                             }
                         }
                     }
-                    let step = change_cost(offset, delta, real).max(0.0) + STEP_COST;
-                    let mut next_cost = cost + step;
-                    let (other, slot) = (tri.across[k], tri.across_slot[k] as usize);
-                    let next = if other == u32::MAX {
-                        sink
-                    } else {
-                        let g = &tris[other as usize].face;
+                    if let Some(g) = into.filter(|g| g.singular) {
+                        // An orientation singularity takes the unit if its own sum stays
+                        // within SINK_GAP of its real sum: the rotation's centre then
+                        // stays where the field has it.
                         let v = turn(delta, g.turn[slot]);
-                        if g.singular {
-                            // An orientation singularity takes the unit if its own sum stays
-                            // within SINK_GAP of its real sum: the rotation's centre then
-                            // stays where the field has it.
-                            let sg = curl_of(g, &edges);
-                            let sg = [sg[0] + g.sign[slot] as i32 * v[0], sg[1] + g.sign[slot] as i32 * v[1]];
-                            let sr = curl_real_of(g, &edges);
-                            let gap = [sg[0] as f64 - sr[0], sg[1] as f64 - sr[1]];
-                            if gap[0].abs() >= SINK_GAP || gap[1].abs() >= SINK_GAP {
-                                continue;
-                            }
-                            next_cost += SINK_COST;
-                            sink
-                        } else {
-                            let v = if g.sign[slot] > 0 { v } else { [-v[0], -v[1]] };
-                            4 * other + unit_index(v) as u32
+                        let sg = curl_of(g, &edges);
+                        let sg = [sg[0] + g.sign[slot] as i32 * v[0], sg[1] + g.sign[slot] as i32 * v[1]];
+                        let sr = curl_real_of(g, &edges);
+                        let gap = [sg[0] as f64 - sr[0], sg[1] as f64 - sr[1]];
+                        if gap[0].abs() >= SINK_GAP || gap[1].abs() >= SINK_GAP {
+                            continue;
                         }
-                    };
-                    let mark = &mut marks[next as usize];
-                    if next_cost < mark.dist {
-                        *mark = Mark { dist: next_cost, prev: state, edge: e as u32, dir: unit_index(delta) };
-                        touched.push(next);
-                        heap.push(Entry(next_cost, next));
                     }
+                    dist[next as usize] = next_cost;
+                    marks[next as usize] = Mark { prev: state, edge: e as u32, dir: unit_index(delta) };
+                    touched.push(next);
+                    heap.push(Entry::new(next_cost, next));
                 }
             }
             let Some(end) = end else { break };

@@ -98,15 +98,16 @@ pub fn relax(level: &Level, q: &mut [DVec3], targets: &[Target], sweeps: usize) 
     let groups = level.independent_groups::<LANES>(GROUP_WINDOW);
     for _ in 0..sweeps {
         for group in &groups {
-            let mut lanes = group.map(|i| {
-                if i == u32::MAX {
-                    return Lane { first: 0, degree: 0, n: DVec3::ZERO, sum: DVec3::ZERO, weight: 0.0 };
+            // (Filled in place: `group.map` copies the lanes through memmove.)
+            let mut lanes = [Lane { first: 0, degree: 0, n: DVec3::ZERO, sum: DVec3::ZERO, weight: 0.0 }; LANES];
+            for (lane, &i) in lanes.iter_mut().zip(group) {
+                if i != u32::MAX {
+                    let i = i as usize;
+                    let first = level.start[i] as usize;
+                    let degree = level.start[i + 1] as usize - first;
+                    *lane = Lane { first, degree, n: level.n[i], sum: frames[i][0], weight: 0.0 };
                 }
-                let i = i as usize;
-                let first = level.start[i] as usize;
-                let degree = level.start[i + 1] as usize - first;
-                Lane { first, degree, n: level.n[i], sum: frames[i][0], weight: 0.0 }
-            });
+            }
             let most = lanes.iter().map(|l| l.degree).max().unwrap_or(0);
             for k in 0..most {
                 for lane in &mut lanes {

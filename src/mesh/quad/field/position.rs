@@ -97,15 +97,17 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
     let groups = level.independent_groups::<LANES>(GROUP_WINDOW);
     for _ in 0..sweeps {
         for group in &groups {
-            let mut lanes = group.map(|i| {
-                if i == u32::MAX {
-                    return Lane { first: 0, degree: 0, p: DVec3::ZERO, n: DVec3::ZERO, frame: [DVec3::ZERO; 3] };
+            // (Filled in place: `group.map` copied the lanes through memmove, 4% of the run.)
+            let mut lanes =
+                [Lane { first: 0, degree: 0, p: DVec3::ZERO, n: DVec3::ZERO, frame: [DVec3::ZERO; 3] }; LANES];
+            for (lane, &i) in lanes.iter_mut().zip(group) {
+                if i != u32::MAX {
+                    let i = i as usize;
+                    let first = level.start[i] as usize;
+                    let degree = level.start[i + 1] as usize - first;
+                    *lane = Lane { first, degree, p: level.p[i], n: level.n[i], frame: frames[i] };
                 }
-                let i = i as usize;
-                let first = level.start[i] as usize;
-                let degree = level.start[i + 1] as usize - first;
-                Lane { first, degree, p: level.p[i], n: level.n[i], frame: frames[i] }
-            });
+            }
             let most = lanes.iter().map(|l| l.degree).max().unwrap_or(0);
             for k in 0..most {
                 for lane in &mut lanes {

@@ -85,21 +85,43 @@ impl Level {
 
     /// Builds compressed rows from a list of undirected edges `(a, b)`, `a != b` (duplicates allowed).
     pub fn rows(count: usize, edges: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); count];
+        // Both ends' entries placed by a counting pass into one array (no list per vertex),
+        // then each row sorted, deduplicated and moved down into place.
+        let mut at = vec![0u32; count + 1];
         for &(a, b) in edges {
-            lists[a as usize].push(b);
-            lists[b as usize].push(a);
+            at[a as usize + 1] += 1;
+            at[b as usize + 1] += 1;
+        }
+        for i in 0..count {
+            at[i + 1] += at[i];
+        }
+        let mut all = vec![0u32; 2 * edges.len()];
+        let mut fill = at.clone();
+        for &(a, b) in edges {
+            all[fill[a as usize] as usize] = b;
+            fill[a as usize] += 1;
+            all[fill[b as usize] as usize] = a;
+            fill[b as usize] += 1;
         }
         let mut start = Vec::with_capacity(count + 1);
-        let mut adj = Vec::with_capacity(edges.len() * 2);
         start.push(0u32);
-        for mut l in lists {
-            l.sort_unstable();
-            l.dedup();
-            adj.extend_from_slice(&l);
-            start.push(adj.len() as u32);
+        let mut len = 0usize;
+        for i in 0..count {
+            let (lo, hi) = (at[i] as usize, at[i + 1] as usize);
+            all[lo..hi].sort_unstable();
+            let mut last = None;
+            for k in lo..hi {
+                let v = all[k];
+                if last != Some(v) {
+                    all[len] = v;
+                    len += 1;
+                    last = Some(v);
+                }
+            }
+            start.push(len as u32);
         }
-        (start, adj)
+        all.truncate(len);
+        (start, all)
     }
 }
 
@@ -139,7 +161,9 @@ fn coarsen(fine: &Level) -> (Level, Vec<u32>) {
             }
         }
     }
-    pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    // (No two pairs compare equal, each `(i, j)` being listed once: an unstable sort gives the
+    // same order, faster.)
+    pairs.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut parent = vec![u32::MAX; fine.len()];
     let mut groups: Vec<(u32, Option<u32>)> = Vec::with_capacity(fine.len() / 2 + 1);
     for &(_, a, b) in &pairs {

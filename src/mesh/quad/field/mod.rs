@@ -391,24 +391,25 @@ pub fn field_quads(mesh: &Mesh, options: &FieldOptions) -> Result<FieldResult> {
 /// triangles that run along their shared edge the same way (inconsistent winding or a
 /// non-orientable surface).
 fn check_manifold(mesh: &Mesh) -> Result<()> {
-    let mut directed: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 3);
+    // Each directed edge as (low end, high end, whether it runs high to low), sorted: an
+    // undirected edge's uses are one run, its two directions sub-runs within it (a sort of
+    // ~60,000 edges is several times faster than counting them in hash maps).
+    let mut uses: Vec<(u32, u32, bool)> = Vec::with_capacity(mesh.faces.len() * 3);
     for f in &mesh.faces {
         for k in 0..3 {
             let (a, b) = (f[k], f[(k + 1) % 3]);
             if a != b {
-                *directed.entry((a, b)).or_insert(0) += 1;
+                uses.push((a.min(b), a.max(b), a > b));
             }
         }
     }
-    let mut undirected: HashMap<(u32, u32), u32> = HashMap::with_capacity(directed.len());
-    let mut against = 0usize;
-    for (&(a, b), &k) in &directed {
-        *undirected.entry((a.min(b), a.max(b))).or_insert(0) += k;
-        if k > 1 {
-            against += 1;
-        }
+    uses.sort_unstable();
+    let (mut nonmanifold, mut against) = (0usize, 0usize);
+    for run in uses.chunk_by(|x, y| (x.0, x.1) == (y.0, y.1)) {
+        nonmanifold += usize::from(run.len() > 2);
+        let backward = run.iter().filter(|u| u.2).count();
+        against += usize::from(backward > 1) + usize::from(run.len() - backward > 1);
     }
-    let nonmanifold = undirected.values().filter(|&&k| k > 2).count();
     if nonmanifold > 0 {
         return Err(Error::input(format!(
             "quad: the mesh is non-manifold: {nonmanifold} edges are shared by three or more triangles; \
@@ -544,5 +545,67 @@ impl SplitMix {
     /// Uniform in [0, 1).
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::shapes::icosphere;
+
+    /// Counts of `check_manifold` as it made them before it sorted the edges: (edges of three
+    /// or more triangles, directed edges used twice), by hash maps.
+    fn counts_by_maps(mesh: &Mesh) -> (usize, usize) {
+        let mut directed: HashMap<(u32, u32), u32> = HashMap::new();
+        for f in &mesh.faces {
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                if a != b {
+                    *directed.entry((a, b)).or_insert(0) += 1;
+                }
+            }
+        }
+        let mut undirected: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut against = 0;
+        for (&(a, b), &k) in &directed {
+            *undirected.entry((a.min(b), a.max(b))).or_insert(0) += k;
+            against += usize::from(k > 1);
+        }
+        (undirected.values().filter(|&&k| k > 2).count(), against)
+    }
+
+    /// The counts `check_manifold`'s message gives (0, 0 when it accepts the mesh).
+    fn counts_in_message(mesh: &Mesh) -> (usize, usize) {
+        let Err(e) = check_manifold(mesh) else { return (0, 0) };
+        let n: usize = e.message.split_whitespace().find_map(|w| w.parse().ok()).expect("a count");
+        if e.message.contains("non-manifold") {
+            (n, 0)
+        } else {
+            (0, n)
+        }
+    }
+
+    #[test]
+    fn manifold_check_counts_as_the_hash_maps_did() {
+        let sphere = icosphere(2, 10.0);
+        assert_eq!(counts_in_message(&sphere), (0, 0));
+        assert_eq!(counts_by_maps(&sphere), (0, 0));
+        // Two faces turned over: each of their edges runs the same way as its neighbour's.
+        let mut flipped = sphere.clone();
+        for f in [3, 40] {
+            flipped.faces[f].swap(1, 2);
+        }
+        let maps = counts_by_maps(&flipped);
+        assert!(maps.0 == 0 && maps.1 >= 3, "{maps:?}");
+        assert_eq!(counts_in_message(&flipped), maps);
+        // Fins: four more triangles to one apex on two of the sphere's edges.
+        let mut fins = sphere.clone();
+        let apex = fins.points.len() as u32;
+        fins.points.push(glam::Vec3::new(0.0, 0.0, 30.0));
+        let [a, b, c] = fins.faces[0];
+        fins.faces.extend([[a, b, apex], [b, c, apex], [b, a, apex], [a, b, apex]]);
+        let maps = counts_by_maps(&fins);
+        assert!(maps.0 >= 2, "{maps:?}");
+        assert_eq!(counts_in_message(&fins), (maps.0, 0), "non-manifold is reported first");
     }
 }

@@ -12,7 +12,6 @@ use crate::mesh::cells::{nearest_facing, CellHash};
 use crate::mesh::closest::closest_on_segment;
 use crate::mesh::Mesh;
 use glam::DVec3;
-use std::collections::HashMap;
 
 /// The input surface and its border edges (edges of one triangle), indexed for nearest-point
 /// queries.
@@ -29,7 +28,9 @@ impl<'m> Surface<'m> {
     pub fn new(mesh: &'m Mesh, cell: f64) -> Self {
         let mut triangles = CellHash::new(cell);
         let mut normals = Vec::with_capacity(mesh.faces.len());
-        let mut uses: HashMap<(u32, u32), u32> = HashMap::with_capacity(mesh.faces.len() * 3);
+        // The edges' uses sorted (faster than counting them in a hash map): a border edge is a
+        // run of one.
+        let mut uses: Vec<(u32, u32)> = Vec::with_capacity(mesh.faces.len() * 3);
         for (i, f) in mesh.faces.iter().enumerate() {
             let [a, b, c] = mesh.corners(i).map(|p| p.as_dvec3());
             normals.push((b - a).cross(c - a).try_normalize().unwrap_or(DVec3::ZERO));
@@ -37,12 +38,13 @@ impl<'m> Surface<'m> {
             for k in 0..3 {
                 let (x, y) = (f[k], f[(k + 1) % 3]);
                 if x != y {
-                    *uses.entry((x.min(y), x.max(y))).or_insert(0) += 1;
+                    uses.push((x.min(y), x.max(y)));
                 }
             }
         }
-        let mut edges: Vec<(u32, u32)> = uses.into_iter().filter(|&(_, k)| k == 1).map(|(e, _)| e).collect();
-        edges.sort_unstable();
+        uses.sort_unstable();
+        let edges: Vec<(u32, u32)> =
+            uses.chunk_by(|x, y| x == y).filter(|run| run.len() == 1).map(|run| run[0]).collect();
         let mut border_cells = CellHash::new(cell);
         let border: Vec<(DVec3, DVec3)> = edges
             .iter()

@@ -5,18 +5,48 @@
 use crate::mesh::closest::closest_on_triangle;
 use glam::DVec3;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A multiplicative hash of cell keys (as rustc's FxHash): the default SipHash resists keys
+/// chosen against it, which cell coordinates from a mesh are not, and hashing the keys was
+/// most of the cost of building the field extraction's surface index. Nothing iterates the
+/// cells, so the hash never shows in any result.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CellKeyHasher(u64);
+
+impl Hasher for CellKeyHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut word = [0u8; 8];
+            word[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u64::from_le_bytes(word));
+        }
+    }
+
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
 
 /// Cells of `cell` mm: cell key → ids of the items whose bounding box meets it.
 #[derive(Debug, Clone)]
 pub struct CellHash {
     cell: f64,
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    cells: HashMap<[i64; 3], Vec<u32>, BuildHasherDefault<CellKeyHasher>>,
 }
 
 impl CellHash {
     /// An empty grid of cells `cell` mm wide (at least 1e-9).
     pub fn new(cell: f64) -> Self {
-        Self { cell: cell.max(1e-9), cells: HashMap::new() }
+        Self { cell: cell.max(1e-9), cells: HashMap::default() }
     }
 
     /// The cell size (mm).

@@ -565,14 +565,20 @@ pub fn solve_positions(level: &Level, offsets: &Offsets, o: &mut [DVec3], s: f64
         degree[i as usize] += 1.0;
         degree[j as usize] += 1.0;
     }
-    let apply = |x: &[DVec3], out: &mut [DVec3]| {
+    let diagonal: Vec<f64> = degree.iter().map(|&d| d + weight).collect();
+    // `out = A·x`, returning `x·out` summed in vertex order (the dot product the iteration
+    // needs next, in the same pass).
+    let apply = |x: &[DVec3], out: &mut [DVec3]| -> f64 {
+        let mut dot = 0.0;
         for i in 0..count {
-            let mut v = x[i] * (degree[i] + weight);
+            let mut v = x[i] * diagonal[i];
             for &j in level.neighbours(i) {
                 v -= x[j as usize];
             }
             out[i] = v;
+            dot += x[i].dot(v);
         }
+        dot
     };
     let dot = |a: &[DVec3], b: &[DVec3]| a.iter().zip(b).map(|(x, y)| x.dot(*y)).sum::<f64>();
     let mut x: Vec<DVec3> = o.to_vec();
@@ -587,17 +593,17 @@ pub fn solve_positions(level: &Level, offsets: &Offsets, o: &mut [DVec3], s: f64
         if rr <= stop {
             break;
         }
-        apply(&p, &mut ap);
-        let pap = dot(&p, &ap);
+        let pap = apply(&p, &mut ap);
         if pap <= 0.0 {
             break;
         }
         let alpha = rr / pap;
+        let mut rr_next = 0.0;
         for i in 0..count {
             x[i] += p[i] * alpha;
             r[i] -= ap[i] * alpha;
+            rr_next += r[i].dot(r[i]);
         }
-        let rr_next = dot(&r, &r);
         let beta = rr_next / rr;
         rr = rr_next;
         for i in 0..count {

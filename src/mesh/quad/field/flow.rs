@@ -482,7 +482,8 @@ pub fn cancel(faces: &[Option<FaceEdges>], offsets: &mut Offsets) -> FlowStats {
                             4 * other + unit_index(v) as u32
                         }
                     };
-                    if !(next_cost < dist[next as usize]) {
+                    // (Costs are never NaN: `change_cost(..).max(0.0)` drops one.)
+                    if next_cost >= dist[next as usize] {
                         continue;
                     }
                     match came {

@@ -109,7 +109,7 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
                 }
             }
             let most = lanes.iter().map(|l| l.degree).max().unwrap_or(0);
-            for k in 0..most {
+            for (k, &inv_k) in inv_count.iter().enumerate().take(most) {
                 for lane in &mut lanes {
                     if k >= lane.degree {
                         continue;
@@ -118,7 +118,7 @@ pub fn relax(level: &Level, q: &[DVec3], o: &mut [DVec3], s: f64, sweeps: usize)
                     let e = lane.first + k;
                     let [oj, qj, tj] = frames[level.adj[e] as usize];
                     let (x, y) = closest_corners(sum, qi, ti, oj, qj, tj, middle[e], s, inv_s);
-                    let mut sum = (x * k as f64 + y) * inv_count[k];
+                    let mut sum = (x * k as f64 + y) * inv_k;
                     sum -= lane.n * lane.n.dot(sum - lane.p);
                     lane.frame[0] = sum;
                 }

@@ -55,6 +55,9 @@ impl Level {
     pub fn independent_groups<const K: usize>(&self, window: usize) -> Vec<[u32; K]> {
         let count = self.len();
         let mut done = vec![false; count];
+        // Each vertex's lower-numbered neighbours not yet updated (0: it may join a group).
+        let mut waiting: Vec<u32> =
+            (0..count).map(|j| self.neighbours(j).iter().filter(|&&u| (u as usize) < j).count() as u32).collect();
         let mut groups = Vec::with_capacity(count / K + 1);
         let mut next = 0;
         while next < count {
@@ -70,13 +73,18 @@ impl Level {
                     break;
                 }
                 // A member is not yet marked done, so a neighbour of it is never a candidate.
-                if !done[j] && self.neighbours(j).iter().all(|&u| u as usize > j || done[u as usize]) {
+                if !done[j] && waiting[j] == 0 {
                     group[members] = j as u32;
                     members += 1;
                 }
             }
             for &v in &group[..members] {
                 done[v as usize] = true;
+                for &u in self.neighbours(v as usize) {
+                    if u > v {
+                        waiting[u as usize] -= 1;
+                    }
+                }
             }
             groups.push(group);
         }

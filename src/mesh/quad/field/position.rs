@@ -33,7 +33,7 @@ pub fn floor_4(o: DVec3, q: DVec3, n: DVec3, p: DVec3, s: f64) -> DVec3 {
 pub fn round_4(o: DVec3, q: DVec3, n: DVec3, p: DVec3, s: f64) -> DVec3 {
     let t = n.cross(q);
     let d = p - o;
-    o + q * ((q.dot(d) / s).round() * s) + t * ((t.dot(d) / s).round() * s)
+    o + q * (round(q.dot(d) / s) * s) + t * (round(t.dot(d) / s) * s)
 }
 
 /// One vertex's lattice (`p` its position, `n` normal, `q` orientation, `o` lattice origin).
@@ -207,6 +207,26 @@ fn floor(x: f64) -> f64 {
     }
 }
 
+/// `x.round()` (half away from zero) without the libm call, as [`floor`]: exact for
+/// `|x| < 2⁶³`; larger (or not finite) goes to `f64::round`.
+#[inline]
+fn round(x: f64) -> f64 {
+    if !(x.abs() < 9.2e18) {
+        return x.round();
+    }
+    let t = x as i64 as f64;
+    let rest = x - t;
+    let r = if rest >= 0.5 {
+        t + 1.0
+    } else if rest <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    // (A zero keeps `x`'s sign, as `f64::round` gives it: −0.3 rounds to −0.)
+    r.copysign(x)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -259,6 +279,20 @@ mod tests {
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
             assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
         }
+    }
+
+    #[test]
+    fn round_without_libm_is_f64_round() {
+        let mut values = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, 0.49999999999999994, -0.49999999999999994];
+        values.extend([4503599627370495.5, -4503599627370497.0, 1e300, f64::INFINITY, -f64::INFINITY]);
+        for k in -2000..2000 {
+            values.push(k as f64 * 0.2501);
+            values.push(k as f64 + 0.5);
+        }
+        for x in values {
+            assert_eq!(round(x).to_bits(), x.round().to_bits(), "{x}");
+        }
+        assert!(round(f64::NAN).is_nan());
     }
 
     #[test]

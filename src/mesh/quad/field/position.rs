@@ -211,7 +211,7 @@ fn floor(x: f64) -> f64 {
 /// `|x| < 2⁶³`; larger (or not finite) goes to `f64::round`.
 #[inline]
 fn round(x: f64) -> f64 {
-    if !(x.abs() < 9.2e18) {
+    if x.is_nan() || x.abs() >= 9.2e18 {
         return x.round();
     }
     let t = x as i64 as f64;

@@ -291,7 +291,7 @@ impl<'a> Surface<'a> {
                     best = Some((t, d, p));
                 }
             }
-            let Some((t, _, p)) = best else { return None };
+            let (t, _, p) = best?;
             if Some(t) == before || self.inside(t, p) {
                 break;
             }
@@ -424,7 +424,7 @@ fn barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
     let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
     let (d20, d21) = (d.dot(e0), d.dot(e1));
     let det = d00 * d11 - d01 * d01;
-    if !(det.abs() > 1e-300) {
+    if det.is_nan() || det.abs() <= 1e-300 {
         return [1.0, 0.0, 0.0];
     }
     let v = (d11 * d20 - d01 * d21) / det;

@@ -11,7 +11,8 @@
 //!
 //! What: area-weighted samples of the input (three per triangle, at fixed barycentric points) are
 //! each tied to their nearest point on the quad surface (each quad as the two triangles of
-//! [`super::quad_area`]'s split, only triangles facing the sample's way, within [`TIE_REACH`] spacings), and
+//! `quad_area`'s split in the module above, only triangles facing the sample's way, within two
+//! spacings), and
 //! the vertices move to minimise
 //!
 //! `Σ_s w_s |Σ_k b_sk x_k − s|² + μ Σ_i |L x_i − L x⁰_i|²`,
@@ -22,7 +23,7 @@
 //! spring would shrink them). The normal equations are one sparse symmetric system for the three
 //! coordinates, solved by Jacobi-preconditioned conjugate gradients from the current positions;
 //! the ties are then found again, [`FIT_ITERATIONS`] times. A quad that a step would turn over
-//! or bend out of square takes the step back (by halves, [`keep_unfolded`]). Vertices the
+//! or bend out of square takes the step back (by halves). Vertices the
 //! extraction put on the input's border slide along it.
 //!
 //! Measured on the field bench's six inputs (20,000 triangles, ~5,000 quads): the mean distance
@@ -50,7 +51,7 @@ use rayon::prelude::*;
 pub const FIT_ITERATIONS: usize = 5;
 
 /// The spring's weight μ per vertex, as a share of the input's area per quad vertex. What keeps
-/// the quads in shape is [`keep_unfolded`]'s rule that a step may not bend a quad out of
+/// the quads in shape is the rule that a step may not bend a quad out of
 /// 45°–135°; the spring keeps a vertex that no sample pulls along the surface (on a flat part
 /// nothing else does) in its place among its neighbours. A stronger one holds the quads out of
 /// the folds: the Buddha holds 0.976 of its area at 0.03, 0.984 at 0.01, 0.987 at 0.003, its

@@ -92,7 +92,8 @@ pub struct FitStats {
     pub mean_distance_before: f64,
     /// The same after the last round.
     pub mean_distance_after: f64,
-    /// Quads put back in a round because they would have turned over.
+    /// Times a quad's step was taken back (by half or fully) because it would have turned the quad
+    /// over or bent it out of square, summed over the rounds.
     pub reverted: usize,
 }
 
@@ -110,7 +111,7 @@ struct Tie {
 /// Moves the vertices of `quads` onto the surface of `input` (see the module docs); those
 /// `on_rim` (by vertex; shorter than the points: the rest are not) slide along the input's
 /// border, found in `surface` (the input indexed). `spacing` is the quads' target edge (mm):
-/// ties reach at most that far.
+/// ties reach at most two of it, a rim vertex looks for the border within one.
 pub fn fit(
     input: &Mesh,
     surface: &super::snap::Surface,

@@ -113,25 +113,21 @@ fn the_grid_keeps_its_plate_figures_on_the_clean_scans() {
 /// Issue 23's plate figures for `--style field` on the six scans: `plate_quality.largest_share`
 /// at least 0.97, and `contour_recall` no lower than the grid's on the same scan. Measured
 /// 2026-12-18 (release, with the field's fit; largest_share, field / grid recall): igea 0.999
-/// (0.9985 / 0.9981), nefertiti 0.999 (1 / 1), armadillo 0.996 (0.99987 / 0.99958), Buddha 0.975
-/// (0.99967 / 0.99969), face 0.999 (1 / 1), bunny 0.998 (0.99982 / 0.99982).
-///
-/// Not met on the Buddha: its field plate misses four contour samples (0.19 mm of the 575 mm of
-/// reference contour), the grid's three (0.18 mm); two are the same in both, where an engraved
-/// line passes within 1 mm but at more than 30° to the contour. So the Buddha's bound here is
-/// the grid's less one 0.05 mm sample (0.0001 of its contour) until that is found; the other
-/// five hold the issue's figure as it is.
+/// (0.9985 / 0.9981), nefertiti 0.999 (1 / 1), armadillo 0.996 (1 / 1), Buddha 0.975 (1 / 1),
+/// face 0.999 (1 / 1), bunny 0.998 (1 / 1). Before the recall took a contour step under 0.1 mm
+/// along the contour's course too (see src/view/lines/recall.rs), the Buddha's field plate
+/// read 0.99967 against the grid's 0.99969: four such steps missed against three.
 #[test]
 fn the_field_plates_meet_the_issues_figures() {
     let files = [
-        ("igea-head-269k.stl", 0.0),
-        ("nefertiti-bust-100k.stl", 0.0),
-        ("armadillo-346k.stl", 0.0),
-        ("happy-buddha-rawscans-1949k.stl", 1e-4),
-        ("face-rangemap-raw-166k.stl", 0.0),
-        ("bunny-69k.stl", 0.0),
+        "igea-head-269k.stl",
+        "nefertiti-bust-100k.stl",
+        "armadillo-346k.stl",
+        "happy-buddha-rawscans-1949k.stl",
+        "face-rangemap-raw-166k.stl",
+        "bunny-69k.stl",
     ];
-    for (file, slack) in files {
+    for file in files {
         let Some(scan) = scans::scan_or_skip("the_field_plates_meet_the_issues_figures", file) else { continue };
         let field = run_report(&[scan.to_str().unwrap(), "--style", "field"]);
         let grid = run_report(&[scan.to_str().unwrap(), "--style", "grid"]);
@@ -144,6 +140,6 @@ fn the_field_plates_meet_the_issues_figures() {
         let (f, g) = (recall(&field), recall(&grid));
         eprintln!("{file} field: {q}, recall {f} (grid {g})");
         assert!(figure(q, "largest_share") >= 0.97, "{file}: {q}");
-        assert!(f >= g - slack, "{file}: field recall {f} < grid's {g}");
+        assert!(f >= g, "{file}: field recall {f} < grid's {g}");
     }
 }

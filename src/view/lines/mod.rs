@@ -57,19 +57,20 @@
 //! styles: its cell is twice the median stroke, about 2 mm for slices and depth against a
 //! 3 mm pitch, so a fully hatched figure scores 0.8 (the grid's cell is 6–10 mm).
 //!
-//! `field` (issue \[field\], 2026-12-18, idle box, the same runs; contour_recall / fill /
-//! largest_share, field against grid): igea 0.9985 / 0.998 / 0.999 against 0.9981 / 1.000 / 0.998;
-//! nefertiti 1.000 / 0.993 / 0.999 against 1.000 / 1.000 / 0.998; armadillo 1.000 / 0.844 / 0.995
-//! against 0.9996 / 0.552 / 0.988; Buddha 0.99975 / 0.963 / 0.982 against 0.99969 / 0.955 / 0.978;
-//! bunny 0.99982 / 1.000 / 0.999 against the same recall / 0.964 / 0.999; the face range map – /
-//! 0.999 / 0.960 against – / 0.932 / 0.982 (its left ear was a separate piece of the scan, which
-//! the field drew on its own and the grid's U/V lines joined across the gap; since the fuse's
-//! zipper joins the ear to the cheek and closes the forehead's slits, 0.998 / 1.000 against – /
-//! 0.950 / 0.999). The field's quads
-//! are drawn on the surface ([`super::drape`]) and follow the brow, nose and limbs; on every scan
-//! but the busy Buddha they read as the subject better than the grid. The recall figures here
-//! are after the contour accents kept the loops that smoothing shortened under the crumb limit
-//! and the short steps of hairpin cusps (they had been missing 0.06–0.6% in both styles).
+//! `field` (issue \[field\], 2026-12-18, release, with the field's fit, the same runs;
+//! contour_recall / fill / largest_share, field against grid): igea 0.9985 / 0.998 / 0.999
+//! against 0.9981 / 1.000 / 0.998; nefertiti 1 / 0.990 / 0.999 against 1 / 1.000 / 0.998;
+//! armadillo 1 / 0.845 / 0.996 against 1 / 0.552 / 0.988; Buddha 1 / 0.961 / 0.975 against
+//! 1 / 0.955 / 0.978; bunny 1 / 1.000 / 0.998 against 1 / 0.964 / 0.999; the face range map
+//! 1 / 0.998 / 0.999 against 1 / 0.950 / 0.999 (its fused sheet now has a few interior contour
+//! folds; its left ear, a separate piece of the raw scan, is joined to the cheek by the fuse's
+//! zipper). The field's quads are drawn on the surface ([`super::drape`]) and follow the brow,
+//! nose and limbs; on every scan but the busy Buddha they read as the subject better than the
+//! grid. The recall figures here are after the contour accents kept the loops that smoothing
+//! shortened under the crumb limit and the short steps of hairpin cusps (they had been missing
+//! 0.06–0.6% in both styles), and after [`recall`] took a contour step under 0.1 mm to run along
+//! the contour's course across it as well as its own way (the Buddha's last misses in both
+//! styles, 0.99967 and 0.99969 before; igea's two, 0.14 and 0.18 mm steps, remain).
 
 pub mod contours;
 pub mod creases;
@@ -436,7 +437,19 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
                       visibility: LineVisibility,
                       along_silhouette: bool|
      -> f64 {
+        if along_silhouette {
+            let proj: Vec<Vec<DVec2>> =
+                lines.iter().map(|l| l.iter().map(|p| input.projector.project(*p).0).collect()).collect();
+            trace_stage("A-raw", &proj);
+            let (pieces, _) =
+                visible_polylines(&lines, offsets.as_deref(), input.projector, input.depth, input.hidden, visibility);
+            trace_stage("B-visible", &pieces);
+        }
         let (visible, hidden) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
+        if along_silhouette {
+            let v: Vec<Vec<DVec2>> = visible.iter().map(|(l, _)| l.clone()).collect();
+            trace_stage("C-finished", &v);
+        }
         // The crumb limit holds against the visible length as the mesh gives it, before the
         // corner cutting: a 3.2 mm loop on the Buddha's robe was smoothed to 2.98 mm and dropped,
         // though its fold is there to draw.
@@ -444,9 +457,14 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
             visible.into_iter().filter(|(_, length)| *length >= options.min_chain_mm).map(|(l, _)| l).collect();
         out.hidden_removed_mm += hidden;
         if along_silhouette {
+            trace_stage("D-crumbs", &kept);
             kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
+            trace_stage("E-sil", &kept);
         }
         kept = remove_covered(&kept, &taken, options.merge_mm, options.merge_deg, 0.1);
+        if along_silhouette {
+            trace_stage("F-taken", &kept);
+        }
         // What is left after the merges is engraved even if short: it continues a longer line.
         let length = kept.iter().map(|l| polyline_length(l)).sum();
         out.accents.extend(kept);
@@ -492,6 +510,9 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     targets.extend(out.style.iter().cloned());
     targets.extend(wire.iter().cloned());
     shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
+    trace_stage("G-attached", &out.accents);
+    trace_stage("W-wire", &wire);
+    trace_stage("S-sil", &closed_silhouette);
 
     // What still floats apart and is shorter than a speck is a crumb, not a line to read. Not on
     // a wireframe (grid or field): there the contour bits are all that is drawn where the quads
@@ -515,6 +536,47 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     }
     out.style_mm = out.style.iter().map(|l| polyline_length(l)).sum();
     Ok(out)
+}
+
+fn trace_stage(name: &str, lines: &[Vec<DVec2>]) {
+    let Ok(pts) = std::env::var("EDGELIT_TRACE_PTS") else { return };
+    for q in pts.split(';') {
+        let v: Vec<f64> = q.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        let p = DVec2::new(v[0], v[1]);
+        let mut best: Vec<(f64, f64, usize, f64)> = Vec::new();
+        for (k, l) in lines.iter().enumerate() {
+            for w in l.windows(2) {
+                let (a, b) = (w[0], w[1]);
+                let ab = b - a;
+                let t = if ab.length_squared() > 0.0 {
+                    ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let d = p.distance(a + ab * t);
+                if d < 1.5 {
+                    let ang = ab.y.atan2(ab.x).to_degrees();
+                    best.push((d, ang, k, polyline_length(l)));
+                }
+            }
+        }
+        if name.starts_with('B') || name.starts_with('C') {
+            for l in lines {
+                let idx: Vec<usize> = (0..l.len()).filter(|&i| l[i].distance(p) < 0.5).collect();
+                if idx.is_empty() {
+                    continue;
+                }
+                let lo = idx[0].saturating_sub(1);
+                let hi = (idx[idx.len() - 1] + 2).min(l.len());
+                let pts: Vec<String> = (lo..hi).map(|i| format!("({:.3},{:.3})", l[i].x, l[i].y)).collect();
+                eprintln!("  PTS {name} @{q}: {}", pts.join(" "));
+            }
+        }
+        best.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+        best.dedup_by(|a, b| a.2 == b.2);
+        let txt: Vec<String> = best.iter().take(4).map(|b| format!("d{:.3} a{:.0} L{:.2}", b.0, b.1, b.3)).collect();
+        eprintln!("TRACE {name} @{q}: {}", txt.join(" | "));
+    }
 }
 
 /// Ends closer than this to another line already touch it (the plate-quality join distance).

@@ -60,6 +60,30 @@ impl UnionFind {
     }
 }
 
+/// CSR vertex → faces of `faces` over `n` points, on one thread: the faces of `v` are
+/// `refs[start[v]..start[v + 1]]`, in face order (a face with a repeated point is listed under
+/// it once per corner).
+pub fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut start = vec![0u32; n + 1];
+    for f in faces {
+        for &v in f {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for i in 0..n {
+        start[i + 1] += start[i];
+    }
+    let mut refs = vec![0u32; start[n] as usize];
+    let mut fill = start.clone();
+    for (fi, f) in faces.iter().enumerate() {
+        for &v in f {
+            refs[fill[v as usize] as usize] = fi as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (start, refs)
+}
+
 /// Whether a face has three distinct point ids.
 #[inline]
 pub fn is_proper(f: &[u32; 3]) -> bool {

@@ -242,32 +242,10 @@ type Plane = (DVec3, f64, f64);
 /// CSR vertex → faces: the faces of `v` are `refs[start[v]..start[v + 1]]`, in face order.
 pub(super) fn vertex_faces(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
     if faces.len() < 100_000 {
-        return vertex_faces_serial(n, faces);
+        return crate::mesh::topology::vertex_faces(n, faces);
     }
     let (start, order) = counting_order(n, 3 * faces.len(), |i| faces[i / 3][i % 3]);
     (start, order.into_par_iter().map(|i| i / 3).collect())
-}
-
-/// [`vertex_faces`] on one thread (small meshes, the block engines).
-fn vertex_faces_serial(n: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
-    let mut start = vec![0u32; n + 1];
-    for f in faces {
-        for &v in f {
-            start[v as usize + 1] += 1;
-        }
-    }
-    for i in 0..n {
-        start[i + 1] += start[i];
-    }
-    let mut refs = vec![0u32; start[n] as usize];
-    let mut fill = start.clone();
-    for (fi, f) in faces.iter().enumerate() {
-        for &v in f {
-            refs[fill[v as usize] as usize] = fi as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    (start, refs)
 }
 
 /// The engine's input made from `mesh`: points in spatial order relative to the centre of the

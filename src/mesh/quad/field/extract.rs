@@ -801,15 +801,8 @@ mod tests {
 
     /// Level 0 of `mesh` as the field solver builds it, with the normal +Z.
     fn flat_level(mesh: &Mesh) -> Level {
-        let mut edges = Vec::new();
-        for f in &mesh.faces {
-            for k in 0..3 {
-                let (x, y) = (f[k], f[(k + 1) % 3]);
-                edges.push((x.min(y), x.max(y)));
-            }
-        }
         let count = mesh.points.len();
-        let (start, adj) = Level::rows(count, &edges);
+        let (start, adj) = Level::triangle_rows(count, &mesh.faces);
         Level {
             p: mesh.points.iter().map(|p| p.as_dvec3()).collect(),
             n: vec![DVec3::Z; count],

@@ -133,7 +133,8 @@ pub fn fit(
     let mu = spring * area / n as f64;
     let lattice_laplacian = graph.laplacian(&lattice);
     let tris: Vec<[u32; 3]> = quads.quads.iter().flat_map(triangles).collect();
-    let around = triangles_around(n, &tris);
+    // The triangles around each vertex.
+    let around = crate::mesh::topology::vertex_faces(n, &tris);
     let mut x = lattice.clone();
     let mut stats = FitStats { samples: samples.len(), ..FitStats::default() };
     let fixed = Fixed::new(&graph, &tris, mu, &lattice_laplacian);
@@ -196,12 +197,12 @@ struct Surface<'a> {
     /// Each triangle's corners side by side (the walks read them at random).
     pts: Vec<[DVec3; 3]>,
     normals: Vec<DVec3>,
-    first: &'a [usize],
+    first: &'a [u32],
     around: &'a [u32],
 }
 
 impl<'a> Surface<'a> {
-    fn new(x: &'a [DVec3], tris: &'a [[u32; 3]], around: &'a (Vec<usize>, Vec<u32>)) -> Self {
+    fn new(x: &'a [DVec3], tris: &'a [[u32; 3]], around: &'a (Vec<u32>, Vec<u32>)) -> Self {
         let pts: Vec<[DVec3; 3]> = tris.iter().map(|t| t.map(|v| x[v as usize])).collect();
         let normals = pts.iter().map(|[a, b, c]| (*b - *a).cross(*c - *a).normalize_or_zero()).collect();
         Self { x, tris, pts, normals, first: &around.0, around: &around.1 }
@@ -282,7 +283,7 @@ impl<'a> Surface<'a> {
         let mut pivot = pivot;
         for _ in 0..steps {
             let before = best.map(|b| b.0);
-            for &t in &self.around[self.first[pivot as usize]..self.first[pivot as usize + 1]] {
+            for &t in &self.around[self.first[pivot as usize] as usize..self.first[pivot as usize + 1] as usize] {
                 if !facing(t) || Some(t) == before {
                     continue;
                 }
@@ -396,28 +397,6 @@ impl PointGrid {
         }
         best.map(|(_, v)| v)
     }
-}
-
-/// The triangles around each vertex (CSR over `n` vertices).
-fn triangles_around(n: usize, tris: &[[u32; 3]]) -> (Vec<usize>, Vec<u32>) {
-    let mut first = vec![0usize; n + 1];
-    for t in tris {
-        for &v in t {
-            first[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..n {
-        first[v + 1] += first[v];
-    }
-    let mut fill = first.clone();
-    let mut around = vec![0u32; first[n]];
-    for (i, t) in tris.iter().enumerate() {
-        for &v in t {
-            around[fill[v as usize]] = i as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    (first, around)
 }
 
 /// Barycentric weights of `p` (a point of triangle `abc`) on its corners.

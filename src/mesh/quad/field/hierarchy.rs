@@ -91,6 +91,22 @@ impl Level {
         groups
     }
 
+    /// The vertex graph of a triangle mesh with `count` points as compressed rows
+    /// ([`Level::start`], [`Level::adj`]): each face's three edges, a degenerate one (both ends
+    /// the same point) left out.
+    pub fn triangle_rows(count: usize, faces: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+        let mut edges = Vec::with_capacity(faces.len() * 3);
+        for f in faces {
+            for k in 0..3 {
+                let (x, y) = (f[k], f[(k + 1) % 3]);
+                if x != y {
+                    edges.push((x.min(y), x.max(y)));
+                }
+            }
+        }
+        Level::rows(count, &edges)
+    }
+
     /// Builds compressed rows from a list of undirected edges `(a, b)`, `a != b` (duplicates allowed).
     pub fn rows(count: usize, edges: &[(u32, u32)]) -> (Vec<u32>, Vec<u32>) {
         // Both ends' entries placed by a counting pass into one array (no list per vertex),
@@ -221,18 +237,21 @@ pub(super) mod tests {
     use super::*;
     use crate::mesh::shapes::icosphere;
 
+    /// A fixed pseudo-random sequence in [-0.5, 0.5) from `seed` (a 64-bit LCG), for the sweeps'
+    /// tests' inputs.
+    pub(in crate::mesh::quad::field) fn pseudo_random(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
     /// Level 0 of an icosphere (642 vertices, normals outward, unit areas), for the sweeps' tests.
     pub(in crate::mesh::quad::field) fn sphere_level() -> Level {
         let mesh = icosphere(3, 10.0);
-        let mut edges = Vec::new();
-        for f in &mesh.faces {
-            for k in 0..3 {
-                let (x, y) = (f[k], f[(k + 1) % 3]);
-                edges.push((x.min(y), x.max(y)));
-            }
-        }
         let count = mesh.points.len();
-        let (start, adj) = Level::rows(count, &edges);
+        let (start, adj) = Level::triangle_rows(count, &mesh.faces);
         let p: Vec<DVec3> = mesh.points.iter().map(|p| p.as_dvec3()).collect();
         let n = p.iter().map(|v| v.normalize()).collect();
         Level { p, n, area: vec![1.0; count], start, adj, parent: Vec::new() }

@@ -485,21 +485,16 @@ fn base_level(mesh: &Mesh) -> Level {
     let count = mesh.points.len();
     let mut n = vec![DVec3::ZERO; count];
     let mut area = vec![0.0f64; count];
-    let mut edges = Vec::with_capacity(mesh.faces.len() * 3);
     for (i, f) in mesh.faces.iter().enumerate() {
         let [a, b, c] = mesh.corners(i);
         let cross = (b - a).as_dvec3().cross((c - a).as_dvec3());
         for k in 0..3 {
             n[f[k] as usize] += cross;
             area[f[k] as usize] += cross.length() / 6.0;
-            let (x, y) = (f[k], f[(k + 1) % 3]);
-            if x != y {
-                edges.push((x.min(y), x.max(y)));
-            }
         }
     }
     let n = n.into_iter().map(|v| v.try_normalize().unwrap_or(DVec3::Z)).collect();
-    let (start, adj) = Level::rows(count, &edges);
+    let (start, adj) = Level::triangle_rows(count, &mesh.faces);
     Level { p: mesh.points.iter().map(|p| p.as_dvec3()).collect(), n, area, start, adj, parent: Vec::new() }
 }
 

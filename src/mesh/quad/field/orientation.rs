@@ -347,11 +347,7 @@ mod tests {
         let level = crate::mesh::quad::field::hierarchy::tests::sphere_level();
         // Directions and targets from a fixed pseudo-random sequence, in the tangent planes;
         // every third vertex pulled toward its target.
-        let mut state = 11u64;
-        let mut unit = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut unit = crate::mesh::quad::field::hierarchy::tests::pseudo_random(11);
         let mut q = Vec::new();
         let mut targets = Vec::new();
         for (i, &n) in level.n.iter().enumerate() {

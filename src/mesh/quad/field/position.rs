@@ -258,11 +258,7 @@ mod tests {
     fn sweeps_side_by_side_give_the_vertex_order_result_bit_for_bit() {
         let level = crate::mesh::quad::field::hierarchy::tests::sphere_level();
         // Orientations and origins from a fixed pseudo-random sequence, in the tangent planes.
-        let mut state = 7u64;
-        let mut unit = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut unit = crate::mesh::quad::field::hierarchy::tests::pseudo_random(7);
         let mut q = Vec::new();
         let mut o = Vec::new();
         for i in 0..level.len() {

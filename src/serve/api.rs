@@ -349,7 +349,7 @@ async fn ports(State(app): State<Shared>) -> Json<Value> {
 /// `POST /api/machine {"port", "profile"}` (the page's Connect) → what `edgelit profile read`
 /// reports, with its keys: `{"port", "profile", "firmware", "version", "banner", "state",
 /// "position", "settings", "compared", "differences"}`, each comparison `{"setting", "key",
-/// "profile", "machine", "differs"}` and `differences` those that differ; 409 when the port has a job running, the library's errors otherwise (a port that
+/// "profile", "machine", "differs"}` and `differences` those that differ; 409 when the port has a job running or another Connect is reading it, the library's errors otherwise (a port that
 /// does not answer, a machine in Alarm).
 async fn read_machine(State(app): State<Shared>, Json(body): Json<Map<String, Value>>) -> ApiResult<Json<Value>> {
     let port = body
@@ -377,6 +377,7 @@ async fn read_machine(State(app): State<Shared>, Json(body): Json<Map<String, Va
                 3,
             ))
         }
+        Err(StartError::Reading) => return Err(reading_conflict()),
         Err(StartError::Failed(e)) => return Err(e.into()),
     };
     let comparisons = crate::device::settings::compare(&profile, &machine);
@@ -397,7 +398,7 @@ async fn read_machine(State(app): State<Shared>, Json(body): Json<Map<String, Va
 }
 
 /// `POST /api/jobs {"scan", "port", "profile", "material", "resume"}` → `{"id"}` (201); 409 when
-/// the port has a job running.
+/// the port has a job running or a Connect is reading it.
 async fn start_job(State(app): State<Shared>, Json(body): Json<Map<String, Value>>) -> ApiResult<Response> {
     let text = |k: &str| body.get(k).and_then(Value::as_str).map(str::to_string);
     let scan_id = text("scan").ok_or_else(|| Error::input("jobs: \"scan\": the id of a ready scan is required"))?;
@@ -457,8 +458,18 @@ async fn start_job(State(app): State<Shared>, Json(body): Json<Map<String, Value
             format!("a job (id {job}) is running on this machine: stop it or wait for it to finish"),
             3,
         )),
+        Err(StartError::Reading) => Err(reading_conflict()),
         Err(StartError::Failed(e)) => Err(e.into()),
     }
+}
+
+/// HTTP 409 for a start or a Connect while a Connect reads the same port.
+fn reading_conflict() -> ApiError {
+    ApiError(
+        StatusCode::CONFLICT,
+        "this machine's settings are being read (Connect): try again when that has ended".into(),
+        3,
+    )
 }
 
 fn job_id(text: &str) -> ApiResult<u64> {
@@ -610,6 +621,7 @@ async fn start_calibration(State(app): State<Shared>, Json(body): Json<Map<Strin
                     3,
                 ))
             }
+            Err(StartError::Reading) => return Err(reading_conflict()),
             Err(StartError::Failed(e)) => return Err(e.into()),
         }
     }

@@ -7,7 +7,11 @@
 //! laser power, the end) are what the page's status is built from.
 //!
 //! One job per machine: a second start on a port that has a job running is refused
-//! ([`StartError::Busy`], HTTP 409). The port `mock` is one simulated machine that stays
+//! ([`StartError::Busy`], HTTP 409), and so is a start or a second Connect while the page's
+//! Connect reads that port's settings ([`StartError::Reading`]): the port is reserved under the
+//! same lock as the jobs' busy check before it is opened, so a job and a read never share a
+//! port (the read's `$$` and `?` would take the job's `ok`s and break its character counting,
+//! and a profile that resets the board on open would reset it mid-job). The port `mock` is one simulated machine that stays
 //! powered between jobs: each job's engraver starts with the head where the previous one left
 //! it (so a resume's position check sees the position the journal recorded, as on a real
 //! machine that was not reset; a real GRBL reset by the port's DTR is refused until homed). [`Jobs::stop_all`] stops every running job the safe way
@@ -22,7 +26,7 @@ use crate::device::link::{Link, LinkSpec, SerialParams};
 use crate::device::settings::{read_settings, MachineSettings};
 use crate::profile::Profile;
 use serde::Serialize;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::io::Read;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
@@ -68,6 +72,8 @@ pub enum StartError {
         /// The running job.
         job: u64,
     },
+    /// The page's Connect is reading this port's settings (HTTP 409).
+    Reading,
     /// Bad request or a port that cannot be opened (the library's error).
     Failed(crate::Error),
 }
@@ -150,6 +156,8 @@ struct Entry {
 #[derive(Default)]
 pub struct Jobs {
     entries: Mutex<HashMap<u64, Arc<Entry>>>,
+    /// The ports whose settings a Connect is reading; taken and checked with `entries` locked.
+    reading: Mutex<HashSet<String>>,
     next: Mutex<u64>,
     /// Where the simulated machine behind `mock` has its head (machine mm): where the last
     /// job's engraver left it.
@@ -170,11 +178,11 @@ impl Jobs {
             None => all.len(),
         };
         let mut entries = self.entries.lock().expect("jobs lock");
-        if let Some((id, _)) = entries.iter().find(|(_, e)| {
-            let s = e.shared.lock().expect("job lock");
-            s.status.running && s.status.port == port
-        }) {
-            return Err(StartError::Busy { job: *id });
+        if let Some(id) = running_on(&entries, &port) {
+            return Err(StartError::Busy { job: id });
+        }
+        if self.reading.lock().expect("reading lock").contains(&port) {
+            return Err(StartError::Reading);
         }
         let mock = match spec {
             LinkSpec::Mock => Some(mock_device::SessionConfig {
@@ -249,12 +257,7 @@ impl Jobs {
     pub fn read_machine(&self, port: &str, profile: &Profile) -> Result<MachineSettings, StartError> {
         let port = port.trim();
         let spec = LinkSpec::parse(port).map_err(StartError::Failed)?;
-        if let Some((id, _)) = self.entries.lock().expect("jobs lock").iter().find(|(_, e)| {
-            let s = e.shared.lock().expect("job lock");
-            s.status.running && s.status.port == port
-        }) {
-            return Err(StartError::Busy { job: *id });
-        }
+        let _reserved = self.reserve(port)?;
         let mock = matches!(spec, LinkSpec::Mock).then(|| mock_device::SessionConfig {
             start_position: *self.mock_head.lock().expect("mock lock"),
             ..Default::default()
@@ -262,6 +265,20 @@ impl Jobs {
         let link = Link::open(&spec, SerialParams { baud: profile.baud, dtr_on_open: profile.dtr_on_open }, mock)
             .map_err(StartError::Failed)?;
         read_settings(link, profile, welcome_timeout(profile)).map_err(StartError::Failed)
+    }
+
+    /// Reserves `port` for a Connect's read until the guard is dropped: `Busy` when a job runs
+    /// on it, `Reading` when another Connect holds it. Checked and taken with the jobs locked,
+    /// as [`Jobs::start`] checks it.
+    fn reserve<'a>(&'a self, port: &'a str) -> Result<Reserved<'a>, StartError> {
+        let entries = self.entries.lock().expect("jobs lock");
+        if let Some(id) = running_on(&entries, port) {
+            return Err(StartError::Busy { job: id });
+        }
+        if !self.reading.lock().expect("reading lock").insert(port.to_string()) {
+            return Err(StartError::Reading);
+        }
+        Ok(Reserved { reading: &self.reading, port })
     }
 
     fn entry(&self, id: u64) -> Option<Arc<Entry>> {
@@ -547,9 +564,67 @@ fn time_left(est_seconds: f64, frac: f64, elapsed: f64) -> f64 {
     left
 }
 
+/// The job running on `port`, if any.
+fn running_on(entries: &HashMap<u64, Arc<Entry>>, port: &str) -> Option<u64> {
+    entries
+        .iter()
+        .find(|(_, e)| {
+            let s = e.shared.lock().expect("job lock");
+            s.status.running && s.status.port == port
+        })
+        .map(|(id, _)| *id)
+}
+
+/// A Connect's hold on a port: released however the read ends (an answer, an error, a panic).
+struct Reserved<'a> {
+    reading: &'a Mutex<HashSet<String>>,
+    port: &'a str,
+}
+
+impl Drop for Reserved<'_> {
+    fn drop(&mut self) {
+        // A poisoned lock still holds the set: release the port either way.
+        let mut set = self.reading.lock().unwrap_or_else(|p| p.into_inner());
+        set.remove(self.port);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn request(port: &str) -> JobRequest {
+        JobRequest {
+            port: port.into(),
+            profile: Profile::load(crate::profile::DEFAULT_PROFILE, None).unwrap(),
+            text: "G1 X1 F600\n".into(),
+            label: "job.gcode".into(),
+            journal: std::env::temp_dir().join("edgelit-unused.journal.json"),
+            resume: None,
+            mock: MockOptions { speed: None, burn_log: None },
+            est_seconds: 1.0,
+        }
+    }
+
+    /// The race of note 5: a Connect checked the port idle, then opened it, and a job started in
+    /// between could share the port. The port is now held from before the read opens it.
+    #[test]
+    fn a_port_being_read_takes_no_job_and_no_second_read_until_it_is_released() {
+        // Nothing listens on port 1: a start that gets past the checks fails to connect.
+        let port = "tcp://127.0.0.1:1";
+        let jobs = Jobs::default();
+        let held = jobs.reserve(port).unwrap();
+        assert!(matches!(jobs.start(request(port)), Err(StartError::Reading)));
+        assert!(matches!(jobs.start(request(&format!("  {port} "))), Err(StartError::Reading)));
+        assert!(matches!(jobs.reserve(port), Err(StartError::Reading)));
+        // Another port is free.
+        assert!(jobs.reserve("tcp://127.0.0.1:2").is_ok());
+        drop(held);
+        assert!(jobs.reading.lock().unwrap().is_empty());
+        assert!(matches!(jobs.start(request(port)), Err(StartError::Failed(_))));
+        let again = jobs.reserve(port);
+        assert!(again.is_ok());
+    }
 
     #[test]
     fn time_left_follows_the_estimate_then_the_pace() {

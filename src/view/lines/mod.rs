@@ -342,14 +342,35 @@ pub struct DrawnLines {
     pub accents: Vec<Vec<DVec2>>,
     /// Visible length of the style lines (mm).
     pub style_mm: f64,
-    /// Engraved length of the occluding contours after de-duplication (mm).
+    /// Engraved length of the occluding contours as drawn: after de-duplication, with the ends
+    /// carried across other lines and without the specks dropped (mm).
     pub contour_engraved_mm: f64,
-    /// Engraved length of the creases (mm).
+    /// Engraved length of the creases, as drawn (mm).
     pub crease_mm: f64,
-    /// Engraved length of the suggestive contours (mm).
+    /// Engraved length of the suggestive contours, as drawn (mm).
     pub suggestive_mm: f64,
     /// Projected length the hidden-line removal took out of these lines (mm).
     pub hidden_removed_mm: f64,
+}
+
+/// What an accent chain is, for its length in the report.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Accent {
+    Contour,
+    Crease,
+    Suggestive,
+}
+
+impl DrawnLines {
+    /// The engraved lengths of the accents of each kind, `kinds` giving each of
+    /// [`DrawnLines::accents`]' kind.
+    fn set_accent_lengths(&mut self, kinds: &[Accent]) {
+        let of = |kind: Accent| -> f64 {
+            self.accents.iter().zip(kinds).filter(|(_, k)| **k == kind).map(|(l, _)| polyline_length(l)).sum()
+        };
+        (self.contour_engraved_mm, self.crease_mm, self.suggestive_mm) =
+            (of(Accent::Contour), of(Accent::Crease), of(Accent::Suggestive));
+    }
 }
 
 /// A drawn chain (view coordinates) and its plate length before the finish ([`visible_chains`]).
@@ -436,7 +457,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
                       offsets: Option<Vec<Vec<DVec2>>>,
                       visibility: LineVisibility,
                       along_silhouette: bool|
-     -> f64 {
+     -> (f64, usize) {
         if along_silhouette {
             let proj: Vec<Vec<DVec2>> =
                 lines.iter().map(|l| l.iter().map(|p| input.projector.project(*p).0).collect()).collect();
@@ -467,26 +488,29 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
         }
         // What is left after the merges is engraved even if short: it continues a longer line.
         let length = kept.iter().map(|l| polyline_length(l)).sum();
+        let count = kept.len();
         out.accents.extend(kept);
-        length
+        (length, count)
     };
     let fold = LineVisibility {
         tolerance_mm: input.hidden.depth_tolerance_mm + options.contour_tolerance_mm,
         radius_px: options.contour_radius_px,
     };
+    // How many accents of each kind were kept (contours, creases, suggestive, in that order).
+    let mut counts = [0usize; 3];
     if options.lines.contours {
         let (c, outward) = contours::occluding_contours_with_outward(mesh, input.projector, options.smoothing_rounds);
         let shift = options.contour_offset_mm;
         let offsets = outward.into_iter().map(|l| l.into_iter().map(|d| d * shift).collect()).collect();
-        out.contour_engraved_mm = accent(c, Some(offsets), fold, true);
+        (out.contour_engraved_mm, counts[0]) = accent(c, Some(offsets), fold, true);
     }
     if options.lines.creases {
         let c = creases::creases(mesh, options.crease_deg);
-        out.crease_mm = accent(c, None, LineVisibility { radius_px: 1, ..fold }, true);
+        (out.crease_mm, counts[1]) = accent(c, None, LineVisibility { radius_px: 1, ..fold }, true);
     }
     if options.lines.suggestive {
         let c = suggestive::suggestive_contours(mesh, input.projector, options.smoothing_rounds);
-        out.suggestive_mm = accent(c, None, on_surface, false);
+        (out.suggestive_mm, counts[2]) = accent(c, None, on_surface, false);
     }
 
     // Ends that stop a hair short of another line are carried across it: the style lines onto
@@ -510,6 +534,15 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     targets.extend(out.style.iter().cloned());
     targets.extend(wire.iter().cloned());
     shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
+    // Each accent's kind, for the engraved lengths once the ends are carried across and the
+    // specks dropped.
+    let mut kinds: Vec<Accent> = (0..out.accents.len())
+        .map(|k| match k {
+            _ if k < counts[0] => Accent::Contour,
+            _ if k < counts[0] + counts[1] => Accent::Crease,
+            _ => Accent::Suggestive,
+        })
+        .collect();
     trace_stage("G-attached", &out.accents);
     trace_stage("W-wire", &wire);
     trace_stage("S-sil", &closed_silhouette);
@@ -519,6 +552,7 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     // fail (the armadillo's arms, a hole in the field's quads), and dropping them cost fill and
     // contour recall (field on igea: 0.867 with them dropped, against the grid's 0.998).
     if matches!(options.style, Style::Grid | Style::Field) {
+        out.set_accent_lengths(&kinds);
         return Ok(out);
     }
     let mut fixed = closed_silhouette;
@@ -527,14 +561,19 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mut all = std::mem::take(&mut out.style);
     all.append(&mut out.accents);
     let specks = shape::lone_specks(&all, &fixed, JOIN_TOUCH_MM, options.min_piece_mm);
+    let accent_kinds = std::mem::take(&mut kinds);
     for (k, (line, speck)) in all.into_iter().zip(specks).enumerate() {
         match (speck, k < n_style) {
             (true, _) => {}
             (false, true) => out.style.push(line),
-            (false, false) => out.accents.push(line),
+            (false, false) => {
+                out.accents.push(line);
+                kinds.push(accent_kinds[k - n_style]);
+            }
         }
     }
     out.style_mm = out.style.iter().map(|l| polyline_length(l)).sum();
+    out.set_accent_lengths(&kinds);
     Ok(out)
 }
 

@@ -24,6 +24,14 @@ fn contours_with(
 ) -> (Vec<Vec<DVec2>>, Projector) {
     let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, up);
     let projector = Projector::new(Camera::new(&frame, view), Projection::Orthographic, scale).unwrap();
+    (drawn_with(mesh, up, view, scale, options).accents, projector)
+}
+
+/// Everything [`draw`] gives for `mesh` seen from `view` at `scale` with `options` (no
+/// silhouette, no wireframe).
+fn drawn_with(mesh: &Mesh, up: DVec3, view: ViewAngles, scale: f64, options: &LinesOptions) -> DrawnLines {
+    let frame = ModelFrame::with_up(DVec3::ZERO, 40.0, up);
+    let projector = Projector::new(Camera::new(&frame, view), Projection::Orthographic, scale).unwrap();
     let hidden = HiddenOptions::default();
     let depth = DepthBuffer::build(&project_triangles(mesh, &projector), &hidden).unwrap();
     let input = LineInputs {
@@ -35,7 +43,7 @@ fn contours_with(
         silhouette: &[],
         wireframe: &[],
     };
-    (draw(&input, options).unwrap().accents, projector)
+    draw(&input, options).unwrap()
 }
 
 fn distance_to_lines(p: DVec2, lines: &[Vec<DVec2>]) -> f64 {
@@ -321,4 +329,37 @@ fn a_loop_the_smoothing_shortens_below_the_crumb_limit_is_still_drawn() {
         let (p, tangent) = (DVec2::new(a.cos(), a.sin()) * 10.0, DVec2::new(-a.sin(), a.cos()));
         assert!(index.near(p, Some(tangent), 1.0, 30.0), "the silhouette circle is not drawn at {p}");
     }
+}
+
+/// The report's accent lengths are those of the accents as drawn: with the ends carried across
+/// other lines and without the specks (the torus of the test above, its contour pieces all
+/// specks to a line style; main reported their length before both). With creases on too, the
+/// two lengths add up to the engraved accents.
+#[test]
+fn the_accent_lengths_are_those_engraved() {
+    let mesh = torus(160, 64, 20.0, 6.0);
+    let view = ViewAngles { az: 0.0, el: 30.0, roll: 0.0 };
+    let sum = |d: &DrawnLines| d.accents.iter().map(|l| polyline_length(l)).sum::<f64>();
+    let grid = drawn_with(&mesh, DVec3::Z, view, 2.0, &LinesOptions { style: Style::Grid, ..LinesOptions::default() });
+    assert!(grid.contour_engraved_mm > 10.0, "{}", grid.contour_engraved_mm);
+    assert!(
+        (grid.contour_engraved_mm - sum(&grid)).abs() < 1e-9,
+        "{} against {}",
+        grid.contour_engraved_mm,
+        sum(&grid)
+    );
+    let specks = LinesOptions { style: Style::Depth, min_piece_mm: 1.0e4, ..LinesOptions::default() };
+    let depth = drawn_with(&mesh, DVec3::Z, view, 2.0, &specks);
+    assert!(depth.accents.is_empty());
+    assert_eq!(depth.contour_engraved_mm, 0.0);
+    let lines = LineSet { contours: true, creases: true, suggestive: false };
+    let both = drawn_with(
+        &mesh,
+        DVec3::Z,
+        view,
+        2.0,
+        &LinesOptions { style: Style::Grid, lines, crease_deg: 5.0, ..LinesOptions::default() },
+    );
+    assert!(both.crease_mm > 0.0, "the torus's facets give creases beyond 5°");
+    assert!((both.contour_engraved_mm + both.crease_mm - sum(&both)).abs() < 1e-9);
 }

@@ -36,26 +36,27 @@
 //! [`LinesOptions::min_chain_mm`] on the plate are dropped as noise. [`recall`] measures how much
 //! of the visible contour the finished engraving draws, independently of this path.
 //!
-//! Measured with the finish above (2026-12-17, release build on the loaded 2-core box, `edgelit
-//! run SCAN --style S`, automatic view, default 3 mm spacing; contour_recall / fill /
-//! largest_share / specks from the run's report; no contour on the one-sided range map):
+//! Measured with the finish above (refreshed 2026-12-18 with the fuse, the view and the recall
+//! as they are now; release build, `edgelit run SCAN --style S`, automatic view, default 3 mm
+//! spacing; contour_recall / fill / largest_share / specks from the run's report; the face range
+//! map's fused sheet has 9.7 mm of interior contour):
 //!
 //! | scan | grid | slices | depth | what the plate shows |
 //! |---|---|---|---|---|
-//! | igea | 0.999 / 1.000 / 0.997 / 4 | 1.000 / 0.850 / 0.992 / 1 | 1.000 / 0.773 / 0.635 / 1 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
-//! | nefertiti | 1.000 / 1.000 / 1.000 / 4 | 1.000 / 0.816 / 0.835 / 1 | 1.000 / 0.847 / 0.773 / 5 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
-//! | armadillo | 0.999 / 0.644 / 0.985 / 25 | 1.000 / 0.628 / 0.972 / 6 | 1.000 / 0.606 / 0.923 / 8 | grid: the arms, legs and head mostly empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
-//! | bunny | 1.000 / 0.961 / 0.998 / 6 | 0.997 / 0.782 / 0.953 / 3 | 0.997 / 0.788 / 0.724 / 1 | grid: gaps at the ears and head; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
-//! | face range map | – / 0.950 / 0.990 / 1 | – / 0.998 / 0.835 / 11 | – / 0.832 / 0.652 / 13 | grid: holes and patches; slices: a clear face; depth: nose ridge and cheeks as a contour map |
-//! | Buddha (raw) | 0.984 / 0.940 / 0.968 / 76 | 0.987 / 0.537 / 0.906 / 32 | 0.992 / 0.491 / 0.738 / 35 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps |
+//! | igea | 0.998 / 1.000 / 0.998 / 2 | 0.999 / 0.992 / 0.996 / 0 | 0.998 / 0.885 / 0.635 / 0 | grid: a generic head; slices: smooth rings that bend over the brow, nose, lips and chin, a head in the round; depth: the nose and eye sockets as loops, the cheeks empty |
+//! | nefertiti | 1.000 / 1.000 / 0.998 / 8 | 1.000 / 1.000 / 1.000 / 0 | 1.000 / 0.868 / 0.778 / 0 | grid: a coarse grid, the face barely there; slices: the crown's sweep, the face and the neck; depth: eyes, nose and mouth, the bust's front a few big loops |
+//! | armadillo | 1.000 / 0.552 / 0.988 / 20 | 1.000 / 0.843 / 1.000 / 0 | 1.000 / 0.794 / 0.968 / 0 | grid: the legs and much of the arms empty (uncovered quads); slices: the whole body hatched, arms and legs round; depth: muscles as blotchy islands |
+//! | bunny | 1.000 / 0.964 / 0.999 / 4 | 1.000 / 0.991 / 1.000 / 0 | 1.000 / 0.936 / 0.926 / 0 | grid: gaps at the ears; slices: reads best, the back's curve and the head; depth: rings on the flank read as a skull's eye holes |
+//! | face range map | 1.000 / 0.950 / 0.999 / 2 | 1.000 / 0.992 / 1.000 / 0 | 1.000 / 0.866 / 0.963 / 0 | grid: fans and wedges at the chin and the hair; slices: a face in level lines; depth: nose ridge and cheeks as a contour map |
+//! | Buddha (raw) | 1.000 / 0.955 / 0.978 / 44 | 0.997 / 0.968 / 0.989 / 0 | 0.925 / 0.889 / 0.951 / 1 | all busy; grid: gaps in the robe; slices: head, belly and base in rings; depth: belly and base as rings, the robe in scraps (its specks took 65 mm of contour pieces off the robe: the lowest recall here) |
 //!
 //! Slices read as the subject on five of the six (all but perhaps the Buddha, busy in every
 //! style), better than the grid on each, so `slices` is the default. Depth draws a face's eye
 //! sockets best seen from the front but leaves flat parts empty and breaks the rest into islands
 //! (its largest_share is the lowest on every scan). The recall figures do not tell the styles
-//! apart (the contours are engraved as accents in every style). `fill` under-rates the line
-//! styles: its cell is twice the median stroke, about 2 mm for slices and depth against a
-//! 3 mm pitch, so a fully hatched figure scores 0.8 (the grid's cell is 6–10 mm).
+//! apart (the contours are engraved as accents in every style), but for the depth style's
+//! Buddha, whose robe's contour pieces float apart as specks. `fill`'s cell is twice the
+//! drawing's line pitch measured on the plate ([`crate::plate_quality`]).
 //!
 //! `field` (issue \[field\], 2026-12-18, release, with the field's fit, the same runs;
 //! contour_recall / fill / largest_share, field against grid): igea 0.9985 / 0.998 / 0.999

@@ -138,16 +138,7 @@ pub fn run(args: Args) -> Result<Outcome> {
         }
     }
     let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
-    // The job grammar and the work area, before the port opens (the check `send` makes).
-    let label = args.output.display().to_string();
-    let policy = edgelit::gcode::grammar::Policy::default();
-    edgelit::gcode::streamable::check_streamable(
-        &label,
-        text.as_bytes(),
-        &policy,
-        profile.work_area_mm,
-        &profile.name,
-    )?;
+    super::send::check_before_open(&args.output.display().to_string(), &text, &profile)?;
     let journal = default_journal_path(&args.output);
     let job_options = RunOptions {
         journal: Some(journal),

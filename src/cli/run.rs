@@ -186,16 +186,7 @@ pub fn run(args: Args) -> Result<Outcome> {
     }
 
     let text = prepared.job.text();
-    // The job grammar and the work area, before the port opens (the check `send` makes).
-    let label = files.job.display().to_string();
-    let policy = edgelit::gcode::grammar::Policy::default();
-    edgelit::gcode::streamable::check_streamable(
-        &label,
-        text.as_bytes(),
-        &policy,
-        profile.work_area_mm,
-        &profile.name,
-    )?;
+    super::send::check_before_open(&files.job.display().to_string(), &text, &profile)?;
     let spec = link_spec.unwrap_or(LinkSpec::Mock);
     let job_options = RunOptions {
         mode: args.mode.streamer_mode(),

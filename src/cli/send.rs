@@ -22,6 +22,13 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// The check `send` makes before the port opens, for the jobs `run` and `calibrate` make: the
+/// job grammar (default policy) and the profile's work area. A job it refuses never reaches the
+/// machine; the error names `label`'s line.
+pub fn check_before_open(label: &str, text: &str, profile: &Profile) -> Result<()> {
+    check_streamable(label, text.as_bytes(), &Policy::default(), profile.work_area_mm, &profile.name).map(|_| ())
+}
+
 /// Flow control on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum ModeArg {

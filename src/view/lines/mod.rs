@@ -454,24 +454,15 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     let mut taken: Vec<[DVec2; 2]> = input.wireframe.to_vec();
     taken.extend(out.style.iter().flat_map(|l| l.windows(2).map(|w| [w[0], w[1]])));
     let taken = SegmentIndex::new(taken, options.merge_mm);
-    let mut accent = |lines: Vec<Vec<DVec3>>,
+    // Each accent's kind, kept beside it through the ends carried across and the specks
+    // dropped, for the engraved lengths in the report.
+    let mut kinds: Vec<Accent> = Vec::new();
+    let mut accent = |kind: Accent,
+                      lines: Vec<Vec<DVec3>>,
                       offsets: Option<Vec<Vec<DVec2>>>,
                       visibility: LineVisibility,
-                      along_silhouette: bool|
-     -> (f64, usize) {
-        if along_silhouette {
-            let proj: Vec<Vec<DVec2>> =
-                lines.iter().map(|l| l.iter().map(|p| input.projector.project(*p).0).collect()).collect();
-            trace_stage("A-raw", &proj);
-            let (pieces, _) =
-                visible_polylines(&lines, offsets.as_deref(), input.projector, input.depth, input.hidden, visibility);
-            trace_stage("B-visible", &pieces);
-        }
+                      along_silhouette: bool| {
         let (visible, hidden) = visible_chains(&lines, offsets.as_deref(), input, visibility, options);
-        if along_silhouette {
-            let v: Vec<Vec<DVec2>> = visible.iter().map(|(l, _)| l.clone()).collect();
-            trace_stage("C-finished", &v);
-        }
         // The crumb limit holds against the visible length as the mesh gives it, before the
         // corner cutting: a 3.2 mm loop on the Buddha's robe was smoothed to 2.98 mm and dropped,
         // though its fold is there to draw.
@@ -479,39 +470,30 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
             visible.into_iter().filter(|(_, length)| *length >= options.min_chain_mm).map(|(l, _)| l).collect();
         out.hidden_removed_mm += hidden;
         if along_silhouette {
-            trace_stage("D-crumbs", &kept);
             kept = remove_covered(&kept, &silhouette, options.silhouette_merge_mm, 30.0, 0.25);
-            trace_stage("E-sil", &kept);
         }
         kept = remove_covered(&kept, &taken, options.merge_mm, options.merge_deg, 0.1);
-        if along_silhouette {
-            trace_stage("F-taken", &kept);
-        }
         // What is left after the merges is engraved even if short: it continues a longer line.
-        let length = kept.iter().map(|l| polyline_length(l)).sum();
-        let count = kept.len();
+        kinds.extend(std::iter::repeat_n(kind, kept.len()));
         out.accents.extend(kept);
-        (length, count)
     };
     let fold = LineVisibility {
         tolerance_mm: input.hidden.depth_tolerance_mm + options.contour_tolerance_mm,
         radius_px: options.contour_radius_px,
     };
-    // How many accents of each kind were kept (contours, creases, suggestive, in that order).
-    let mut counts = [0usize; 3];
     if options.lines.contours {
         let (c, outward) = contours::occluding_contours_with_outward(mesh, input.projector, options.smoothing_rounds);
         let shift = options.contour_offset_mm;
         let offsets = outward.into_iter().map(|l| l.into_iter().map(|d| d * shift).collect()).collect();
-        (out.contour_engraved_mm, counts[0]) = accent(c, Some(offsets), fold, true);
+        accent(Accent::Contour, c, Some(offsets), fold, true);
     }
     if options.lines.creases {
         let c = creases::creases(mesh, options.crease_deg);
-        (out.crease_mm, counts[1]) = accent(c, None, LineVisibility { radius_px: 1, ..fold }, true);
+        accent(Accent::Crease, c, None, LineVisibility { radius_px: 1, ..fold }, true);
     }
     if options.lines.suggestive {
         let c = suggestive::suggestive_contours(mesh, input.projector, options.smoothing_rounds);
-        (out.suggestive_mm, counts[2]) = accent(c, None, on_surface, false);
+        accent(Accent::Suggestive, c, None, on_surface, false);
     }
 
     // Ends that stop a hair short of another line are carried across it: the style lines onto
@@ -535,18 +517,6 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     targets.extend(out.style.iter().cloned());
     targets.extend(wire.iter().cloned());
     shape::attach_ends(&mut out.accents, &targets, options.attach_mm, JOIN_TOUCH_MM);
-    // Each accent's kind, for the engraved lengths once the ends are carried across and the
-    // specks dropped.
-    let mut kinds: Vec<Accent> = (0..out.accents.len())
-        .map(|k| match k {
-            _ if k < counts[0] => Accent::Contour,
-            _ if k < counts[0] + counts[1] => Accent::Crease,
-            _ => Accent::Suggestive,
-        })
-        .collect();
-    trace_stage("G-attached", &out.accents);
-    trace_stage("W-wire", &wire);
-    trace_stage("S-sil", &closed_silhouette);
 
     // What still floats apart and is shorter than a speck is a crumb, not a line to read. Not on
     // a wireframe (grid or field): there the contour bits are all that is drawn where the quads
@@ -576,47 +546,6 @@ pub fn draw(input: &LineInputs, options: &LinesOptions) -> Result<DrawnLines> {
     out.style_mm = out.style.iter().map(|l| polyline_length(l)).sum();
     out.set_accent_lengths(&kinds);
     Ok(out)
-}
-
-fn trace_stage(name: &str, lines: &[Vec<DVec2>]) {
-    let Ok(pts) = std::env::var("EDGELIT_TRACE_PTS") else { return };
-    for q in pts.split(';') {
-        let v: Vec<f64> = q.split(',').map(|x| x.trim().parse().unwrap()).collect();
-        let p = DVec2::new(v[0], v[1]);
-        let mut best: Vec<(f64, f64, usize, f64)> = Vec::new();
-        for (k, l) in lines.iter().enumerate() {
-            for w in l.windows(2) {
-                let (a, b) = (w[0], w[1]);
-                let ab = b - a;
-                let t = if ab.length_squared() > 0.0 {
-                    ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let d = p.distance(a + ab * t);
-                if d < 1.5 {
-                    let ang = ab.y.atan2(ab.x).to_degrees();
-                    best.push((d, ang, k, polyline_length(l)));
-                }
-            }
-        }
-        if name.starts_with('B') || name.starts_with('C') {
-            for l in lines {
-                let idx: Vec<usize> = (0..l.len()).filter(|&i| l[i].distance(p) < 0.5).collect();
-                if idx.is_empty() {
-                    continue;
-                }
-                let lo = idx[0].saturating_sub(1);
-                let hi = (idx[idx.len() - 1] + 2).min(l.len());
-                let pts: Vec<String> = (lo..hi).map(|i| format!("({:.3},{:.3})", l[i].x, l[i].y)).collect();
-                eprintln!("  PTS {name} @{q}: {}", pts.join(" "));
-            }
-        }
-        best.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-        best.dedup_by(|a, b| a.2 == b.2);
-        let txt: Vec<String> = best.iter().take(4).map(|b| format!("d{:.3} a{:.0} L{:.2}", b.0, b.1, b.3)).collect();
-        eprintln!("TRACE {name} @{q}: {}", txt.join(" | "));
-    }
 }
 
 /// Ends closer than this to another line already touch it (the plate-quality join distance).

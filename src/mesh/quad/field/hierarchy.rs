@@ -247,6 +247,15 @@ pub(super) mod tests {
         }
     }
 
+    /// Asserts that `a` and `b` hold the same vectors bit for bit (the sweeps' tests: side by
+    /// side against one vertex at a time).
+    pub(in crate::mesh::quad::field) fn assert_same_bits(a: &[DVec3], b: &[DVec3]) {
+        assert_eq!(a.len(), b.len());
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
+        }
+    }
+
     /// Level 0 of an icosphere (642 vertices, normals outward, unit areas), for the sweeps' tests.
     pub(in crate::mesh::quad::field) fn sphere_level() -> Level {
         let mesh = icosphere(3, 10.0);

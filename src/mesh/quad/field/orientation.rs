@@ -361,9 +361,7 @@ mod tests {
         relax(&level, &mut a, &targets, 4);
         relax_in_order(&level, &mut b, &targets, 4);
         assert!(a.iter().zip(&q).filter(|(x, y)| x.dot(**y).abs() < 0.9).count() > 100, "the sweeps turned q");
-        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-            assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
-        }
+        crate::mesh::quad::field::hierarchy::tests::assert_same_bits(&a, &b);
     }
 
     #[test]

@@ -272,9 +272,7 @@ mod tests {
         relax(&level, &q, &mut a, 1.5, 4);
         relax_in_order(&level, &q, &mut b, 1.5, 4);
         assert!(a.iter().zip(&o).filter(|(x, y)| x.distance(**y) > 0.1).count() > 100, "the sweeps moved the origins");
-        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-            assert_eq!(x.to_array().map(f64::to_bits), y.to_array().map(f64::to_bits), "vertex {i}");
-        }
+        crate::mesh::quad::field::hierarchy::tests::assert_same_bits(&a, &b);
     }
 
     #[test]
